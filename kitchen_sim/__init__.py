@@ -1,0 +1,9 @@
+"""DFSU Kitchen simulation: procedural MuJoCo rooms seen from Baxter's head camera, with every
+functional area of the paper's ontology labelled automatically."""
+
+import os
+
+# MuJoCo picks its OpenGL backend when it is first imported; default to headless EGL.
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+__version__ = "0.1.0"

@@ -1,0 +1,83 @@
+"""`SceneSpec` -> compiled MuJoCo `Scene`: room, runs of fixtures, furniture, wall devices,
+objects and Baxter, attached together in one `MjSpec`."""
+
+from __future__ import annotations
+
+import functools
+
+import mujoco
+
+from kitchen_sim.robot.baxter import HeadCamera, baxter_spec
+from kitchen_sim.scene.builder import OBJECT, PART, ROBOT, STRUCTURE, Scene, SceneBuilder, yaw_quat
+from kitchen_sim.scene.fixtures import FixtureFactory
+from kitchen_sim.scene.objects import build_object
+from kitchen_sim.scene.spec import SceneSpec
+
+WALL = 0.1  # wall thickness, metres
+
+
+@functools.lru_cache(maxsize=4)
+def _robot(camera: HeadCamera) -> mujoco.MjSpec:
+    return baxter_spec(camera, collide_with=STRUCTURE | PART | OBJECT | ROBOT)
+
+
+def _room(b: SceneBuilder, spec: SceneSpec) -> None:
+    w, d, h = spec.size
+    style = spec.style
+    p = style.palette
+    world = b.spec.worldbody
+    if style.floor_texture == "checker":
+        floor = b.material(p.floor, checker=p.floor_alt, repeat=w * 2)
+    else:
+        floor = b.material(p.floor, speckle=0.3 if style.floor_texture == "speckle" else 0.0,
+                           repeat=w)
+    b.box(world, (w / 2 + WALL, d / 2 + WALL, 0.05), (w / 2, d / 2, -0.05), material=floor)
+    wall = b.material(p.wall)
+    for x in (-WALL / 2, w + WALL / 2):
+        b.box(world, (WALL / 2, d / 2, h / 2), (x, d / 2, h / 2), material=wall)
+    for y in (-WALL / 2, d + WALL / 2):
+        b.box(world, (w / 2, WALL / 2, h / 2), (w / 2, y, h / 2), material=wall)
+
+
+def _lights(mj: mujoco.MjSpec, spec: SceneSpec) -> None:
+    for light in spec.lights:
+        mj.worldbody.add_light(pos=list(light.pos), dir=list(light.dir),
+                               diffuse=list(light.diffuse), castshadow=light.castshadow,
+                               cutoff=75.0, exponent=2.0, specular=[0.15, 0.15, 0.15])
+    mj.visual.headlight.ambient = [0.35, 0.35, 0.35]
+    mj.visual.headlight.diffuse = [0.25, 0.25, 0.25]
+    mj.visual.headlight.specular = [0.0, 0.0, 0.0]
+    mj.visual.map.znear = 0.01
+
+
+def build(spec: SceneSpec) -> Scene:
+    """Build and compile the scene described by `spec`.
+
+    Returns:
+        The compiled `Scene`; call `Scene.make_data()` for a `MjData` in its initial state.
+    """
+    mj = mujoco.MjSpec()
+    mj.modelname = f"{spec.room}-{spec.seed}"
+    mj.compiler.degree = False
+    mj.option.timestep = 0.002
+    b = SceneBuilder(mj)
+    _room(b, spec)
+    _lights(mj, spec)
+    factory = FixtureFactory(b, spec.style)
+    for i, run in enumerate(spec.runs):
+        body = mj.worldbody.add_body(name=f"run{i}", pos=[*run.origin, 0.0],
+                                     quat=yaw_quat(run.yaw))
+        for j, module in enumerate(run.modules):
+            factory.module(body, run, module, f"run{i}/{module.kind}{j}")
+    for i, dev in enumerate(spec.devices):
+        factory.device(mj.worldbody, dev, f"{dev.kind}{i}")
+    for i, f in enumerate(spec.furniture):
+        factory.furniture(mj.worldbody, f, f"{f.kind}{i}")
+    for i, obj in enumerate(spec.objects):
+        build_object(b, mj.worldbody, obj, f"{obj.kind}{i}")
+    robot = spec.robot
+    frame = mj.worldbody.add_frame(pos=[*robot.pos, 0.0], quat=yaw_quat(robot.yaw))
+    mj.attach(_robot(robot.camera), prefix="baxter/", frame=frame)
+    model = mj.compile()
+    return Scene(spec, model, tuple(b.areas), dict(b.joint_states))
+

@@ -1,0 +1,193 @@
+"""Scene specifications: frozen, seeded descriptions of a room that `build` turns into MuJoCo.
+
+A spec holds every random choice (layout, modules, style, lights, objects, robot placement),
+so a scene is re-created exactly from its spec, and the spec is what the dataset manifest
+records. Units: metres, radians, RGBA in 0..1. World frame: z up, the room's floor spans
+x in [0, width] and y in [0, depth]; the back wall is at y = depth.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any
+
+from kitchen_sim.robot.baxter import HeadCamera
+
+RGBA = tuple[float, float, float, float]
+Vec2 = tuple[float, float]
+Vec3 = tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class Palette:
+    """A named colour scheme; palettes are the unit that dataset splits hold out."""
+
+    name: str
+    cabinet: RGBA
+    counter: RGBA
+    wall: RGBA
+    floor: RGBA
+    floor_alt: RGBA
+    metal: RGBA
+    handle: RGBA
+    appliance: RGBA
+    wood: RGBA
+
+
+@dataclass(frozen=True)
+class Style:
+    """Materials and part styles of one scene.
+
+    Attributes:
+        handle: "knob" (round knobs, spherical grasp) or "bar" (bar handles, wrap grasp)
+            on cabinet doors and drawers.
+        faucet: "lever" (single lever mixer) or "two_handle".
+        floor_texture: "checker", "speckle" or "flat".
+        counter_speckle: fraction of speckled texels on counters (granite look).
+    """
+
+    palette: Palette
+    handle: str
+    faucet: str
+    floor_texture: str
+    counter_speckle: float
+
+
+@dataclass(frozen=True)
+class LightSpec:
+    pos: Vec3
+    dir: Vec3
+    diffuse: Vec3
+    castshadow: bool
+
+
+@dataclass(frozen=True)
+class ModuleSpec:
+    """One unit of a counter run.
+
+    Attributes:
+        kind: "cabinet", "drawers", "sink", "range", "dishwasher" or "fridge".
+        x: start along the run, metres from the run's origin.
+        width: metres along the run.
+        doors: 1 or 2 doors (cabinet, sink, wall cabinet).
+        wall: what hangs above: "cabinet", "hood", "none".
+        openings: opening of each door and drawer in build order (base unit first, then the
+            wall unit), as a fraction of its range: 0 closed, 1 fully open.
+        knobs: angle of each stove knob, radians (range only).
+    """
+
+    kind: str
+    x: float
+    width: float
+    doors: int = 1
+    wall: str = "none"
+    openings: tuple[float, ...] = ()
+    knobs: tuple[float, ...] = ()
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """A straight row of modules. Local frame: x along the run, y out of the wall into the
+    room, z up; the run's back is at local y = 0.
+
+    Attributes:
+        origin: world (x, y) of the run's local origin.
+        yaw: world heading of the run's local x axis.
+        island: freestanding (no wall, no wall units, counter overhang on the far side).
+    """
+
+    origin: Vec2
+    yaw: float
+    modules: tuple[ModuleSpec, ...]
+    island: bool = False
+    depth: float = 0.6
+
+
+@dataclass(frozen=True)
+class FurnitureSpec:
+    """A table, chair or stool standing on the floor (kind), at world `pos` and `yaw`."""
+
+    kind: str
+    pos: Vec2
+    yaw: float
+    size: Vec3  # width, depth, height of the seat or top
+
+
+@dataclass(frozen=True)
+class DeviceSpec:
+    """A wall outlet or light switch: centre `pos` on the wall, facing heading `yaw`."""
+
+    kind: str
+    pos: Vec3
+    yaw: float
+    state: float = 0.0  # switch rocker angle, radians
+
+
+@dataclass(frozen=True)
+class ObjectSpec:
+    """A movable object from `kitchen_sim.scene.objects.CATALOGUE` resting at `pos`
+    (x, y, surface height), turned by `yaw`, scaled uniformly by `scale`."""
+
+    kind: str
+    pos: Vec3
+    yaw: float
+    scale: float
+    rgba: RGBA
+
+
+@dataclass(frozen=True)
+class RobotPlacement:
+    """Baxter's base on the floor (its mobile base is imagined) and its head."""
+
+    pos: Vec2
+    yaw: float
+    head_pan: float = 0.0
+    camera: HeadCamera = field(default_factory=HeadCamera)
+
+
+@dataclass(frozen=True)
+class SceneSpec:
+    """Everything needed to build one scene, exactly."""
+
+    seed: int
+    room: str
+    layout: str
+    size: Vec3  # width (x), depth (y), height (z) of the room
+    style: Style
+    lights: tuple[LightSpec, ...]
+    runs: tuple[RunSpec, ...]
+    furniture: tuple[FurnitureSpec, ...]
+    devices: tuple[DeviceSpec, ...]
+    objects: tuple[ObjectSpec, ...]
+    robot: RobotPlacement
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-ready dict (tuples become lists); `from_dict` inverts it."""
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> SceneSpec:
+        def tup(x: Any) -> Any:
+            return tuple(tup(v) for v in x) if isinstance(x, list) else x
+
+        style = d["style"]
+        robot = d["robot"]
+        return cls(
+            seed=d["seed"], room=d["room"], layout=d["layout"], size=tup(d["size"]),
+            style=Style(**{**{k: tup(v) for k, v in style.items()},
+                           "palette": Palette(**{k: tup(v) for k, v in style["palette"].items()})}),
+            lights=tuple(LightSpec(**{k: tup(v) for k, v in x.items()}) for x in d["lights"]),
+            runs=tuple(
+                RunSpec(origin=tup(r["origin"]), yaw=r["yaw"], island=r["island"],
+                        depth=r["depth"],
+                        modules=tuple(ModuleSpec(**{k: tup(v) for k, v in m.items()})
+                                      for m in r["modules"]))
+                for r in d["runs"]),
+            furniture=tuple(FurnitureSpec(**{k: tup(v) for k, v in x.items()})
+                            for x in d["furniture"]),
+            devices=tuple(DeviceSpec(**{k: tup(v) for k, v in x.items()}) for x in d["devices"]),
+            objects=tuple(ObjectSpec(**{k: tup(v) for k, v in x.items()}) for x in d["objects"]),
+            robot=RobotPlacement(pos=tup(robot["pos"]), yaw=robot["yaw"],
+                                 head_pan=robot["head_pan"], camera=HeadCamera(**robot["camera"])),
+        )
