@@ -62,8 +62,9 @@ def camera_pose(model: mujoco.MjModel, data: mujoco.MjData, camera: str | int) -
     return CameraPose(data.cam_xpos[cam_id].copy(), rot)
 
 
-def camera_intrinsics(model: mujoco.MjModel, camera: str | int, width: int,
-                      height: int) -> Intrinsics:
+def camera_intrinsics(
+    model: mujoco.MjModel, camera: str | int, width: int, height: int
+) -> Intrinsics:
     cam_id = camera if isinstance(camera, int) else model.camera(camera).id
     return Intrinsics.from_fovy(float(model.cam_fovy[cam_id]), width, height)
 

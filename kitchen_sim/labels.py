@@ -4,8 +4,8 @@
 - full box: the projection of the area's geometry (surface points of its primitives, vertices
   of its meshes), clipped to the image, with `truncated` set where it leaves the image or
   passes behind the camera;
-- visibility: visible pixels / pixels the area covers when only functional areas are drawn
-  (so walls, doors and the robot are taken away; areas may still hide one another).
+- visibility: visible pixels / pixels the area covers when it is drawn alone (walls, doors,
+  the robot and other areas taken away).
 
 Areas below `LabelParams.min_pixels` visible pixels or `min_visibility` are not labelled.
 Boxes are `xyxy` in pixels with the origin at the top-left corner of the top-left pixel:
@@ -21,7 +21,7 @@ import mujoco
 import numpy as np
 
 from kitchen_sim.camera import project
-from kitchen_sim.render import Frame
+from kitchen_sim.render import Frame, Renderer
 from kitchen_sim.scene.builder import FunctionalArea, Scene
 
 Box = tuple[float, float, float, float]
@@ -86,11 +86,11 @@ def geom_surface_points(model: mujoco.MjModel, geom_id: int) -> np.ndarray:
         return np.vstack([_DIRS * size[0] + ends, _DIRS * size[0] - ends])
     if t == G.mjGEOM_CYLINDER:
         ring = np.hstack([_CIRCLE * size[0], np.zeros((len(_CIRCLE), 1))])
-        return np.vstack([ring + [0, 0, size[1]], ring - [0, 0, size[1]]])
+        return np.vstack([[*ring, 0, 0, size[1]], ring - [0, 0, size[1]]])
     if t == G.mjGEOM_MESH:
         mesh = model.geom_dataid[geom_id]
         adr, n = model.mesh_vertadr[mesh], model.mesh_vertnum[mesh]
-        return np.asarray(model.mesh_vert[adr:adr + n], dtype=np.float64)
+        return np.asarray(model.mesh_vert[adr : adr + n], dtype=np.float64)
     raise ValueError(f"geom {geom_id} has type {t}, which cannot be a functional part")
 
 
@@ -157,33 +157,80 @@ def full_box(index: AreaIndex, data: mujoco.MjData, frame: Frame, k: int) -> tup
     x0, y0 = uv.min(axis=0)
     x1, y1 = uv.max(axis=0)
     truncated = behind or x0 < 0 or y0 < 0 or x1 > w or y1 > h
-    clipped = (float(np.clip(x0, 0, w)), float(np.clip(y0, 0, h)),
-               float(np.clip(x1, 0, w)), float(np.clip(y1, 0, h)))
+    clipped = (
+        float(np.clip(x0, 0, w)),
+        float(np.clip(y0, 0, h)),
+        float(np.clip(x1, 0, w)),
+        float(np.clip(y1, 0, h)),
+    )
     return clipped, bool(truncated)
 
 
-def label_frame(scene: Scene, data: mujoco.MjData, frame: Frame,
-                unoccluded: np.ndarray, params: LabelParams = LabelParams()) -> list[AreaLabel]:
-    """Label the functional areas seen in `frame`.
+def label_frame(
+    scene: Scene,
+    data: mujoco.MjData,
+    frame: Frame,
+    renderer: Renderer,
+    camera: str | int,
+    params: LabelParams = LabelParams(),
+) -> list[AreaLabel]:
+    """Label the functional areas seen in `frame` (rendered by `renderer` from `camera`).
 
-    Args:
-        unoccluded: segmentation with only the areas drawn (`Renderer.area_segmentation`).
+    Visibility compares each area's visible pixels with its pixels when nothing else is
+    drawn: one render with only functional areas, and, for areas that another area's pixels
+    might hide there, one render of the area alone.
     """
     index = area_index(scene)
     n = len(scene.areas)
     counts, boxes = _pixel_boxes(index.area_of_pixels(frame.segmentation), n)
-    alone, _ = _pixel_boxes(index.area_of_pixels(unoccluded), n)
+    alone_map = index.area_of_pixels(renderer.area_segmentation(data, camera))
+    alone, _ = _pixel_boxes(alone_map, n)
     labels = []
     for k in np.nonzero(counts >= params.min_pixels)[0]:
+        full, truncated = full_box(index, data, frame, int(k))
+        x0, y0 = int(full[0]), int(full[1])
+        x1, y1 = int(np.ceil(full[2])), int(np.ceil(full[3]))
+        window = alone_map[y0:y1, x0:x1]
+        if ((window >= 0) & (window != k)).any():  # another area may hide part of it
+            isolated = renderer.isolated_segmentation(data, camera, index.geom_ids[k])
+            alone[k] = int(np.isin(isolated, index.geom_ids[k]).sum())
         visibility = min(1.0, counts[k] / max(alone[k], 1))
         if visibility < params.min_visibility:
             continue
         area: FunctionalArea = scene.areas[k]
-        full, truncated = full_box(index, data, frame, int(k))
-        labels.append(AreaLabel(
-            instance_id=area.instance_id, category_id=area.category_id, fixture=area.fixture,
-            part=area.part, bbox=tuple(float(v) for v in boxes[k]),  # type: ignore[arg-type]
-            full_bbox=full, truncated=truncated, visibility=round(float(visibility), 4),
-            pixels=int(counts[k]),
-        ))
+        labels.append(
+            AreaLabel(
+                instance_id=area.instance_id,
+                category_id=area.category_id,
+                fixture=area.fixture,
+                part=area.part,
+                bbox=tuple(float(v) for v in boxes[k]),  # type: ignore[arg-type]
+                full_bbox=full,
+                truncated=truncated,
+                visibility=round(float(visibility), 4),
+                pixels=int(counts[k]),
+            )
+        )
     return labels
+
+
+@dataclass(frozen=True)
+class LabelledFrame:
+    """A rendered view and the labels of the functional areas it shows."""
+
+    frame: Frame
+    labels: list[AreaLabel]
+    params: LabelParams
+
+
+def render_labelled(
+    scene: Scene,
+    data: mujoco.MjData,
+    renderer: Renderer,
+    params: LabelParams = LabelParams(),
+    camera: str | None = None,
+) -> LabelledFrame:
+    """Render RGB, depth and segmentation from `camera` (default: Baxter's head) and label it."""
+    cam = camera or scene.camera
+    frame = renderer.frame(data, cam)
+    return LabelledFrame(frame, label_frame(scene, data, frame, renderer, cam, params), params)

@@ -38,24 +38,35 @@ OBJECT = "objects (vessels and tools)"
 FURNITURE = "furniture"
 
 CATEGORIES: tuple[Category, ...] = (
-    Category(1, "spherical_grasp_open", "spherical grasp (turn) to open", SMALL_PART, "to open",
-             (0, 90, 255)),
-    Category(2, "wrap_grasp_open", "wrap grasp (drag) to open", SMALL_PART, "to open",
-             (0, 200, 0)),
+    Category(
+        1,
+        "spherical_grasp_open",
+        "spherical grasp (turn) to open",
+        SMALL_PART,
+        "to open",
+        (0, 90, 255),
+    ),
+    Category(2, "wrap_grasp_open", "wrap grasp (drag) to open", SMALL_PART, "to open", (0, 200, 0)),
     Category(3, "turn_fire", "turn on/off fire", SMALL_PART, "to turn on/off", (230, 30, 30)),
     Category(4, "turn_water", "turn on/off water", SMALL_PART, "to turn on/off", (0, 220, 220)),
-    Category(5, "turn_electricity", "turn on/off electricity", SMALL_PART, "to turn on/off",
-             (255, 215, 0)),
-    Category(6, "two_hands_raise_move", "two-hands raise-and-move", OBJECT, "to move",
-             (0, 0, 0)),
-    Category(7, "cylindrical_grasp_move", "cylindrical grasp to move", OBJECT, "to move",
-             (255, 140, 0)),
+    Category(
+        5,
+        "turn_electricity",
+        "turn on/off electricity",
+        SMALL_PART,
+        "to turn on/off",
+        (255, 215, 0),
+    ),
+    Category(6, "two_hands_raise_move", "two-hands raise-and-move", OBJECT, "to move", (0, 0, 0)),
+    Category(
+        7, "cylindrical_grasp_move", "cylindrical grasp to move", OBJECT, "to move", (255, 140, 0)
+    ),
     Category(8, "hook_grasp_move", "hook grasp to move", OBJECT, "to move", (230, 0, 230)),
     Category(9, "pinch_grasp_move", "pinch grasp to move", OBJECT, "to move", (140, 60, 255)),
-    Category(10, "elongated_tool", "manipulate elongated tools", OBJECT, "tools",
-             (150, 90, 40)),
-    Category(11, "sit_place", "to sit, to place, etc.", FURNITURE, "whole furniture",
-             (255, 105, 180)),
+    Category(10, "elongated_tool", "manipulate elongated tools", OBJECT, "tools", (150, 90, 40)),
+    Category(
+        11, "sit_place", "to sit, to place, etc.", FURNITURE, "whole furniture", (255, 105, 180)
+    ),
 )
 
 NUM_CLASSES = len(CATEGORIES) + 1  # the classifier's 12 ways, background included

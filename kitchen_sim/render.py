@@ -15,6 +15,8 @@ import numpy as np
 from kitchen_sim.camera import CameraPose, Intrinsics, camera_intrinsics, camera_pose
 from kitchen_sim.scene.builder import GROUP_AREA
 
+_ISOLATED = 5  # a geom group nothing else uses
+
 
 @dataclass(frozen=True)
 class RenderSettings:
@@ -55,8 +57,13 @@ class Frame:
 class Renderer:
     """Renders one model at one size. Close it (or use it as a context manager) when done."""
 
-    def __init__(self, model: mujoco.MjModel, width: int = 640, height: int = 480,
-                 settings: RenderSettings = RenderSettings()) -> None:
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        width: int = 640,
+        height: int = 480,
+        settings: RenderSettings = RenderSettings(),
+    ) -> None:
         if width <= 0 or height <= 0:
             raise ValueError(f"image size must be positive, got {width}x{height}")
         model.vis.global_.offwidth = max(model.vis.global_.offwidth, width)
@@ -79,8 +86,9 @@ class Renderer:
     def close(self) -> None:
         self._gl.close()
 
-    def _scene(self, data: mujoco.MjData, camera: str | int,
-               option: mujoco.MjvOption | None = None) -> None:
+    def _scene(
+        self, data: mujoco.MjData, camera: str | int, option: mujoco.MjvOption | None = None
+    ) -> None:
         self._gl.update_scene(data, camera=camera, scene_option=option or self._option)
 
     def rgb(self, data: mujoco.MjData, camera: str | int) -> np.ndarray:
@@ -99,8 +107,9 @@ class Renderer:
         depth[depth >= far * 0.999] = np.inf
         return depth
 
-    def segmentation(self, data: mujoco.MjData, camera: str | int,
-                     groups: tuple[int, ...] | None = None) -> np.ndarray:
+    def segmentation(
+        self, data: mujoco.MjData, camera: str | int, groups: tuple[int, ...] | None = None
+    ) -> np.ndarray:
         """Geom id per pixel (-1 for none); `groups` limits which geom groups are drawn."""
         option = self._option
         if groups is not None:
@@ -123,9 +132,21 @@ class Renderer:
         by the rest of the scene (areas can still hide each other)."""
         return self.segmentation(data, camera, groups=(GROUP_AREA,))
 
+    def isolated_segmentation(
+        self, data: mujoco.MjData, camera: str | int, geom_ids: np.ndarray
+    ) -> np.ndarray:
+        """Segmentation with only `geom_ids` drawn (moved to a spare geom group meanwhile)."""
+        saved = self.model.geom_group[geom_ids].copy()
+        self.model.geom_group[geom_ids] = _ISOLATED
+        try:
+            return self.segmentation(data, camera, groups=(_ISOLATED,))
+        finally:
+            self.model.geom_group[geom_ids] = saved
+
     def frame(self, data: mujoco.MjData, camera: str | int) -> Frame:
         return Frame(
-            rgb=self.rgb(data, camera), depth=self.depth(data, camera),
+            rgb=self.rgb(data, camera),
+            depth=self.depth(data, camera),
             segmentation=self.segmentation(data, camera),
             intrinsics=camera_intrinsics(self.model, camera, self.width, self.height),
             pose=camera_pose(self.model, data, camera),

@@ -114,7 +114,7 @@ def _convert(src: Path, out: Path) -> list[dict[str, object]]:
 
     scene = trimesh.load(src, force="scene")
     parts = []
-    for i, part in enumerate(scene.dump()):
+    for i, part in enumerate(scene.dump()):  # type: ignore[attr-defined]
         # COLLADA gives a triangle soup: weld it first, or decimation tears it apart
         mesh = trimesh.Trimesh(part.vertices, part.faces)
         mesh.merge_vertices()
@@ -192,13 +192,20 @@ ROBOT_COLLISION_BIT = 8  # see kitchen_sim.scene.collision
 class _Builder:
     """Walks the URDF tree and adds bodies, joints and geoms to an `MjSpec`."""
 
-    def __init__(self, spec: mujoco.MjSpec, urdf: ET.Element, meshes: dict[str, list[MeshPart]],
-                 collide_with: int) -> None:
+    def __init__(
+        self,
+        spec: mujoco.MjSpec,
+        urdf: ET.Element,
+        meshes: dict[str, list[MeshPart]],
+        collide_with: int,
+    ) -> None:
         self.spec = spec
         self.links = {link.get("name"): link for link in urdf.findall("link")}
         self.children: dict[str, list[ET.Element]] = {}
         for joint in urdf.findall("joint"):
-            self.children.setdefault(joint.find("parent").get("link"), []).append(joint)  # type: ignore[union-attr]
+            parent = joint.find("parent")
+            assert parent is not None, "URDF joints name their parent"
+            self.children.setdefault(parent.get("link", ""), []).append(joint)
         self.meshes = meshes
         self.collide_with = collide_with
         self.mesh_names: dict[str, str] = {}
@@ -206,8 +213,10 @@ class _Builder:
     def mesh(self, file: str) -> str:
         if file not in self.mesh_names:
             name = Path(file).stem
-            # shell inertia: the split, decimated parts are open surfaces; mass comes from the URDF
-            self.spec.add_mesh(name=name, file=file, inertia=mujoco.mjtMeshInertia.mjMESH_INERTIA_SHELL)
+            # shell inertia: split, decimated parts are open surfaces; the URDF gives the mass
+            self.spec.add_mesh(
+                name=name, file=file, inertia=mujoco.mjtMeshInertia.mjMESH_INERTIA_SHELL
+            )
             self.mesh_names[file] = name
         return self.mesh_names[file]
 
@@ -239,22 +248,35 @@ class _Builder:
             return  # the URDF's primitive visuals are sensor stubs; skip them
         for part in self.meshes[_package_relative(shape.get("filename", ""))]:
             body.add_geom(
-                type=mujoco.mjtGeom.mjGEOM_MESH, meshname=self.mesh(part.file), pos=xyz,
-                quat=quat, rgba=part.rgba, contype=0, conaffinity=0, group=VISUAL_GROUP,
+                type=mujoco.mjtGeom.mjGEOM_MESH,
+                meshname=self.mesh(part.file),
+                pos=xyz,
+                quat=quat,
+                rgba=part.rgba,
+                contype=0,
+                conaffinity=0,
+                group=VISUAL_GROUP,
                 density=0,
             )
 
     def collision(self, body: mujoco.MjsBody, collision: ET.Element) -> None:
         xyz, quat = _origin(collision)
         shape = next(iter(collision.find("geometry")))  # type: ignore[arg-type]
-        common = dict(pos=xyz, quat=quat, contype=ROBOT_COLLISION_BIT,
-                      conaffinity=self.collide_with, group=COLLISION_GROUP, density=0,
-                      rgba=[0.5, 0.5, 0.5, 0.3])
+        common = dict(
+            pos=xyz,
+            quat=quat,
+            contype=ROBOT_COLLISION_BIT,
+            conaffinity=self.collide_with,
+            group=COLLISION_GROUP,
+            density=0,
+            rgba=[0.5, 0.5, 0.5, 0.3],
+        )
         if shape.tag == "mesh":
             parts = self.meshes[_package_relative(shape.get("filename", ""))]
             for part in parts:
-                body.add_geom(type=mujoco.mjtGeom.mjGEOM_MESH, meshname=self.mesh(part.file),
-                              **common)
+                body.add_geom(
+                    type=mujoco.mjtGeom.mjGEOM_MESH, meshname=self.mesh(part.file), **common
+                )
             return
         geom_type, size = _COLLISION_PRIMITIVES[shape.tag]
         dims = size(shape.attrib)
@@ -271,11 +293,15 @@ class _Builder:
             limit = joint.find("limit")
             lo, hi = float(limit.get("lower")), float(limit.get("upper"))  # type: ignore[union-attr, arg-type]
             body.add_joint(
-                name=joint.get("name"), axis=_floats(joint.find("axis").get("xyz")),  # type: ignore[union-attr]
-                type=mujoco.mjtJoint.mjJNT_HINGE if kind == "revolute"
+                name=joint.get("name"),
+                axis=_floats(joint.find("axis").get("xyz")),  # type: ignore[union-attr]
+                type=mujoco.mjtJoint.mjJNT_HINGE
+                if kind == "revolute"
                 else mujoco.mjtJoint.mjJNT_SLIDE,
-                range=[lo, hi], limited=mujoco.mjtLimited.mjLIMITED_TRUE,
-                damping=2.0 if kind == "revolute" else 5.0, armature=0.01,
+                range=[lo, hi],
+                limited=mujoco.mjtLimited.mjLIMITED_TRUE,
+                damping=2.0 if kind == "revolute" else 5.0,
+                armature=0.01,
             )
         self.link(body, child)  # type: ignore[arg-type]
 
@@ -284,12 +310,17 @@ def _add_head_camera(head: mujoco.MjsBody, camera: HeadCamera) -> None:
     # MuJoCo cameras look along their -z with +y up. Pitch the optical axis down by p:
     # forward = (cos p, 0, -sin p) in the head frame, so z_cam = -forward, x_cam = -y_head.
     p = math.radians(camera.pitch_deg)
-    axes = np.array([[0.0, -1.0, 0.0], [math.sin(p), 0.0, math.cos(p)],
-                     [-math.cos(p), 0.0, math.sin(p)]])  # rows: camera x, y, z in head frame
+    axes = np.array(
+        [[0.0, -1.0, 0.0], [math.sin(p), 0.0, math.cos(p)], [-math.cos(p), 0.0, math.sin(p)]]
+    )  # rows: camera x, y, z in head frame
     quat = np.zeros(4)
     mujoco.mju_mat2Quat(quat, axes.T.flatten())
-    head.add_camera(name="head_camera", pos=[camera.forward, 0.0, camera.height], quat=quat,
-                    fovy=camera.fovy_deg)
+    head.add_camera(
+        name="head_camera",
+        pos=[camera.forward, 0.0, camera.height],
+        quat=quat,
+        fovy=camera.fovy_deg,
+    )
 
 
 def _gripper_joints(side: str) -> tuple[str, str]:
@@ -332,35 +363,52 @@ def baxter_spec(camera: HeadCamera = HeadCamera(), collide_with: int = 0xFF) -> 
     for body in spec.bodies:
         body.gravcomp = 1.0
 
-    spec.add_actuator(name="head_pan", target="head_pan", trntype=mujoco.mjtTrn.mjTRN_JOINT,
-                      gaintype=mujoco.mjtGain.mjGAIN_FIXED, biastype=mujoco.mjtBias.mjBIAS_AFFINE,
-                      gainprm=[20.0] + [0] * 9, biasprm=[0, -20.0, -2.0] + [0] * 7,
-                      ctrlrange=[-1.3963, 1.3963], ctrllimited=mujoco.mjtLimited.mjLIMITED_TRUE)
+    spec.add_actuator(
+        name="head_pan",
+        target="head_pan",
+        trntype=mujoco.mjtTrn.mjTRN_JOINT,
+        gaintype=mujoco.mjtGain.mjGAIN_FIXED,
+        biastype=mujoco.mjtBias.mjBIAS_AFFINE,
+        gainprm=[20.0] + [0] * 9,
+        biasprm=[0, -20.0, -2.0] + [0] * 7,
+        ctrlrange=[-1.3963, 1.3963],
+        ctrllimited=mujoco.mjtLimited.mjLIMITED_TRUE,
+    )
     for side in SIDES:
         for j in ARM_JOINTS:
             name = f"{side}_{j}"
             joint = spec.joint(name)
             kp = 300.0 if j[0] in "se" else 60.0
             spec.add_actuator(
-                name=name, target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT,
-                gaintype=mujoco.mjtGain.mjGAIN_FIXED, biastype=mujoco.mjtBias.mjBIAS_AFFINE,
-                gainprm=[kp] + [0] * 9, biasprm=[0, -kp, -0.1 * kp] + [0] * 7,
-                ctrlrange=list(joint.range), ctrllimited=mujoco.mjtLimited.mjLIMITED_TRUE,
+                name=name,
+                target=name,
+                trntype=mujoco.mjtTrn.mjTRN_JOINT,
+                gaintype=mujoco.mjtGain.mjGAIN_FIXED,
+                biastype=mujoco.mjtBias.mjBIAS_AFFINE,
+                gainprm=[kp] + [0] * 9,
+                biasprm=[0, -kp, -0.1 * kp] + [0] * 7,
+                ctrlrange=list(joint.range),
+                ctrllimited=mujoco.mjtLimited.mjLIMITED_TRUE,
             )
         lead, follow = _gripper_joints(side)
-        spec.add_equality(type=mujoco.mjtEq.mjEQ_JOINT, name1=follow, name2=lead,
-                          data=[0, -1, 0, 0, 0] + [0] * 7)
+        spec.add_equality(
+            type=mujoco.mjtEq.mjEQ_JOINT, name1=follow, name2=lead, data=[0, -1, 0, 0, 0] + [0] * 7
+        )
         spec.add_actuator(
-            name=f"{side}_gripper", target=lead, trntype=mujoco.mjtTrn.mjTRN_JOINT,
-            gaintype=mujoco.mjtGain.mjGAIN_FIXED, biastype=mujoco.mjtBias.mjBIAS_AFFINE,
-            gainprm=[200.0] + [0] * 9, biasprm=[0, -200.0, -5.0] + [0] * 7,
-            ctrlrange=list(spec.joint(lead).range), ctrllimited=mujoco.mjtLimited.mjLIMITED_TRUE,
+            name=f"{side}_gripper",
+            target=lead,
+            trntype=mujoco.mjtTrn.mjTRN_JOINT,
+            gaintype=mujoco.mjtGain.mjGAIN_FIXED,
+            biastype=mujoco.mjtBias.mjBIAS_AFFINE,
+            gainprm=[200.0] + [0] * 9,
+            biasprm=[0, -200.0, -5.0] + [0] * 7,
+            ctrlrange=list(spec.joint(lead).range),
+            ctrllimited=mujoco.mjtLimited.mjLIMITED_TRUE,
         )
     for a, b in _srdf_excludes():
         if a in builder.links and b in builder.links:
             spec.add_exclude(bodyname1=a, bodyname2=b)
     return spec
-
 
 
 def apply_home(model: mujoco.MjModel, data: mujoco.MjData, prefix: str = "") -> None:

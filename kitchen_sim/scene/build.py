@@ -29,8 +29,9 @@ def _room(b: SceneBuilder, spec: SceneSpec) -> None:
     if style.floor_texture == "checker":
         floor = b.material(p.floor, checker=p.floor_alt, repeat=w * 2)
     else:
-        floor = b.material(p.floor, speckle=0.3 if style.floor_texture == "speckle" else 0.0,
-                           repeat=w)
+        floor = b.material(
+            p.floor, speckle=0.3 if style.floor_texture == "speckle" else 0.0, repeat=w
+        )
     b.box(world, (w / 2 + WALL, d / 2 + WALL, 0.05), (w / 2, d / 2, -0.05), material=floor)
     wall = b.material(p.wall)
     for x in (-WALL / 2, w + WALL / 2):
@@ -41,9 +42,15 @@ def _room(b: SceneBuilder, spec: SceneSpec) -> None:
 
 def _lights(mj: mujoco.MjSpec, spec: SceneSpec) -> None:
     for light in spec.lights:
-        mj.worldbody.add_light(pos=list(light.pos), dir=list(light.dir),
-                               diffuse=list(light.diffuse), castshadow=light.castshadow,
-                               cutoff=75.0, exponent=2.0, specular=[0.15, 0.15, 0.15])
+        mj.worldbody.add_light(
+            pos=list(light.pos),
+            dir=list(light.dir),
+            diffuse=list(light.diffuse),
+            castshadow=light.castshadow,
+            cutoff=75.0,
+            exponent=2.0,
+            specular=[0.15, 0.15, 0.15],
+        )
     mj.visual.headlight.ambient = [0.35, 0.35, 0.35]
     mj.visual.headlight.diffuse = [0.25, 0.25, 0.25]
     mj.visual.headlight.specular = [0.0, 0.0, 0.0]
@@ -65,8 +72,7 @@ def build(spec: SceneSpec) -> Scene:
     _lights(mj, spec)
     factory = FixtureFactory(b, spec.style)
     for i, run in enumerate(spec.runs):
-        body = mj.worldbody.add_body(name=f"run{i}", pos=[*run.origin, 0.0],
-                                     quat=yaw_quat(run.yaw))
+        body = mj.worldbody.add_body(name=f"run{i}", pos=[*run.origin, 0.0], quat=yaw_quat(run.yaw))
         for j, module in enumerate(run.modules):
             factory.module(body, run, module, f"run{i}/{module.kind}{j}")
     for i, dev in enumerate(spec.devices):
@@ -77,7 +83,7 @@ def build(spec: SceneSpec) -> Scene:
         build_object(b, mj.worldbody, obj, f"{obj.kind}{i}")
     robot = spec.robot
     frame = mj.worldbody.add_frame(pos=[*robot.pos, 0.0], quat=yaw_quat(robot.yaw))
-    mj.attach(_robot(robot.camera), prefix="baxter/", frame=frame)
+    # attaching consumes a spec; the cached one is copied
+    mj.attach(_robot(robot.camera).copy(), prefix="baxter/", frame=frame)
     model = mj.compile()
     return Scene(spec, model, tuple(b.areas), dict(b.joint_states))
-

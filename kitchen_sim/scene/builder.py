@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import TypeAlias
 
 import mujoco
 import numpy as np
@@ -21,13 +22,16 @@ from kitchen_sim.scene.spec import RGBA, SceneSpec
 # Collision bits: structure and articulated parts never collide with each other (a door
 # touching its carcass would fight its hinge); objects and the robot collide with all.
 STRUCTURE, PART, OBJECT, ROBOT = 1, 2, 4, 8
-CONAFFINITY = {STRUCTURE: OBJECT | ROBOT, PART: OBJECT | ROBOT,
-               OBJECT: STRUCTURE | PART | OBJECT | ROBOT}
+CONAFFINITY = {
+    STRUCTURE: OBJECT | ROBOT,
+    PART: OBJECT | ROBOT,
+    OBJECT: STRUCTURE | PART | OBJECT | ROBOT,
+}
 # Visual groups: functional areas are drawn in group 1 so that labels can render them alone.
 GROUP_SCENE, GROUP_AREA = 0, 1
 
-Geom = mujoco.MjsGeom
-Body = mujoco.MjsBody
+Geom: TypeAlias = mujoco.MjsGeom
+Body: TypeAlias = mujoco.MjsBody
 
 
 @dataclass(frozen=True)
@@ -115,28 +119,51 @@ class SceneBuilder:
         return f"{stem}{n}"
 
     # -- materials and meshes -----------------------------------------------------------
-    def material(self, rgba: RGBA, *, speckle: float = 0.0, checker: RGBA | None = None,
-                 reflectance: float = 0.0, repeat: float = 1.0) -> str:
+    def material(
+        self,
+        rgba: RGBA,
+        *,
+        speckle: float = 0.0,
+        checker: RGBA | None = None,
+        reflectance: float = 0.0,
+        repeat: float = 1.0,
+    ) -> str:
         """A named material for `rgba`, with an optional builtin texture (memoised)."""
-        key = (tuple(round(c, 4) for c in rgba), round(speckle, 3),
-               checker and tuple(round(c, 4) for c in checker), reflectance, repeat)
+        key = (
+            tuple(round(c, 4) for c in rgba),
+            round(speckle, 3),
+            checker and tuple(round(c, 4) for c in checker),
+            reflectance,
+            repeat,
+        )
         if key in self._materials:
             return self._materials[key]
         name = f"mat{len(self._materials)}"
         texture = ""
         if speckle > 0 or checker is not None:
             texture = f"tex{len(self._materials)}"
-            dark = checker or tuple(0.6 * c for c in rgba[:3]) + (1.0,)
+            dark = checker or (*tuple(0.6 * c for c in rgba[:3]), 1.0)
             self.spec.add_texture(
-                name=texture, type=mujoco.mjtTexture.mjTEXTURE_2D,
-                builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER if checker
+                name=texture,
+                type=mujoco.mjtTexture.mjTEXTURE_2D,
+                builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER
+                if checker
                 else mujoco.mjtBuiltin.mjBUILTIN_FLAT,
-                rgb1=list(rgba[:3]), rgb2=list(dark[:3]), width=256, height=256,
+                rgb1=list(rgba[:3]),
+                rgb2=list(dark[:3]),
+                width=256,
+                height=256,
                 mark=mujoco.mjtMark.mjMARK_RANDOM if speckle > 0 else mujoco.mjtMark.mjMARK_NONE,
-                markrgb=list(dark[:3]), random=speckle,
+                markrgb=list(dark[:3]),
+                random=speckle,
             )
-        mat = self.spec.add_material(name=name, rgba=list(rgba), reflectance=reflectance,
-                                     texrepeat=[repeat, repeat], texuniform=bool(texture))
+        mat = self.spec.add_material(
+            name=name,
+            rgba=list(rgba),
+            reflectance=reflectance,
+            texrepeat=[repeat, repeat],
+            texuniform=bool(texture),
+        )
         if texture:
             mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = texture
         self._materials[key] = name
@@ -147,8 +174,12 @@ class SceneBuilder:
         if full not in self._meshes:
             name = f"mesh{len(self._meshes)}"
             verts, faces = data
-            self.spec.add_mesh(name=name, uservert=verts.flatten().tolist(),
-                               userface=faces.flatten().tolist(), scale=list(scale))
+            self.spec.add_mesh(
+                name=name,
+                uservert=verts.flatten().tolist(),
+                userface=faces.flatten().tolist(),
+                scale=list(scale),
+            )
             self._meshes[full] = name
         return self._meshes[full]
 
@@ -162,20 +193,36 @@ class SceneBuilder:
         self._area_geoms = None
         if not geoms:
             raise ValueError(f"area {part!r} of {fixture!r} has no geoms")
-        self.areas.append(FunctionalArea(len(self.areas) + 1, category(category_name).id,
-                                         fixture, part, geoms))
+        self.areas.append(
+            FunctionalArea(len(self.areas) + 1, category(category_name).id, fixture, part, geoms)
+        )
 
     # -- geoms --------------------------------------------------------------------------
-    def geom(self, body: Body, gtype: mujoco.mjtGeom, size: Sequence[float],
-             pos: Sequence[float] = (0, 0, 0), *, rgba: RGBA | None = None,
-             material: str = "", quat: Sequence[float] | None = None, meshname: str = "",
-             collision: int = STRUCTURE, density: float = 500.0) -> Geom:
+    def geom(
+        self,
+        body: Body,
+        gtype: mujoco.mjtGeom,
+        size: Sequence[float],
+        pos: Sequence[float] = (0, 0, 0),
+        *,
+        rgba: RGBA | None = None,
+        material: str = "",
+        quat: Sequence[float] | None = None,
+        meshname: str = "",
+        collision: int = STRUCTURE,
+        density: float = 500.0,
+    ) -> Geom:
         """Add a geom; inside `begin_area`/`end_area` it joins that area."""
         in_area = self._area_geoms is not None
-        kwargs: dict = dict(type=gtype, size=list(size) + [0.0] * (3 - len(size)),
-                            pos=list(pos), contype=collision,
-                            conaffinity=CONAFFINITY[collision],
-                            group=GROUP_AREA if in_area else GROUP_SCENE, density=density)
+        kwargs: dict = dict(
+            type=gtype,
+            size=list(size) + [0.0] * (3 - len(size)),
+            pos=list(pos),
+            contype=collision,
+            conaffinity=CONAFFINITY[collision],
+            group=GROUP_AREA if in_area else GROUP_SCENE,
+            density=density,
+        )
         if in_area:
             kwargs["name"] = self.unique("area_geom")
         if quat is not None:
@@ -191,34 +238,76 @@ class SceneBuilder:
             self._area_geoms.append(kwargs["name"])
         return g
 
-    def box(self, body: Body, half: Sequence[float], pos: Sequence[float] = (0, 0, 0),
-            **kw) -> Geom:
+    def box(
+        self, body: Body, half: Sequence[float], pos: Sequence[float] = (0, 0, 0), **kw
+    ) -> Geom:
         return self.geom(body, mujoco.mjtGeom.mjGEOM_BOX, half, pos, **kw)
 
-    def cylinder(self, body: Body, radius: float, half_len: float,
-                 pos: Sequence[float] = (0, 0, 0), axis: str = "z", **kw) -> Geom:
-        return self.geom(body, mujoco.mjtGeom.mjGEOM_CYLINDER, (radius, half_len), pos,
-                         quat=kw.pop("quat", None) or axis_quat(axis), **kw)
+    def cylinder(
+        self,
+        body: Body,
+        radius: float,
+        half_len: float,
+        pos: Sequence[float] = (0, 0, 0),
+        axis: str = "z",
+        **kw,
+    ) -> Geom:
+        return self.geom(
+            body,
+            mujoco.mjtGeom.mjGEOM_CYLINDER,
+            (radius, half_len),
+            pos,
+            quat=kw.pop("quat", None) or axis_quat(axis),
+            **kw,
+        )
 
-    def capsule(self, body: Body, radius: float, half_len: float,
-                pos: Sequence[float] = (0, 0, 0), axis: str = "z", **kw) -> Geom:
-        return self.geom(body, mujoco.mjtGeom.mjGEOM_CAPSULE, (radius, half_len), pos,
-                         quat=kw.pop("quat", None) or axis_quat(axis), **kw)
+    def capsule(
+        self,
+        body: Body,
+        radius: float,
+        half_len: float,
+        pos: Sequence[float] = (0, 0, 0),
+        axis: str = "z",
+        **kw,
+    ) -> Geom:
+        return self.geom(
+            body,
+            mujoco.mjtGeom.mjGEOM_CAPSULE,
+            (radius, half_len),
+            pos,
+            quat=kw.pop("quat", None) or axis_quat(axis),
+            **kw,
+        )
 
-    def sphere(self, body: Body, radius: float, pos: Sequence[float] = (0, 0, 0),
-               **kw) -> Geom:
+    def sphere(self, body: Body, radius: float, pos: Sequence[float] = (0, 0, 0), **kw) -> Geom:
         return self.geom(body, mujoco.mjtGeom.mjGEOM_SPHERE, (radius,), pos, **kw)
 
-    def mesh_geom(self, body: Body, key: tuple, data: meshes.Mesh,
-                  scale: Sequence[float] = (1, 1, 1), pos: Sequence[float] = (0, 0, 0),
-                  **kw) -> Geom:
-        return self.geom(body, mujoco.mjtGeom.mjGEOM_MESH, (), pos,
-                         meshname=self.mesh(key, data, scale), **kw)
+    def mesh_geom(
+        self,
+        body: Body,
+        key: tuple,
+        data: meshes.Mesh,
+        scale: Sequence[float] = (1, 1, 1),
+        pos: Sequence[float] = (0, 0, 0),
+        **kw,
+    ) -> Geom:
+        return self.geom(
+            body, mujoco.mjtGeom.mjGEOM_MESH, (), pos, meshname=self.mesh(key, data, scale), **kw
+        )
 
     # -- joints -------------------------------------------------------------------------
-    def joint(self, body: Body, kind: str, axis: Sequence[float], open_to: float,
-              opening: float = 0.0, *, damping: float = 1.0, friction: float = 0.5,
-              pos: Sequence[float] = (0, 0, 0)) -> str:
+    def joint(
+        self,
+        body: Body,
+        kind: str,
+        axis: Sequence[float],
+        open_to: float,
+        opening: float = 0.0,
+        *,
+        damping: float = 1.0,
+        friction: float = 0.5,
+        pos: Sequence[float] = (0, 0, 0),
+    ) -> str:
         """Add a hinge or slide joint, closed at 0 and fully open at `open_to` (rad or m),
         held by friction at `opening * open_to`.
 
@@ -227,10 +316,15 @@ class SceneBuilder:
         """
         name = self.unique(kind)
         body.add_joint(
-            name=name, pos=list(pos), axis=list(axis),
+            name=name,
+            pos=list(pos),
+            axis=list(axis),
             type=mujoco.mjtJoint.mjJNT_HINGE if kind == "hinge" else mujoco.mjtJoint.mjJNT_SLIDE,
-            range=sorted([0.0, open_to]), limited=mujoco.mjtLimited.mjLIMITED_TRUE,
-            damping=damping, frictionloss=friction, armature=0.01,
+            range=sorted([0.0, open_to]),
+            limited=mujoco.mjtLimited.mjLIMITED_TRUE,
+            damping=damping,
+            frictionloss=friction,
+            armature=0.01,
         )
         value = float(np.clip(opening, 0.0, 1.0)) * open_to
         if value != 0.0:

@@ -35,9 +35,15 @@ LAYOUTS = ("straight", "L", "U", "galley", "island")
 ROOM_HEIGHT = 2.6
 RUN_DEPTH = 0.6
 OBJECT_COLOURS = (
-    (0.85, 0.85, 0.85, 1.0), (0.2, 0.35, 0.7, 1.0), (0.75, 0.2, 0.15, 1.0),
-    (0.95, 0.8, 0.3, 1.0), (0.25, 0.55, 0.3, 1.0), (0.15, 0.15, 0.15, 1.0),
-    (0.6, 0.6, 0.65, 1.0), (0.9, 0.55, 0.25, 1.0), (0.55, 0.35, 0.6, 1.0),
+    (0.85, 0.85, 0.85, 1.0),
+    (0.2, 0.35, 0.7, 1.0),
+    (0.75, 0.2, 0.15, 1.0),
+    (0.95, 0.8, 0.3, 1.0),
+    (0.25, 0.55, 0.3, 1.0),
+    (0.15, 0.15, 0.15, 1.0),
+    (0.6, 0.6, 0.65, 1.0),
+    (0.9, 0.55, 0.25, 1.0),
+    (0.55, 0.35, 0.6, 1.0),
     (0.7, 0.55, 0.4, 1.0),
 )
 
@@ -48,11 +54,17 @@ def run_to_world(run: RunSpec, x: float, y: float) -> tuple[float, float]:
     return (run.origin[0] + c * x - s * y, run.origin[1] + s * x + c * y)
 
 
-def _modules(rng: np.random.Generator, length: float, required: Sequence[str],
-             fridge: bool) -> tuple[ModuleSpec, ...]:
+def _modules(
+    rng: np.random.Generator, length: float, required: Sequence[str], fridge: bool
+) -> tuple[ModuleSpec, ...]:
     """Fill a run of `length` with the required modules and cabinets or drawers."""
-    widths = {"sink": (0.8, 0.9), "range": (0.6, 0.76), "dishwasher": (0.6, 0.6),
-              "fridge": (0.75, 0.9), "cabinet": (0.6, 0.9)}
+    widths = {
+        "sink": (0.8, 0.9),
+        "range": (0.6, 0.76),
+        "dishwasher": (0.6, 0.6),
+        "fridge": (0.75, 0.9),
+        "cabinet": (0.6, 0.9),
+    }
     kinds = list(required)
     if "sink" in kinds and rng.random() < 0.5:
         kinds.insert(kinds.index("sink") + 1, "dishwasher")
@@ -60,8 +72,10 @@ def _modules(rng: np.random.Generator, length: float, required: Sequence[str],
     used = sum(w for _, w in chosen) + (0.8 if fridge else 0.0)
     while length - used > 0.45:
         w = float(min(rng.choice([0.45, 0.5, 0.6, 0.8, 0.9]), length - used))
-        chosen.insert(int(rng.integers(0, len(chosen) + 1)),
-                      ("drawers" if rng.random() < 0.3 and w <= 0.6 else "cabinet", w))
+        chosen.insert(
+            int(rng.integers(0, len(chosen) + 1)),
+            ("drawers" if rng.random() < 0.3 and w <= 0.6 else "cabinet", w),
+        )
         used += w
     if fridge:
         if rng.random() < 0.5:
@@ -72,25 +86,30 @@ def _modules(rng: np.random.Generator, length: float, required: Sequence[str],
     modules = []
     for kind, w in chosen:
         wall = {"range": "hood", "fridge": "none"}.get(
-            kind, "cabinet" if rng.random() < (0.5 if kind == "sink" else 0.85) else "none")
-        n_open = {"cabinet": 1, "drawers": 3, "sink": 1, "range": 1, "dishwasher": 1,
-                  "fridge": 2}[kind]
+            kind, "cabinet" if rng.random() < (0.5 if kind == "sink" else 0.85) else "none"
+        )
+        n_open = {"cabinet": 1, "drawers": 3, "sink": 1, "range": 1, "dishwasher": 1, "fridge": 2}[
+            kind
+        ]
         doors = 2 if w > 0.6 else 1
         n_open = n_open * (doors if kind in ("cabinet", "sink") else 1)
         if wall == "cabinet":
             n_open += doors
         p_open = 0.12 if kind == "fridge" else 0.22
-        openings = tuple(float(rng.uniform(0.3, 1.0)) if rng.random() < p_open else 0.0
-                         for _ in range(n_open))
-        knobs = tuple(float(rng.uniform(0.8, 3.0)) if rng.random() < 0.2 else 0.0
-                      for _ in range(4)) if kind == "range" else ()
+        openings = tuple(
+            float(rng.uniform(0.3, 1.0)) if rng.random() < p_open else 0.0 for _ in range(n_open)
+        )
+        knobs = (
+            tuple(float(rng.uniform(0.8, 3.0)) if rng.random() < 0.2 else 0.0 for _ in range(4))
+            if kind == "range"
+            else ()
+        )
         modules.append(ModuleSpec(kind, round(x, 4), round(w, 4), doors, wall, openings, knobs))
         x += w
     return tuple(modules)
 
 
-def _runs(rng: np.random.Generator, layout: str, width: float,
-          depth: float) -> tuple[RunSpec, ...]:
+def _runs(rng: np.random.Generator, layout: str, width: float, depth: float) -> tuple[RunSpec, ...]:
     d = RUN_DEPTH
     fridge = rng.random() < 0.75
     if layout in ("straight", "island"):
@@ -101,23 +120,30 @@ def _runs(rng: np.random.Generator, layout: str, width: float,
             y = depth - d - float(rng.uniform(1.0, 1.2))
             x0 = width / 2 + length / 2 + float(rng.uniform(-0.3, 0.3))
             kind = "range" if rng.random() < 0.3 else "cabinet"
-            runs.append(RunSpec((x0, y), math.pi, _modules(rng, length, [kind], False),
-                                island=True, depth=0.75))
+            runs.append(
+                RunSpec(
+                    (x0, y), math.pi, _modules(rng, length, [kind], False), island=True, depth=0.75
+                )
+            )
         return tuple(runs)
     if layout == "L":
-        return (RunSpec((width, depth), math.pi, _modules(rng, width, ["sink", "range"], False)),
-                RunSpec((0.0, depth - d), -math.pi / 2,
-                        _modules(rng, depth - d - 1.6, [], fridge)))
+        return (
+            RunSpec((width, depth), math.pi, _modules(rng, width, ["sink", "range"], False)),
+            RunSpec((0.0, depth - d), -math.pi / 2, _modules(rng, depth - d - 1.6, [], fridge)),
+        )
     if layout == "U":
         side = depth - d - 1.9
-        return (RunSpec((width, depth), math.pi, _modules(rng, width, ["sink"], False)),
-                RunSpec((0.0, depth - d), -math.pi / 2, _modules(rng, side, ["range"], False)),
-                RunSpec((width, depth - d - side), math.pi / 2, _modules(rng, side, [], fridge)))
+        return (
+            RunSpec((width, depth), math.pi, _modules(rng, width, ["sink"], False)),
+            RunSpec((0.0, depth - d), -math.pi / 2, _modules(rng, side, ["range"], False)),
+            RunSpec((width, depth - d - side), math.pi / 2, _modules(rng, side, [], fridge)),
+        )
     if layout == "galley":
         length = depth - 0.3
-        return (RunSpec((0.0, depth), -math.pi / 2, _modules(rng, length, ["sink"], fridge)),
-                RunSpec((width, depth - length), math.pi / 2,
-                        _modules(rng, length, ["range"], False)))
+        return (
+            RunSpec((0.0, depth), -math.pi / 2, _modules(rng, length, ["sink"], fridge)),
+            RunSpec((width, depth - length), math.pi / 2, _modules(rng, length, ["range"], False)),
+        )
     raise ValueError(f"unknown layout {layout!r}; expected one of {LAYOUTS}")
 
 
@@ -136,13 +162,18 @@ def _devices(rng: np.random.Generator, runs: Sequence[RunSpec]) -> tuple[DeviceS
             m = free[0] if rng.random() < 0.5 else free[-1]
             x = m.x + (0.1 if m is free[0] else m.width - 0.1)
             state = 0.3 if rng.random() < 0.5 else 0.0
-            devices.append(DeviceSpec("switch", (*run_to_world(run, x, 0.0), 1.25), run.yaw,
-                                      state))
+            devices.append(DeviceSpec("switch", (*run_to_world(run, x, 0.0), 1.25), run.yaw, state))
     return tuple(devices)
 
 
-def _furniture(rng: np.random.Generator, layout: str, runs: Sequence[RunSpec], width: float,
-               depth: float, robot: tuple[float, float]) -> tuple[FurnitureSpec, ...]:
+def _furniture(
+    rng: np.random.Generator,
+    layout: str,
+    runs: Sequence[RunSpec],
+    width: float,
+    depth: float,
+    robot: tuple[float, float],
+) -> tuple[FurnitureSpec, ...]:
     out: list[FurnitureSpec] = []
     if layout == "island":
         island = runs[1]
@@ -159,8 +190,11 @@ def _furniture(rng: np.random.Generator, layout: str, runs: Sequence[RunSpec], w
     tw, td = float(rng.uniform(0.8, 1.2)), float(rng.uniform(0.7, 0.9))
     tx = robot[0] + side * float(rng.uniform(1.0, 1.3))
     tx = float(np.clip(tx, tw / 2 + 0.55, width - tw / 2 - 0.55))
-    ty = depth - RUN_DEPTH - float(rng.uniform(1.0, 1.4)) if layout != "galley" else \
-        depth - 0.3 - td / 2 - 0.5
+    ty = (
+        depth - RUN_DEPTH - float(rng.uniform(1.0, 1.4))
+        if layout != "galley"
+        else depth - 0.3 - td / 2 - 0.5
+    )
     if layout == "galley":
         tx = width / 2
     if abs(tx - robot[0]) < 0.9 and abs(ty - robot[1]) < 0.9:
@@ -170,15 +204,18 @@ def _furniture(rng: np.random.Generator, layout: str, runs: Sequence[RunSpec], w
         if rng.random() < 0.8:
             cx = tx + sx * (tw / 2 + 0.05)
             if abs(cx - robot[0]) > 0.7:
-                out.append(FurnitureSpec("chair", (cx, ty), sx * math.pi / 2,
-                                         (0.42, 0.42, 0.46)))
+                out.append(FurnitureSpec("chair", (cx, ty), sx * math.pi / 2, (0.42, 0.42, 0.46)))
     return tuple(out)
 
 
-def _world_surfaces(runs: Sequence[RunSpec],
-                    furniture: Sequence[FurnitureSpec]) -> list[tuple[RunSpec | None, Surface]]:
+def _world_surfaces(
+    runs: Sequence[RunSpec], furniture: Sequence[FurnitureSpec]
+) -> list[tuple[RunSpec | None, Surface]]:
     out: list[tuple[RunSpec | None, Surface]] = [
-        (run, s) for run in runs for m in run.modules for s in module_surfaces(m, run)
+        (run, s)
+        for run in runs
+        for m in run.modules
+        for s in module_surfaces(m, run)
         if not (run.island and s.kind == "shelf")
     ]
     for f in furniture:
@@ -188,12 +225,14 @@ def _world_surfaces(runs: Sequence[RunSpec],
     return out
 
 
-def _objects(rng: np.random.Generator, surfaces: Sequence[tuple[RunSpec | None, Surface]],
-             count: int) -> tuple[ObjectSpec, ...]:
+def _objects(
+    rng: np.random.Generator, surfaces: Sequence[tuple[RunSpec | None, Surface]], count: int
+) -> tuple[ObjectSpec, ...]:
     placed: dict[int, list[tuple[float, float, float]]] = {}
-    objects = []
-    areas = np.array([4 * s.half[0] * s.half[1] * (0.6 if s.kind == "shelf" else 1.0)
-                      for _, s in surfaces])
+    objects: list[ObjectSpec] = []
+    areas = np.array(
+        [4 * s.half[0] * s.half[1] * (0.6 if s.kind == "shelf" else 1.0) for _, s in surfaces]
+    )
     if not len(surfaces):
         return ()
     for _ in range(count * 6):
@@ -201,8 +240,11 @@ def _objects(rng: np.random.Generator, surfaces: Sequence[tuple[RunSpec | None, 
             break
         i = int(rng.choice(len(surfaces), p=areas / areas.sum()))
         run, surface = surfaces[i]
-        kinds = [k for k, v in CATALOGUE.items() if surface.kind in v.surfaces or
-                 (surface.kind == "cooktop" and "cooktop" in v.surfaces)]
+        kinds = [
+            k
+            for k, v in CATALOGUE.items()
+            if surface.kind in v.surfaces or (surface.kind == "cooktop" and "cooktop" in v.surfaces)
+        ]
         if surface.kind == "shelf":
             kinds = [k for k in kinds if CATALOGUE[k].height * CATALOGUE[k].scale[1] < 0.26]
         kind = kinds[int(rng.integers(len(kinds)))]
@@ -219,9 +261,15 @@ def _objects(rng: np.random.Generator, surfaces: Sequence[tuple[RunSpec | None, 
         placed.setdefault(i, []).append((lx, ly, r))
         x, y = run_to_world(run, lx, ly) if run is not None else (lx, ly)
         colour = OBJECT_COLOURS[int(rng.integers(len(OBJECT_COLOURS)))]
-        objects.append(ObjectSpec(kind, (round(x, 4), round(y, 4), surface.z),
-                                  float(rng.uniform(-math.pi, math.pi)), round(scale, 4),
-                                  colour))
+        objects.append(
+            ObjectSpec(
+                kind,
+                (round(x, 4), round(y, 4), surface.z),
+                float(rng.uniform(-math.pi, math.pi)),
+                round(scale, 4),
+                colour,
+            )
+        )
     return tuple(objects)
 
 
@@ -237,26 +285,40 @@ def _style(rng: np.random.Generator, palettes: Sequence[Palette]) -> Style:
 
 def _lights(rng: np.random.Generator, width: float, depth: float) -> tuple[LightSpec, ...]:
     n = int(rng.integers(1, 4))
-    tint = rng.uniform(0.85, 1.0, size=3)
+    tint = [float(t) for t in rng.uniform(0.85, 1.0, size=3)]
     lights = []
     for i in range(n):
-        pos = (float(rng.uniform(0.25, 0.75) * width), float(rng.uniform(0.3, 0.8) * depth),
-               ROOM_HEIGHT - 0.05)
+        pos = (
+            float(rng.uniform(0.25, 0.75) * width),
+            float(rng.uniform(0.3, 0.8) * depth),
+            ROOM_HEIGHT - 0.05,
+        )
         level = float(rng.uniform(0.35, 0.7)) / math.sqrt(n)
-        lights.append(LightSpec(pos, (0.0, 0.15, -1.0), tuple(float(level * t) for t in tint),
-                                castshadow=i == 0))
+        lights.append(
+            LightSpec(
+                pos,
+                (0.0, 0.15, -1.0),
+                (level * tint[0], level * tint[1], level * tint[2]),
+                castshadow=i == 0,
+            )
+        )
     return tuple(lights)
 
 
-def _robot(rng: np.random.Generator, layout: str, runs: Sequence[RunSpec], width: float,
-           depth: float) -> RobotPlacement:
+def _robot(
+    rng: np.random.Generator, layout: str, runs: Sequence[RunSpec], width: float, depth: float
+) -> RobotPlacement:
     pitch = float(rng.uniform(17.0, 24.0))
     camera = HeadCamera(pitch_deg=pitch)
     pan = float(rng.uniform(-0.25, 0.25))
     if layout == "galley":
         y = float(rng.uniform(0.7, 1.1))
-        return RobotPlacement((width / 2, y), math.pi / 2 + float(rng.uniform(-0.1, 0.1)),
-                              float(rng.choice([-1, 1]) * rng.uniform(0.35, 0.6)), camera)
+        return RobotPlacement(
+            (width / 2, y),
+            math.pi / 2 + float(rng.uniform(-0.1, 0.1)),
+            float(rng.choice([-1, 1]) * rng.uniform(0.35, 0.6)),
+            camera,
+        )
     front = depth - RUN_DEPTH
     if layout == "island":
         front = runs[1].origin[1] - runs[1].depth
@@ -264,13 +326,21 @@ def _robot(rng: np.random.Generator, layout: str, runs: Sequence[RunSpec], width
     lo, hi = 0.35 * width, 0.65 * width
     if layout in ("L", "U"):
         lo, hi = 0.45 * width, 0.6 * width
-    return RobotPlacement((float(rng.uniform(lo, hi)), front - dist),
-                          math.pi / 2 + float(rng.uniform(-0.12, 0.12)), pan, camera)
+    return RobotPlacement(
+        (float(rng.uniform(lo, hi)), front - dist),
+        math.pi / 2 + float(rng.uniform(-0.12, 0.12)),
+        pan,
+        camera,
+    )
 
 
-def sample_kitchen(seed: int, *, layout: str | None = None,
-                   palettes: Sequence[Palette] = PALETTES,
-                   num_objects: tuple[int, int] = (9, 17)) -> SceneSpec:
+def sample_kitchen(
+    seed: int,
+    *,
+    layout: str | None = None,
+    palettes: Sequence[Palette] = PALETTES,
+    num_objects: tuple[int, int] = (9, 17),
+) -> SceneSpec:
     """Sample a kitchen.
 
     Args:
@@ -296,9 +366,15 @@ def sample_kitchen(seed: int, *, layout: str | None = None,
     surfaces = _world_surfaces(runs, furniture)
     objects = _objects(rng, surfaces, int(rng.integers(*num_objects)))
     return SceneSpec(
-        seed=seed, room="kitchen", layout=layout, size=(width, depth, ROOM_HEIGHT),
-        style=_style(rng, palettes), lights=_lights(rng, width, depth), runs=runs,
-        furniture=furniture, devices=_devices(rng, runs), objects=objects, robot=robot,
+        seed=seed,
+        room="kitchen",
+        layout=layout,
+        size=(width, depth, ROOM_HEIGHT),
+        style=_style(rng, palettes),
+        lights=_lights(rng, width, depth),
+        runs=runs,
+        furniture=furniture,
+        devices=_devices(rng, runs),
+        objects=objects,
+        robot=robot,
     )
-
-

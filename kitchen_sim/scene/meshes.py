@@ -39,8 +39,9 @@ def _revolve(profile: tuple[tuple[float, float], ...], sections: int) -> Mesh:
     return _arrays(mesh)
 
 
-def shell_profile(outer: tuple[tuple[float, float], ...], wall: float) -> tuple[
-        tuple[float, float], ...]:
+def shell_profile(
+    outer: tuple[tuple[float, float], ...], wall: float
+) -> tuple[tuple[float, float], ...]:
     """A vessel outline: `outer` (radius, z) from the bottom centre up to the rim, plus an
     inner surface `wall` inside it, so bowls and cups are open at the top."""
     inner = [(max(r - wall, 0.0), z + wall) for r, z in reversed(outer[1:])]
@@ -50,8 +51,9 @@ def shell_profile(outer: tuple[tuple[float, float], ...], wall: float) -> tuple[
 
 
 @functools.lru_cache(maxsize=32)
-def torus_section(major: float, minor: float, angle: float = math.pi, arc_steps: int = 16,
-                  tube_steps: int = 10) -> Mesh:
+def torus_section(
+    major: float, minor: float, angle: float = math.pi, arc_steps: int = 16, tube_steps: int = 10
+) -> Mesh:
     """Part of a torus in the x-z plane, centred on the origin, from -angle/2 to +angle/2
     about the +x direction, with capped ends: handles of mugs, kettles and doors."""
     arc = np.linspace(-angle / 2, angle / 2, arc_steps + 1)
@@ -65,9 +67,10 @@ def torus_section(major: float, minor: float, angle: float = math.pi, arc_steps:
         for j in range(tube_steps):
             p = i * tube_steps + j
             q = i * tube_steps + (j + 1) % tube_steps
-            faces += [[p, p + tube_steps, q], [q, p + tube_steps, q + tube_steps]]
+            # counter-clockwise seen from outside the tube, as the caps are
+            faces += [[p, q, p + tube_steps], [q, q + tube_steps, p + tube_steps]]
     # caps: fans around the tube's centre at both ends
-    ends = []
+    ends: list[list[float]] = []
     for i, sign in ((0, -1), (arc_steps, 1)):
         centre = len(verts) + len(ends)
         ends.append([major * math.cos(arc[i]), 0.0, major * math.sin(arc[i])])
@@ -75,8 +78,6 @@ def torus_section(major: float, minor: float, angle: float = math.pi, arc_steps:
             p, q = i * tube_steps + j, i * tube_steps + (j + 1) % tube_steps
             faces.append([centre, q, p] if sign < 0 else [centre, p, q])
     mesh = trimesh.Trimesh(np.vstack([verts, ends]), np.array(faces), process=True)
-    if mesh.volume < 0:  # wound inside out: face the normals outwards
-        mesh.invert()
     return _arrays(mesh)
 
 
@@ -85,9 +86,24 @@ BOWL = shell_profile(((0.0, 0.0), (0.06, 0.0), (0.11, 0.03), (0.15, 0.09), (0.16
 POT = shell_profile(((0.0, 0.0), (0.12, 0.0), (0.125, 0.005), (0.125, 0.16)), 0.005)
 CUP = shell_profile(((0.0, 0.0), (0.03, 0.0), (0.04, 0.10)), 0.004)
 MUG = shell_profile(((0.0, 0.0), (0.04, 0.0), (0.04, 0.095)), 0.004)
-BOTTLE = ((0.0, 0.0), (0.035, 0.0), (0.037, 0.005), (0.037, 0.17), (0.02, 0.22),
-          (0.013, 0.24), (0.013, 0.27), (0.0, 0.27))
-KETTLE = ((0.0, 0.0), (0.08, 0.0), (0.095, 0.04), (0.09, 0.12), (0.06, 0.17), (0.03, 0.19),
-          (0.0, 0.19))
+BOTTLE = (
+    (0.0, 0.0),
+    (0.035, 0.0),
+    (0.037, 0.005),
+    (0.037, 0.17),
+    (0.02, 0.22),
+    (0.013, 0.24),
+    (0.013, 0.27),
+    (0.0, 0.27),
+)
+KETTLE = (
+    (0.0, 0.0),
+    (0.08, 0.0),
+    (0.095, 0.04),
+    (0.09, 0.12),
+    (0.06, 0.17),
+    (0.03, 0.19),
+    (0.0, 0.19),
+)
 BLENDER_JAR = ((0.0, 0.0), (0.05, 0.0), (0.075, 0.22), (0.075, 0.24), (0.0, 0.24))
 VASE = ((0.0, 0.0), (0.05, 0.0), (0.07, 0.08), (0.04, 0.2), (0.05, 0.25), (0.0, 0.25))

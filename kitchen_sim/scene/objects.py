@@ -45,49 +45,88 @@ ANYWHERE = ("counter", "table", "shelf")
 
 def _vessel(profile: tuple[tuple[float, float], ...], key: str) -> Builder:
     def build(b: SceneBuilder, body: Body, s: float, mat: str) -> None:
-        b.mesh_geom(body, (key,), meshes.revolve(profile), (s, s, s), material=mat,
-                    collision=OBJECT)
+        b.mesh_geom(
+            body, (key,), meshes.revolve(profile), (s, s, s), material=mat, collision=OBJECT
+        )
 
     return build
 
 
 def _mug(b: SceneBuilder, body: Body, s: float, mat: str) -> None:
-    b.mesh_geom(body, ("mug",), meshes.revolve(meshes.MUG), (s, s, s), material=mat,
-                collision=OBJECT)
-    b.mesh_geom(body, ("mug_handle",), meshes.torus_section(0.03, 0.007, math.pi * 1.1),
-                (s, s, s), (0.04 * s, 0, 0.05 * s), material=mat, collision=OBJECT)
+    b.mesh_geom(
+        body, ("mug",), meshes.revolve(meshes.MUG), (s, s, s), material=mat, collision=OBJECT
+    )
+    b.mesh_geom(
+        body,
+        ("mug_handle",),
+        meshes.torus_section(0.03, 0.007, math.pi * 1.1),
+        (s, s, s),
+        (0.04 * s, 0, 0.05 * s),
+        material=mat,
+        collision=OBJECT,
+    )
 
 
 def _kettle(b: SceneBuilder, body: Body, s: float, mat: str) -> None:
-    b.mesh_geom(body, ("kettle",), meshes.revolve(meshes.KETTLE), (s, s, s), material=mat,
-                collision=OBJECT)
-    b.mesh_geom(body, ("kettle_handle",), meshes.torus_section(0.06, 0.01, math.pi),
-                (s, s, s), (0, 0, 0.17 * s), material=mat, collision=OBJECT,
-                quat=[math.sqrt(0.5), 0.0, math.sqrt(0.5), 0.0])
-    b.capsule(body, 0.012 * s, 0.045 * s, (0.11 * s, 0, 0.1 * s), material=mat,
-              quat=[0.924, 0.0, 0.383, 0.0], collision=OBJECT)
+    b.mesh_geom(
+        body, ("kettle",), meshes.revolve(meshes.KETTLE), (s, s, s), material=mat, collision=OBJECT
+    )
+    b.mesh_geom(
+        body,
+        ("kettle_handle",),
+        meshes.torus_section(0.06, 0.01, math.pi),
+        (s, s, s),
+        (0, 0, 0.17 * s),
+        material=mat,
+        collision=OBJECT,
+        quat=[math.sqrt(0.5), 0.0, math.sqrt(0.5), 0.0],
+    )
+    b.capsule(
+        body,
+        0.012 * s,
+        0.045 * s,
+        (0.11 * s, 0, 0.1 * s),
+        material=mat,
+        quat=[0.924, 0.0, 0.383, 0.0],
+        collision=OBJECT,
+    )
 
 
 def _pot(b: SceneBuilder, body: Body, s: float, mat: str) -> None:
-    b.mesh_geom(body, ("pot",), meshes.revolve(meshes.POT), (s, s, s), material=mat,
-                collision=OBJECT)
+    b.mesh_geom(
+        body, ("pot",), meshes.revolve(meshes.POT), (s, s, s), material=mat, collision=OBJECT
+    )
     for side in (-1, 1):
-        b.mesh_geom(body, ("pot_handle",), meshes.torus_section(0.025, 0.006, math.pi),
-                    (s, s, s), (side * 0.125 * s, 0, 0.13 * s), material=mat, collision=OBJECT,
-                    quat=[1.0, 0.0, 0.0, 0.0] if side > 0 else [0.0, 0.0, 0.0, 1.0])
+        b.mesh_geom(
+            body,
+            ("pot_handle",),
+            meshes.torus_section(0.025, 0.006, math.pi),
+            (s, s, s),
+            (side * 0.125 * s, 0, 0.13 * s),
+            material=mat,
+            collision=OBJECT,
+            quat=[1.0, 0.0, 0.0, 0.0] if side > 0 else [0.0, 0.0, 0.0, 1.0],
+        )
 
 
 def _pan(b: SceneBuilder, body: Body, s: float, mat: str) -> None:
     b.cylinder(body, 0.13 * s, 0.02 * s, (0, 0, 0.02 * s), material=mat, collision=OBJECT)
-    b.capsule(body, 0.011 * s, 0.1 * s, (0.24 * s, 0, 0.035 * s), axis="x", material=mat,
-              collision=OBJECT)
+    b.capsule(
+        body, 0.011 * s, 0.1 * s, (0.24 * s, 0, 0.035 * s), axis="x", material=mat, collision=OBJECT
+    )
 
 
 def _blender(b: SceneBuilder, body: Body, s: float, mat: str) -> None:
-    b.box(body, (0.08 * s, 0.08 * s, 0.05 * s), (0, 0, 0.05 * s), material=mat,
-          collision=OBJECT)
-    b.mesh_geom(body, ("blender_jar",), meshes.revolve(meshes.BLENDER_JAR), (s, s, s),
-                (0, 0, 0.1 * s), rgba=(0.75, 0.85, 0.9, 0.6), collision=OBJECT)
+    b.box(body, (0.08 * s, 0.08 * s, 0.05 * s), (0, 0, 0.05 * s), material=mat, collision=OBJECT)
+    b.mesh_geom(
+        body,
+        ("blender_jar",),
+        meshes.revolve(meshes.BLENDER_JAR),
+        (s, s, s),
+        (0, 0, 0.1 * s),
+        rgba=(0.75, 0.85, 0.9, 0.6),
+        collision=OBJECT,
+    )
 
 
 def _box(b: SceneBuilder, body: Body, s: float, mat: str) -> None:
@@ -99,34 +138,56 @@ def _can(b: SceneBuilder, body: Body, s: float, mat: str) -> None:
 
 
 def _towel(b: SceneBuilder, body: Body, s: float, mat: str) -> None:
-    b.cylinder(body, 0.06 * s, 0.004, (0, 0, 0.004), rgba=(0.55, 0.4, 0.3, 1.0),
-               collision=OBJECT)
-    b.cylinder(body, 0.055 * s, 0.13 * s, (0, 0, 0.008 + 0.13 * s),
-               rgba=(0.97, 0.97, 0.95, 1.0), collision=OBJECT)
+    b.cylinder(body, 0.06 * s, 0.004, (0, 0, 0.004), rgba=(0.55, 0.4, 0.3, 1.0), collision=OBJECT)
+    b.cylinder(
+        body,
+        0.055 * s,
+        0.13 * s,
+        (0, 0, 0.008 + 0.13 * s),
+        rgba=(0.97, 0.97, 0.95, 1.0),
+        collision=OBJECT,
+    )
 
 
 def _napkins(b: SceneBuilder, body: Body, s: float, mat: str) -> None:
-    b.box(body, (0.08 * s, 0.08 * s, 0.015 * s), (0, 0, 0.015 * s), material=mat,
-          collision=OBJECT)
+    b.box(body, (0.08 * s, 0.08 * s, 0.015 * s), (0, 0, 0.015 * s), material=mat, collision=OBJECT)
 
 
 def _sponge(b: SceneBuilder, body: Body, s: float, mat: str) -> None:
-    b.box(body, (0.05 * s, 0.035 * s, 0.015 * s), (0, 0, 0.015 * s), material=mat,
-          collision=OBJECT)
+    b.box(body, (0.05 * s, 0.035 * s, 0.015 * s), (0, 0, 0.015 * s), material=mat, collision=OBJECT)
 
 
 def _tool(blade: tuple[float, float, float], kind: str) -> Builder:
     """Elongated tools lying flat: a handle along -x and a working end along +x."""
 
     def build(b: SceneBuilder, body: Body, s: float, mat: str) -> None:
-        b.box(body, (0.055 * s, 0.011, 0.009), (-0.06 * s, 0, 0.009),
-              rgba=(0.12, 0.1, 0.09, 1.0), collision=OBJECT)
+        b.box(
+            body,
+            (0.055 * s, 0.011, 0.009),
+            (-0.06 * s, 0, 0.009),
+            rgba=(0.12, 0.1, 0.09, 1.0),
+            collision=OBJECT,
+        )
         lx, ly, lz = blade
         if kind == "ladle":
-            b.capsule(body, 0.004, 0.06 * s, (0.06 * s, 0, 0.006), axis="x", material=mat,
-                      collision=OBJECT)
-            b.mesh_geom(body, ("ladle_bowl",), meshes.revolve(meshes.CUP), (0.8, 0.8, 0.3),
-                        (0.15 * s, 0, 0.0), material=mat, collision=OBJECT)
+            b.capsule(
+                body,
+                0.004,
+                0.06 * s,
+                (0.06 * s, 0, 0.006),
+                axis="x",
+                material=mat,
+                collision=OBJECT,
+            )
+            b.mesh_geom(
+                body,
+                ("ladle_bowl",),
+                meshes.revolve(meshes.CUP),
+                (0.8, 0.8, 0.3),
+                (0.15 * s, 0, 0.0),
+                material=mat,
+                collision=OBJECT,
+            )
             return
         b.box(body, (lx * s, ly, lz), (lx * s, 0, lz), material=mat, collision=OBJECT)
 
@@ -134,35 +195,49 @@ def _tool(blade: tuple[float, float, float], kind: str) -> Builder:
 
 
 CATALOGUE: dict[str, ObjectKind] = {
-    "bowl": ObjectKind("two_hands_raise_move", 0.16, 0.10, ANYWHERE, (0.8, 1.25),
-                       _vessel(meshes.BOWL, "bowl")),
-    "pot": ObjectKind("two_hands_raise_move", 0.16, 0.16, ("counter", "cooktop"), (0.8, 1.1),
-                      _pot),
-    "blender": ObjectKind("two_hands_raise_move", 0.11, 0.34, COUNTER_ONLY, (0.9, 1.1),
-                          _blender),
+    "bowl": ObjectKind(
+        "two_hands_raise_move", 0.16, 0.10, ANYWHERE, (0.8, 1.25), _vessel(meshes.BOWL, "bowl")
+    ),
+    "pot": ObjectKind("two_hands_raise_move", 0.16, 0.16, ("counter", "cooktop"), (0.8, 1.1), _pot),
+    "blender": ObjectKind("two_hands_raise_move", 0.11, 0.34, COUNTER_ONLY, (0.9, 1.1), _blender),
     "box": ObjectKind("two_hands_raise_move", 0.17, 0.2, COUNTER_ONLY, (0.8, 1.3), _box),
-    "cup": ObjectKind("cylindrical_grasp_move", 0.04, 0.10, ANYWHERE, (0.85, 1.2),
-                      _vessel(meshes.CUP, "cup")),
-    "glass": ObjectKind("cylindrical_grasp_move", 0.04, 0.12, ANYWHERE, (0.85, 1.15),
-                        _vessel(meshes.CUP, "glass")),
-    "bottle": ObjectKind("cylindrical_grasp_move", 0.037, 0.27, COUNTER_ONLY, (0.8, 1.15),
-                         _vessel(meshes.BOTTLE, "bottle")),
+    "cup": ObjectKind(
+        "cylindrical_grasp_move", 0.04, 0.10, ANYWHERE, (0.85, 1.2), _vessel(meshes.CUP, "cup")
+    ),
+    "glass": ObjectKind(
+        "cylindrical_grasp_move", 0.04, 0.12, ANYWHERE, (0.85, 1.15), _vessel(meshes.CUP, "glass")
+    ),
+    "bottle": ObjectKind(
+        "cylindrical_grasp_move",
+        0.037,
+        0.27,
+        COUNTER_ONLY,
+        (0.8, 1.15),
+        _vessel(meshes.BOTTLE, "bottle"),
+    ),
     "can": ObjectKind("cylindrical_grasp_move", 0.033, 0.122, ANYWHERE, (0.9, 1.1), _can),
     "mug": ObjectKind("hook_grasp_move", 0.08, 0.095, ANYWHERE, (0.9, 1.2), _mug),
-    "kettle": ObjectKind("hook_grasp_move", 0.14, 0.25, ("counter", "cooktop"), (0.9, 1.15),
-                         _kettle),
-    "pan": ObjectKind("hook_grasp_move", 0.36, 0.05, ("counter", "cooktop"), (0.85, 1.1),
-                      _pan),
-    "paper_towel": ObjectKind("pinch_grasp_move", 0.06, 0.27, COUNTER_ONLY, (0.9, 1.1),
-                              _towel),
+    "kettle": ObjectKind(
+        "hook_grasp_move", 0.14, 0.25, ("counter", "cooktop"), (0.9, 1.15), _kettle
+    ),
+    "pan": ObjectKind("hook_grasp_move", 0.36, 0.05, ("counter", "cooktop"), (0.85, 1.1), _pan),
+    "paper_towel": ObjectKind("pinch_grasp_move", 0.06, 0.27, COUNTER_ONLY, (0.9, 1.1), _towel),
     "napkins": ObjectKind("pinch_grasp_move", 0.115, 0.03, COUNTER_ONLY, (0.8, 1.2), _napkins),
     "sponge": ObjectKind("pinch_grasp_move", 0.06, 0.03, COUNTER_ONLY, (0.9, 1.2), _sponge),
-    "knife": ObjectKind("elongated_tool", 0.26, 0.02, COUNTER_ONLY, (0.85, 1.2),
-                        _tool((0.1, 0.012, 0.002), "knife")),
-    "spatula": ObjectKind("elongated_tool", 0.26, 0.02, COUNTER_ONLY, (0.85, 1.15),
-                          _tool((0.09, 0.03, 0.002), "spatula")),
-    "ladle": ObjectKind("elongated_tool", 0.3, 0.03, COUNTER_ONLY, (0.85, 1.1),
-                        _tool((0.0, 0.0, 0.0), "ladle")),
+    "knife": ObjectKind(
+        "elongated_tool", 0.26, 0.02, COUNTER_ONLY, (0.85, 1.2), _tool((0.1, 0.012, 0.002), "knife")
+    ),
+    "spatula": ObjectKind(
+        "elongated_tool",
+        0.26,
+        0.02,
+        COUNTER_ONLY,
+        (0.85, 1.15),
+        _tool((0.09, 0.03, 0.002), "spatula"),
+    ),
+    "ladle": ObjectKind(
+        "elongated_tool", 0.3, 0.03, COUNTER_ONLY, (0.85, 1.1), _tool((0.0, 0.0, 0.0), "ladle")
+    ),
 }
 
 

@@ -174,20 +174,38 @@ class SceneSpec:
         style = d["style"]
         robot = d["robot"]
         return cls(
-            seed=d["seed"], room=d["room"], layout=d["layout"], size=tup(d["size"]),
-            style=Style(**{**{k: tup(v) for k, v in style.items()},
-                           "palette": Palette(**{k: tup(v) for k, v in style["palette"].items()})}),
+            seed=d["seed"],
+            room=d["room"],
+            layout=d["layout"],
+            size=tup(d["size"]),
+            style=Style(
+                **{
+                    **{k: tup(v) for k, v in style.items()},
+                    "palette": Palette(**{k: tup(v) for k, v in style["palette"].items()}),
+                }
+            ),
             lights=tuple(LightSpec(**{k: tup(v) for k, v in x.items()}) for x in d["lights"]),
             runs=tuple(
-                RunSpec(origin=tup(r["origin"]), yaw=r["yaw"], island=r["island"],
-                        depth=r["depth"],
-                        modules=tuple(ModuleSpec(**{k: tup(v) for k, v in m.items()})
-                                      for m in r["modules"]))
-                for r in d["runs"]),
-            furniture=tuple(FurnitureSpec(**{k: tup(v) for k, v in x.items()})
-                            for x in d["furniture"]),
+                RunSpec(
+                    origin=tup(r["origin"]),
+                    yaw=r["yaw"],
+                    island=r["island"],
+                    depth=r["depth"],
+                    modules=tuple(
+                        ModuleSpec(**{k: tup(v) for k, v in m.items()}) for m in r["modules"]
+                    ),
+                )
+                for r in d["runs"]
+            ),
+            furniture=tuple(
+                FurnitureSpec(**{k: tup(v) for k, v in x.items()}) for x in d["furniture"]
+            ),
             devices=tuple(DeviceSpec(**{k: tup(v) for k, v in x.items()}) for x in d["devices"]),
             objects=tuple(ObjectSpec(**{k: tup(v) for k, v in x.items()}) for x in d["objects"]),
-            robot=RobotPlacement(pos=tup(robot["pos"]), yaw=robot["yaw"],
-                                 head_pan=robot["head_pan"], camera=HeadCamera(**robot["camera"])),
+            robot=RobotPlacement(
+                pos=tup(robot["pos"]),
+                yaw=robot["yaw"],
+                head_pan=robot["head_pan"],
+                camera=HeadCamera(**robot["camera"]),
+            ),
         )

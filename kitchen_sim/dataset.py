@@ -1,0 +1,105 @@
+"""The dataset format on disk (ARCHITECTURE.md): COCO `annotations.json`, `images/` and
+`manifest.jsonl`, and the box conversions that the contract rests on.
+
+Boxes in memory are `xyxy` floats with the origin at the top-left corner of the top-left
+pixel; COCO files hold `[x, y, w, h]` with the same origin. Each annotation's `area` is its
+visible pixel count (the segment area, as in COCO), and carries the extra fields
+`visibility`, `full_bbox` (COCO `xywh`), `truncated`, `instance_id`, `fixture` and `part`.
+Every write is atomic: a file appears complete or not at all.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+from typing import Any
+
+from kitchen_sim.labels import AreaLabel
+from kitchen_sim.ontology import coco_categories
+
+FORMAT_VERSION = 1
+
+
+def _file_mode() -> int:
+    umask = os.umask(0)
+    os.umask(umask)
+    return 0o666 & ~umask
+
+
+def xyxy_to_xywh(box: Sequence[float]) -> list[float]:
+    x0, y0, x1, y1 = (float(v) for v in box)
+    return [x0, y0, x1 - x0, y1 - y0]
+
+
+def xywh_to_xyxy(box: Sequence[float]) -> list[float]:
+    x, y, w, h = (float(v) for v in box)
+    return [x, y, x + w, y + h]
+
+
+def coco_image(
+    image_id: int, file_name: str, width: int, height: int, **extra: Any
+) -> dict[str, Any]:
+    return {"id": image_id, "file_name": file_name, "width": width, "height": height, **extra}
+
+
+def coco_annotation(ann_id: int, image_id: int, label: AreaLabel) -> dict[str, Any]:
+    return {
+        "id": ann_id,
+        "image_id": image_id,
+        "category_id": label.category_id,
+        "bbox": xyxy_to_xywh(label.bbox),
+        "area": float(label.pixels),
+        "iscrowd": 0,
+        "visibility": label.visibility,
+        "full_bbox": xyxy_to_xywh(label.full_bbox),
+        "truncated": label.truncated,
+        "instance_id": label.instance_id,
+        "fixture": label.fixture,
+        "part": label.part,
+    }
+
+
+def coco_document(
+    images: Sequence[dict[str, Any]], annotations: Sequence[dict[str, Any]], info: dict[str, Any]
+) -> dict[str, Any]:
+    """A whole COCO file; `info` records how the labels were made (thresholds, renderer)."""
+    return {
+        "info": {"format_version": FORMAT_VERSION, **info},
+        "images": list(images),
+        "annotations": list(annotations),
+        "categories": coco_categories(),
+    }
+
+
+def _atomic(path: Path, write: Any) -> None:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            write(f)
+            f.flush()
+            os.fsync(f.fileno())
+        os.chmod(tmp, _file_mode())  # mkstemp makes 0600 files; give the usual mode
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def write_json(path: Path, obj: Any) -> None:
+    """Write JSON atomically."""
+    _atomic(path, lambda f: f.write(json.dumps(obj, indent=1).encode()))
+
+
+def write_bytes(path: Path, data: bytes) -> None:
+    """Write bytes atomically."""
+    _atomic(path, lambda f: f.write(data))
+
+
+def write_jsonl(path: Path, rows: Iterable[dict[str, Any]]) -> None:
+    """Write JSON lines atomically."""
+    _atomic(path, lambda f: f.writelines((json.dumps(r) + "\n").encode() for r in rows))

@@ -1,0 +1,97 @@
+"""Pictures people look at: colour-coded box overlays with a legend, segmentation maps."""
+
+from __future__ import annotations
+
+from collections import Counter
+from collections.abc import Sequence
+
+import numpy as np
+from PIL import Image, ImageDraw, ImageFont
+
+from kitchen_sim.ontology import CATEGORIES, category
+
+BoxLike = Sequence[float]
+
+
+def _font(size: int) -> ImageFont.FreeTypeFont:
+    font = ImageFont.load_default(size=size)
+    if not isinstance(font, ImageFont.FreeTypeFont):  # Pillow < 10.1 has no sized default
+        raise RuntimeError("overlays need Pillow >= 10.1")
+    return font
+
+
+def draw_boxes(
+    rgb: np.ndarray,
+    boxes: Sequence[BoxLike],
+    category_ids: Sequence[int],
+    scores: Sequence[float] | None = None,
+    legend: bool = True,
+) -> Image.Image:
+    """Draw `xyxy` boxes in their categories' colours, with a legend panel on the right.
+
+    Each box gets a thin white halo so that dark colours (black for two-hands raise-and-move)
+    stay visible on dark surfaces. With `scores`, each box is captioned with its score.
+    """
+    image = Image.fromarray(np.asarray(rgb, dtype=np.uint8)).convert("RGB")
+    draw = ImageDraw.Draw(image)
+    width = max(1, round(image.height / 240))
+    font = _font(max(10, image.height // 40))
+    for i, (box, cid) in enumerate(zip(boxes, category_ids, strict=True)):
+        x0, y0, x1, y1 = (float(v) for v in box)
+        # xyxy with pixel-corner origin: the last covered pixel is x1 - 1
+        rect = (x0, y0, max(x0, x1 - 1), max(y0, y1 - 1))
+        draw.rectangle(rect, outline=(255, 255, 255), width=width + 2)
+        draw.rectangle(rect, outline=category(int(cid)).colour, width=width)
+        if scores is not None:
+            draw.text(
+                (x0 + 2, max(0, y0 - font.size - 2)),
+                f"{scores[i]:.2f}",
+                fill=category(int(cid)).colour,
+                font=font,
+                stroke_width=1,
+                stroke_fill=(255, 255, 255),
+            )
+    if not legend:
+        return image
+    return _with_legend(image, Counter(int(c) for c in category_ids))
+
+
+def _with_legend(image: Image.Image, counts: Counter[int]) -> Image.Image:
+    size = max(12, image.height // 34)
+    font = _font(size)
+    row = int(size * 1.5)
+    longest = max(font.getlength(f"{c.id:>2} {c.name} (00)") for c in CATEGORIES)
+    panel_w = int(longest + size * 2.5)
+    canvas = Image.new("RGB", (image.width + panel_w, max(image.height, row * 13)), (250, 250, 250))
+    canvas.paste(image, (0, 0))
+    draw = ImageDraw.Draw(canvas)
+    x = image.width + size // 2
+    draw.text((x, size // 2), "functional areas", fill=(20, 20, 20), font=font)
+    for i, c in enumerate(CATEGORIES):
+        y = size // 2 + row * (i + 1)
+        draw.rectangle((x, y + 2, x + size, y + size + 2), fill=c.colour, outline=(90, 90, 90))
+        shade = (20, 20, 20) if counts.get(c.id) else (170, 170, 170)
+        draw.text(
+            (x + size + 6, y), f"{c.id:>2} {c.name} ({counts.get(c.id, 0)})", fill=shade, font=font
+        )
+    return canvas
+
+
+def segmentation_image(segmentation: np.ndarray, area_category: np.ndarray) -> Image.Image:
+    """Colour a geom-id map: functional-area pixels in their category colour, other geoms in
+    grey levels that tell neighbouring geoms apart, empty pixels black.
+
+    Args:
+        segmentation: `[H, W]` geom ids, -1 for none.
+        area_category: `[ngeom + 1]` category id per geom (0 where the geom is no area; the
+            extra last entry serves the -1 pixels).
+    """
+    ids = np.asarray(segmentation)
+    grey = (40 + (ids * 97) % 160).astype(np.uint8)
+    out = np.repeat(grey[..., None], 3, axis=-1)
+    out[ids < 0] = 0
+    cats = area_category[ids]
+    palette = np.array([(0, 0, 0)] + [c.colour for c in CATEGORIES], dtype=np.uint8)
+    mask = cats > 0
+    out[mask] = palette[cats[mask]]
+    return Image.fromarray(out)

@@ -1,0 +1,38 @@
+"""Shared fixtures: real scenes, real renders (CPU, EGL), cached per session."""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import functools
+
+import pytest
+
+from kitchen_sim.labels import LabelledFrame, LabelParams, render_labelled
+from kitchen_sim.render import Renderer, RenderSettings
+from kitchen_sim.scene.build import build
+from kitchen_sim.scene.builder import Scene
+from kitchen_sim.scene.kitchen import sample_kitchen
+
+FAST = RenderSettings(shadow_size=0, multisamples=0)
+
+
+@functools.cache
+def kitchen(seed: int) -> Scene:
+    return build(sample_kitchen(seed))
+
+
+@functools.cache
+def labelled_view(seed: int, width: int = 640, height: int = 480) -> LabelledFrame:
+    scene = kitchen(seed)
+    data = scene.make_data()
+    with Renderer(scene.model, width, height, FAST) as renderer:
+        return render_labelled(scene, data, renderer, LabelParams())
+
+
+@pytest.fixture(scope="session")
+def views() -> dict[int, LabelledFrame]:
+    """Labelled 640x480 head-camera views of kitchens 0..19."""
+    return {seed: labelled_view(seed) for seed in range(20)}
