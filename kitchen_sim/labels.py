@@ -86,7 +86,8 @@ def geom_surface_points(model: mujoco.MjModel, geom_id: int) -> np.ndarray:
         return np.vstack([_DIRS * size[0] + ends, _DIRS * size[0] - ends])
     if t == G.mjGEOM_CYLINDER:
         ring = np.hstack([_CIRCLE * size[0], np.zeros((len(_CIRCLE), 1))])
-        return np.vstack([[*ring, 0, 0, size[1]], ring - [0, 0, size[1]]])
+        lift = np.array([0.0, 0.0, size[1]])
+        return np.vstack([ring + lift, ring - lift])
     if t == G.mjGEOM_MESH:
         mesh = model.geom_dataid[geom_id]
         adr, n = model.mesh_vertadr[mesh], model.mesh_vertnum[mesh]
