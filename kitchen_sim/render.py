@@ -7,6 +7,7 @@ are returned top row first (row 0 is the top of the picture), matching the box c
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import mujoco
@@ -54,8 +55,23 @@ class Frame:
     pose: CameraPose
 
 
+@functools.lru_cache(maxsize=1)
+def _gl_context() -> mujoco.GLContext:
+    """One OpenGL context per process, shared by every renderer.
+
+    Creating a context and compiling MuJoCo's shaders costs about 0.1 s on llvmpipe, more
+    than rendering a kitchen frame; renderers draw into MuJoCo's own offscreen framebuffer,
+    so the context's size does not matter.
+    """
+    return mujoco.GLContext(64, 64)
+
+
 class Renderer:
-    """Renders one model at one size. Close it (or use it as a context manager) when done."""
+    """Renders one model at one size. Close it (or use it as a context manager) when done.
+
+    Unlike `mujoco.Renderer`, renderers share one OpenGL context per process, and `frame`
+    reads segmentation and depth from the same draw.
+    """
 
     def __init__(
         self,
@@ -70,12 +86,23 @@ class Renderer:
         model.vis.global_.offheight = max(model.vis.global_.offheight, height)
         model.vis.quality.shadowsize = settings.shadow_size
         model.vis.quality.offsamples = settings.multisamples
-        if settings.shadow_size == 0:
-            model.light_castshadow[:] = 0
         self.model = model
         self.width, self.height = width, height
-        self._gl = mujoco.Renderer(model, height=height, width=width)
+        self._gl = _gl_context()
+        self._gl.make_current()
+        self._context: mujoco.MjrContext | None = mujoco.MjrContext(
+            model, mujoco.mjtFontScale.mjFONTSCALE_100
+        )
+        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._context)
+        # reversed z (1 at the near plane, 0 at the far one) keeps depth precise far away
+        self._context.readDepthMap = mujoco.mjtDepthMap.mjDEPTH_ZEROFAR
+        self._scene = mujoco.MjvScene(model, maxgeom=max(1000, 2 * model.ngeom))
         self._option = mujoco.MjvOption()
+        self._camera = mujoco.MjvCamera()
+        self._rect = mujoco.MjrRect(0, 0, width, height)
+        extent = model.stat.extent
+        self._near = model.vis.map.znear * extent
+        self._far = model.vis.map.zfar * extent
 
     def __enter__(self) -> Renderer:
         return self
@@ -84,48 +111,90 @@ class Renderer:
         self.close()
 
     def close(self) -> None:
-        self._gl.close()
+        if self._context is not None:
+            self._gl.make_current()
+            self._context.free()
+            self._context = None
 
-    def _scene(
-        self, data: mujoco.MjData, camera: str | int, option: mujoco.MjvOption | None = None
+    def _draw(
+        self,
+        data: mujoco.MjData,
+        camera: str | int,
+        option: mujoco.MjvOption | None = None,
+        segment: bool = False,
     ) -> None:
-        self._gl.update_scene(data, camera=camera, scene_option=option or self._option)
+        if self._context is None:
+            raise RuntimeError("the renderer is closed")
+        cam_id = camera if isinstance(camera, int) else self.model.camera(camera).id
+        self._camera.type = mujoco.mjtCamera.mjCAMERA_FIXED
+        self._camera.fixedcamid = cam_id
+        mujoco.mjv_updateScene(
+            self.model, data, option or self._option, None, self._camera,
+            mujoco.mjtCatBit.mjCAT_ALL, self._scene,
+        )  # fmt: skip
+        self._scene.flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = segment
+        self._scene.flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = segment
+        self._gl.make_current()
+        mujoco.mjr_render(self._rect, self._scene, self._context)
+
+    def _read(self, rgb: np.ndarray | None, depth: np.ndarray | None) -> None:
+        mujoco.mjr_readPixels(rgb, depth, self._rect, self._context)
+
+    def _linear_depth(self, raw: np.ndarray) -> np.ndarray:
+        # the buffer holds 1/z mapped to [0, 1], 0 at the far plane; metres along the axis:
+        near, far = self._near, self._far
+        z = near * far / (raw.astype(np.float64) * (far - near) + near)
+        depth = np.flipud(z).astype(np.float32)
+        depth[np.flipud(raw) <= 0.0] = np.inf  # nothing drawn
+        return depth
 
     def rgb(self, data: mujoco.MjData, camera: str | int) -> np.ndarray:
-        self._scene(data, camera)
-        return self._gl.render().copy()
+        self._draw(data, camera)
+        rgb = np.empty((self.height, self.width, 3), dtype=np.uint8)
+        self._read(rgb, None)
+        return np.flipud(rgb).copy()  # OpenGL's rows start at the bottom
 
     def depth(self, data: mujoco.MjData, camera: str | int) -> np.ndarray:
-        self._scene(data, camera)
-        self._gl.enable_depth_rendering()
-        try:
-            depth = self._gl.render().astype(np.float32)
-        finally:
-            self._gl.disable_depth_rendering()
-        # MuJoCo reports the far plane where nothing was drawn
-        far = self.model.stat.extent * self.model.vis.map.zfar
-        depth[depth >= far * 0.999] = np.inf
+        """Metric depth `[H, W]` float32 along the optical axis, `inf` where nothing is."""
+        depth = self._segment_pass(data, camera, None, want_depth=True)[1]
+        assert depth is not None
         return depth
 
     def segmentation(
         self, data: mujoco.MjData, camera: str | int, groups: tuple[int, ...] | None = None
     ) -> np.ndarray:
         """Geom id per pixel (-1 for none); `groups` limits which geom groups are drawn."""
+        return self._segment_pass(data, camera, groups, want_depth=False)[0]
+
+    def _segment_pass(
+        self,
+        data: mujoco.MjData,
+        camera: str | int,
+        groups: tuple[int, ...] | None,
+        want_depth: bool,
+    ) -> tuple[np.ndarray, np.ndarray | None]:
+        # Segment mode draws flat id colours without multisampling, so both the ids and the
+        # depth read from it are exact at silhouettes (a multisampled depth buffer blends
+        # foreground and background there).
         option = self._option
         if groups is not None:
             option = mujoco.MjvOption()
             option.geomgroup[:] = 0
             for g in groups:
                 option.geomgroup[g] = 1
-        self._scene(data, camera, option)
-        self._gl.enable_segmentation_rendering()
-        try:
-            seg = self._gl.render()
-        finally:
-            self._gl.disable_segmentation_rendering()
-        ids = seg[..., 0].astype(np.int32)
-        ids[seg[..., 1] != int(mujoco.mjtObj.mjOBJ_GEOM)] = -1
-        return ids
+        self._draw(data, camera, option, segment=True)
+        rgb = np.empty((self.height, self.width, 3), dtype=np.uint8)
+        raw = np.empty((self.height, self.width), dtype=np.float32) if want_depth else None
+        self._read(rgb, raw)
+        code = rgb.astype(np.int64)
+        segid = code[..., 0] + code[..., 1] * 256 + code[..., 2] * 65536  # 0: background
+        n = self._scene.ngeom
+        lookup = np.full(n + 1, -1, dtype=np.int32)
+        for g in self._scene.geoms[:n]:
+            if g.segid >= 0 and g.objtype == mujoco.mjtObj.mjOBJ_GEOM:
+                lookup[g.segid + 1] = g.objid
+        ids = np.flipud(lookup[np.minimum(segid, n)]).copy()
+        return ids, (self._linear_depth(raw) if raw is not None else None)
 
     def area_segmentation(self, data: mujoco.MjData, camera: str | int) -> np.ndarray:
         """Segmentation with only functional-area geoms drawn: each area as if unoccluded
@@ -144,10 +213,13 @@ class Renderer:
             self.model.geom_group[geom_ids] = saved
 
     def frame(self, data: mujoco.MjData, camera: str | int) -> Frame:
+        """RGB, depth and segmentation: two draws (shaded, then segment mode)."""
+        segmentation, depth = self._segment_pass(data, camera, None, want_depth=True)
+        assert depth is not None
         return Frame(
             rgb=self.rgb(data, camera),
-            depth=self.depth(data, camera),
-            segmentation=self.segmentation(data, camera),
+            depth=depth,
+            segmentation=segmentation,
             intrinsics=camera_intrinsics(self.model, camera, self.width, self.height),
             pose=camera_pose(self.model, data, camera),
         )

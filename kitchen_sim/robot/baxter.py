@@ -31,9 +31,11 @@ import platformdirs
 
 PACKAGE = "example-robot-data"
 _DESCRIPTION = "cmeel.prefix/share/example-robot-data/robots/baxter_description"
-_CACHE_FORMAT = 1  # bump when the conversion changes
-# Decimation: each material part keeps max(1500, 1/12) of its faces, about 30k for the robot.
-_MIN_FACES, _KEEP = 1500, 1 / 12
+_CACHE_FORMAT = 2  # bump when the conversion changes
+# Decimation: each material part keeps max(600, 1/30) of its faces, about 17k for the robot
+# (the package's meshes hold 340k). The head camera sees little of its own robot, and every
+# face costs CPU rendering time in every frame.
+_MIN_FACES, _KEEP = 600, 1 / 30
 ARM_JOINTS = ("s0", "s1", "e0", "e1", "w0", "w1", "w2")
 SIDES = ("left", "right")
 
