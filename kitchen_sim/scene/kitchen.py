@@ -293,7 +293,7 @@ def _lights(rng: np.random.Generator, width: float, depth: float) -> tuple[Light
             float(rng.uniform(0.3, 0.8) * depth),
             ROOM_HEIGHT - 0.05,
         )
-        level = float(rng.uniform(0.35, 0.7)) / math.sqrt(n)
+        level = float(rng.uniform(0.45, 0.85)) / math.sqrt(n)
         lights.append(
             LightSpec(
                 pos,
