@@ -1,4 +1,10 @@
-"""`kitchen-sim`: render labelled views of simulated rooms.
+"""`kitchen-sim`: render labelled views of simulated rooms and generate datasets.
+
+    kitchen-sim render --seed N [--room kitchen] [--width W --height H] --out DIR
+    kitchen-sim generate --split NAME --num-images N --out DIR [--seed S] [--workers K]
+                         [--width W --height H] [--backend local|ray] [--resume|--overwrite]
+    kitchen-sim stats DIR [--out PNG]
+    kitchen-sim regenerate DIR --image-id N --out DIR
 
 Bad input ends with a one-line message on stderr and exit status 2; no traceback.
 """
@@ -11,6 +17,7 @@ import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -24,31 +31,58 @@ class _Parser(argparse.ArgumentParser):
         raise CliError(message)
 
 
-def _positive(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if value <= 0:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
-    return value
+def _int_at_least(low: int, what: str) -> Any:
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
+        if value < low:
+            raise argparse.ArgumentTypeError(f"expected {what}, got {value}")
+        return value
+
+    return parse
 
 
-def _seed(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer seed >= 0, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected an integer seed >= 0, got {value}")
-    return value
+_positive = _int_at_least(1, "a positive integer")
+_seed = _int_at_least(0, "an integer seed >= 0")
+_non_negative = _int_at_least(0, "an integer >= 0")
+
+
+def _size_args(p: argparse.ArgumentParser, width: int = 640, height: int = 480) -> None:
+    p.add_argument("--width", type=_positive, default=width, help=f"image width (default {width})")
+    p.add_argument(
+        "--height", type=_positive, default=height, help=f"image height (default {height})"
+    )
+
+
+def _render_args(p: argparse.ArgumentParser, shadow: int, samples: int) -> None:
+    p.add_argument(
+        "--shadow-size",
+        type=_non_negative,
+        default=shadow,
+        help=f"shadow map size in texels, 0 for no shadows (default {shadow})",
+    )
+    p.add_argument(
+        "--multisamples",
+        type=_non_negative,
+        default=samples,
+        help=f"MSAA samples per pixel (default {samples})",
+    )
 
 
 def get_parser() -> argparse.ArgumentParser:
+    from kitchen_sim.dataset import SPLITS
+    from kitchen_sim.generate import DATASET_RENDER
     from kitchen_sim.scene import ROOMS
 
-    parser = _Parser(prog="kitchen-sim", description=__doc__)
+    parser = _Parser(
+        prog="kitchen-sim",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
     render = sub.add_parser("render", help="render one labelled view from Baxter's head camera")
     render.add_argument("--seed", type=_seed, required=True, help="scene seed (integer >= 0)")
     render.add_argument(
@@ -56,16 +90,46 @@ def get_parser() -> argparse.ArgumentParser:
         default="kitchen",
         help=f"room family, one of: {', '.join(ROOMS)} (default: kitchen)",
     )
-    render.add_argument("--width", type=_positive, default=640, help="image width (px)")
-    render.add_argument("--height", type=_positive, default=480, help="image height (px)")
-    render.add_argument(
-        "--shadow-size",
-        type=int,
-        default=1024,
-        help="shadow map size in texels, 0 for no shadows (default 1024)",
-    )
-    render.add_argument("--multisamples", type=int, default=4, help="MSAA samples (default 4)")
+    _size_args(render)
+    _render_args(render, 1024, 4)
     render.add_argument("--out", type=Path, required=True, help="output folder")
+
+    gen = sub.add_parser("generate", help="generate a dataset split (COCO + manifest)")
+    gen.add_argument("--split", required=True, help=f"one of: {', '.join(SPLITS)}")
+    gen.add_argument(
+        "--num-images",
+        type=_positive,
+        default=None,
+        help="images to generate (default: the split's paper-sized default: "
+        + ", ".join(f"{s.name} {s.default_images}" for s in SPLITS.values())
+        + ")",
+    )
+    gen.add_argument("--out", type=Path, required=True, help="output folder")
+    gen.add_argument("--seed", type=_seed, default=0, help="base seed (default 0)")
+    gen.add_argument("--workers", type=_positive, default=1, help="parallel workers (default 1)")
+    gen.add_argument(
+        "--backend",
+        choices=("local", "ray"),
+        default="local",
+        help="local processes, or a Ray cluster (RAY_ADDRESS, or a local one)",
+    )
+    _size_args(gen)
+    _render_args(gen, DATASET_RENDER.shadow_size, DATASET_RENDER.multisamples)
+    mode = gen.add_mutually_exclusive_group()
+    mode.add_argument("--resume", action="store_true", help="continue an interrupted run")
+    mode.add_argument("--overwrite", action="store_true", help="replace an existing dataset")
+    gen.add_argument("--quiet", action="store_true", help="no progress bar")
+
+    stats = sub.add_parser("stats", help="statistics of a dataset, as a table and a figure")
+    stats.add_argument("folder", type=Path)
+    stats.add_argument(
+        "--out", type=Path, default=None, help="figure path (default: FOLDER/stats.png)"
+    )
+
+    regen = sub.add_parser("regenerate", help="re-create one image of a dataset from its manifest")
+    regen.add_argument("folder", type=Path)
+    regen.add_argument("--image-id", type=_positive, required=True)
+    regen.add_argument("--out", type=Path, required=True, help="output folder")
     return parser
 
 
@@ -80,63 +144,56 @@ def _writable_dir(path: Path) -> Path:
     return path
 
 
-def _png(image: object) -> bytes:
+def _png(image: Any) -> bytes:
     buf = io.BytesIO()
-    image.save(buf, format="PNG")  # type: ignore[attr-defined]
+    image.save(buf, format="PNG")
     return buf.getvalue()
 
 
-def cmd_render(args: argparse.Namespace) -> str:
+def _npy(array: np.ndarray) -> bytes:
+    buf = io.BytesIO()
+    np.save(buf, array)
+    return buf.getvalue()
+
+
+def _render_view(spec: Any, width: int, height: int, settings: Any, out: Path) -> str:
+    """Build, render, label and write the files of `kitchen-sim render` for one spec."""
     from PIL import Image
 
     from kitchen_sim import dataset
     from kitchen_sim.labels import LabelParams, area_index, render_labelled
     from kitchen_sim.ontology import category
-    from kitchen_sim.render import Renderer, RenderSettings
-    from kitchen_sim.scene import sample_scene
+    from kitchen_sim.render import Renderer
     from kitchen_sim.scene.build import build
     from kitchen_sim.visualize import draw_boxes, segmentation_image
 
-    try:
-        spec = sample_scene(args.room, args.seed)
-        settings = RenderSettings(args.shadow_size, args.multisamples)
-    except ValueError as exc:
-        raise CliError(str(exc)) from None
-    out = _writable_dir(args.out)
     start = time.perf_counter()
     scene = build(spec)
     data = scene.make_data()
     params = LabelParams()
-    with Renderer(scene.model, args.width, args.height, settings) as renderer:
+    with Renderer(scene.model, width, height, settings) as renderer:
         view = render_labelled(scene, data, renderer, params)
     frame, labels = view.frame, view.labels
-
     index = area_index(scene)
     area_category = np.zeros(scene.model.ngeom + 1, dtype=np.int64)
     for k, area in enumerate(scene.areas):
         area_category[index.geom_ids[k]] = area.category_id
     overlay = draw_boxes(frame.rgb, [lb.bbox for lb in labels], [lb.category_id for lb in labels])
     dataset.write_bytes(out / "rgb.png", _png(Image.fromarray(frame.rgb)))
-    buf = io.BytesIO()
-    np.save(buf, frame.depth)
-    dataset.write_bytes(out / "depth.npy", buf.getvalue())
-    buf = io.BytesIO()
-    np.save(buf, frame.segmentation)
-    dataset.write_bytes(out / "segmentation.npy", buf.getvalue())
+    dataset.write_bytes(out / "depth.npy", _npy(frame.depth))
+    dataset.write_bytes(out / "segmentation.npy", _npy(frame.segmentation))
     dataset.write_bytes(
         out / "segmentation.png", _png(segmentation_image(frame.segmentation, area_category))
     )
     dataset.write_bytes(out / "overlay.png", _png(overlay))
-    image = dataset.coco_image(
-        1, "rgb.png", args.width, args.height, seed=spec.seed, room=spec.room
-    )
+    image = dataset.coco_image(1, "rgb.png", width, height, seed=spec.seed, room=spec.room)
     anns = [dataset.coco_annotation(i + 1, 1, lb) for i, lb in enumerate(labels)]
     info = {
         "description": f"kitchen-sim render, {spec.room} seed {spec.seed}",
         "label_params": params.to_dict(),
         "renderer": {
-            "width": args.width,
-            "height": args.height,
+            "width": width,
+            "height": height,
             "shadow_size": settings.shadow_size,
             "multisamples": settings.multisamples,
         },
@@ -146,20 +203,105 @@ def cmd_render(args: argparse.Namespace) -> str:
     cats = {category(lb.category_id).name for lb in labels}
     return (
         f"{spec.room} seed {spec.seed} ({spec.layout}): {len(labels)} labelled areas in "
-        f"{len(cats)} categories, {args.width}x{args.height} -> {out} "
+        f"{len(cats)} categories, {width}x{height} -> {out} "
         f"({time.perf_counter() - start:.1f} s)"
     )
+
+
+def cmd_render(args: argparse.Namespace) -> str:
+    from kitchen_sim.render import RenderSettings
+    from kitchen_sim.scene import sample_scene
+
+    try:
+        spec = sample_scene(args.room, args.seed)
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
+    settings = RenderSettings(args.shadow_size, args.multisamples)
+    return _render_view(spec, args.width, args.height, settings, _writable_dir(args.out))
+
+
+def cmd_generate(args: argparse.Namespace) -> str:
+    from kitchen_sim import dataset
+    from kitchen_sim.generate import GenerateConfig, GenerateError, generate
+    from kitchen_sim.render import RenderSettings
+
+    try:
+        split = dataset.split(args.split)
+        config = GenerateConfig(
+            split=split.name,
+            num_images=args.num_images or split.default_images,
+            seed=args.seed,
+            width=args.width,
+            height=args.height,
+            render=RenderSettings(args.shadow_size, args.multisamples),
+        )
+        report = generate(
+            args.out,
+            config,
+            workers=args.workers,
+            backend=args.backend,
+            resume=args.resume,
+            overwrite=args.overwrite,
+            progress=not args.quiet,
+        )
+    except (ValueError, GenerateError) as exc:
+        raise CliError(str(exc)) from None
+    if report.generated == 0 and report.done_before == config.num_images:
+        return f"{args.out}: {config.split} is already complete ({config.num_images} images)"
+    return (
+        f"{args.out}: {config.split} complete, {config.num_images} images "
+        f"({report.generated} generated now, {report.done_before} before), "
+        f"{report.images_per_second:.2f} images/s"
+    )
+
+
+def cmd_stats(args: argparse.Namespace) -> str:
+    from kitchen_sim.stats import dataset_stats, stats_figure, stats_table
+
+    try:
+        stats = dataset_stats(args.folder)
+    except (FileNotFoundError, ValueError, KeyError) as exc:
+        raise CliError(str(exc).strip("'\"")) from None
+    figure = args.out or args.folder / "stats.png"
+    stats_figure(args.folder, figure)
+    return stats_table(stats) + f"\n\nfigure: {figure}"
+
+
+def cmd_regenerate(args: argparse.Namespace) -> str:
+    from kitchen_sim import dataset
+    from kitchen_sim.render import RenderSettings
+    from kitchen_sim.scene.spec import SceneSpec
+
+    try:
+        rows = dataset.read_manifest(args.folder)
+    except FileNotFoundError as exc:
+        raise CliError(str(exc)) from None
+    row = next((r for r in rows if r["image_id"] == args.image_id), None)
+    if row is None:
+        raise CliError(f"{args.folder} has no image with id {args.image_id} (ids 1..{len(rows)})")
+    r = row["renderer"]
+    settings = RenderSettings(r["shadow_size"], r["multisamples"])
+    spec = SceneSpec.from_dict(row["scene"])
+    return _render_view(spec, r["width"], r["height"], settings, _writable_dir(args.out))
+
+
+COMMANDS = {
+    "render": cmd_render,
+    "generate": cmd_generate,
+    "stats": cmd_stats,
+    "regenerate": cmd_regenerate,
+}
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     try:
         args = get_parser().parse_args(argv)
-        print({"render": cmd_render}[args.command](args))
+        print(COMMANDS[args.command](args))
     except CliError as exc:
         print(f"kitchen-sim: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print("kitchen-sim: interrupted", file=sys.stderr)
+        print("kitchen-sim: interrupted (a generate run continues with --resume)", file=sys.stderr)
         return 130
     return 0
 

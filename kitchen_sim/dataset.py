@@ -14,11 +14,13 @@ import json
 import os
 import tempfile
 from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from kitchen_sim.labels import AreaLabel
 from kitchen_sim.ontology import coco_categories
+from kitchen_sim.scene.spec import SceneSpec
 
 FORMAT_VERSION = 1
 
@@ -103,3 +105,91 @@ def write_bytes(path: Path, data: bytes) -> None:
 def write_jsonl(path: Path, rows: Iterable[dict[str, Any]]) -> None:
     """Write JSON lines atomically."""
     _atomic(path, lambda f: f.writelines((json.dumps(r) + "\n").encode() for r in rows))
+
+
+# -- splits -------------------------------------------------------------------------------
+TRAIN_PALETTES = (
+    "white-shaker",
+    "oak",
+    "walnut",
+    "graphite",
+    "sage",
+    "navy",
+    "cream",
+    "red-lacquer",
+)
+TEST_PALETTES = ("birch", "teal")  # kitchen-test holds these palettes out of training
+TRAIN_LAYOUTS = ("straight", "L", "U", "island")
+TEST_LAYOUTS = ("straight", "L", "U", "island", "galley")  # galley: never seen in training
+SEEDS_PER_BASE = 1_000_000  # images a split can hold for one base seed
+
+
+@dataclass(frozen=True)
+class Split:
+    """A named dataset split: which rooms, palettes and layouts it draws, and its seeds.
+
+    Scene seeds are `seed_offset + base_seed * SEEDS_PER_BASE + index`; the offsets keep the
+    splits' seeds disjoint for any base seed.
+    """
+
+    name: str
+    rooms: tuple[str, ...]
+    palettes: tuple[str, ...]
+    layouts: tuple[str, ...]
+    seed_offset: int
+    default_images: int
+
+    def scene_seed(self, base_seed: int, index: int) -> int:
+        if not 0 <= index < SEEDS_PER_BASE:
+            raise ValueError(f"image index must be in [0, {SEEDS_PER_BASE}), got {index}")
+        return self.seed_offset + base_seed * SEEDS_PER_BASE + index
+
+    def sample(self, base_seed: int, index: int) -> SceneSpec:
+        """The scene of image `index` (rooms take turns, so indoor-test is balanced)."""
+        from kitchen_sim.scene import ROOMS
+        from kitchen_sim.scene.styles import palette
+
+        seed = self.scene_seed(base_seed, index)
+        room = self.rooms[index % len(self.rooms)]
+        palettes = [palette(p) for p in self.palettes]
+        if room == "kitchen":
+            return ROOMS[room](seed, layouts=self.layouts, palettes=palettes)
+        return ROOMS[room](seed, palettes=palettes)
+
+
+_ALL = TRAIN_PALETTES + TEST_PALETTES
+SPLITS: dict[str, Split] = {
+    s.name: s
+    for s in (
+        Split("kitchen-train", ("kitchen",), TRAIN_PALETTES, TRAIN_LAYOUTS, 0, 540),
+        Split("kitchen-test", ("kitchen",), TEST_PALETTES, TEST_LAYOUTS, 1 << 40, 60),
+        Split(
+            "indoor-test", ("office", "living_room", "bedroom", "bathroom"), _ALL, (), 1 << 41, 100
+        ),
+    )
+}
+
+
+def split(name: str) -> Split:
+    if name not in SPLITS:
+        raise ValueError(f"unknown split {name!r}; expected one of: {', '.join(SPLITS)}")
+    return SPLITS[name]
+
+
+# -- reading ------------------------------------------------------------------------------
+def read_manifest(folder: Path) -> list[dict[str, Any]]:
+    """The manifest rows of a dataset, in image order."""
+    path = Path(folder) / "manifest.jsonl"
+    if not path.is_file():
+        raise FileNotFoundError(f"{folder} has no manifest.jsonl: not a complete dataset")
+    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+
+
+def read_annotations(folder: Path) -> dict[str, Any]:
+    path = Path(folder) / "annotations.json"
+    if not path.is_file():
+        raise FileNotFoundError(
+            f"{folder} has no annotations.json: not a dataset, or its generation has not "
+            "finished (run `kitchen-sim generate ... --resume`)"
+        )
+    return json.loads(path.read_text())

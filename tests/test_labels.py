@@ -10,7 +10,8 @@ from kitchen_sim.ontology import CATEGORIES
 from kitchen_sim.render import Renderer, RenderSettings
 from kitchen_sim.scene.build import build
 from kitchen_sim.scene.fixtures import module_surfaces
-from kitchen_sim.scene.kitchen import run_to_world, sample_kitchen
+from kitchen_sim.scene.kitchen import sample_kitchen
+from kitchen_sim.scene.sampling import to_world
 from kitchen_sim.scene.spec import ObjectSpec, RobotPlacement
 
 
@@ -71,7 +72,7 @@ def _cup_in_wall_cabinet(opening: float):
         (i, m) for i, m in enumerate(run.modules) if m.wall == "cabinet" and m.kind == "cabinet"
     )
     shelf = next(s for s in module_surfaces(module, run) if s.kind == "shelf")
-    x, y = run_to_world(run, *shelf.centre)
+    x, y = to_world(run.origin, run.yaw, *shelf.centre)
     n_wall = module.doors
     openings = tuple(module.openings[:-n_wall]) + (opening,) * n_wall
     modules = list(run.modules)

@@ -5,9 +5,11 @@ from __future__ import annotations
 from collections.abc import Callable
 
 from kitchen_sim.scene.kitchen import sample_kitchen
+from kitchen_sim.scene.rooms import INDOOR_ROOMS
 from kitchen_sim.scene.spec import SceneSpec
 
-ROOMS: dict[str, Callable[[int], SceneSpec]] = {"kitchen": sample_kitchen}
+# Room families; every sampler takes (seed, *, palettes=..., rand=...).
+ROOMS: dict[str, Callable[..., SceneSpec]] = {"kitchen": sample_kitchen, **INDOOR_ROOMS}
 
 
 def sample_scene(room: str, seed: int) -> SceneSpec:

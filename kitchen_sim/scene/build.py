@@ -10,6 +10,7 @@ import mujoco
 from kitchen_sim.robot.baxter import HeadCamera, baxter_spec
 from kitchen_sim.scene.builder import OBJECT, PART, ROBOT, STRUCTURE, Scene, SceneBuilder, yaw_quat
 from kitchen_sim.scene.fixtures import FixtureFactory
+from kitchen_sim.scene.furniture import build_furniture
 from kitchen_sim.scene.objects import build_object
 from kitchen_sim.scene.spec import SceneSpec
 
@@ -78,7 +79,7 @@ def build(spec: SceneSpec) -> Scene:
     for i, dev in enumerate(spec.devices):
         factory.device(mj.worldbody, dev, f"{dev.kind}{i}")
     for i, f in enumerate(spec.furniture):
-        factory.furniture(mj.worldbody, f, f"{f.kind}{i}")
+        build_furniture(factory, mj.worldbody, f, f"{f.kind}{i}")
     for i, obj in enumerate(spec.objects):
         build_object(b, mj.worldbody, obj, f"{obj.kind}{i}")
     robot = spec.robot

@@ -8,11 +8,10 @@ real joints, closed at 0.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 from kitchen_sim.scene.builder import PART, Body, SceneBuilder, yaw_quat
-from kitchen_sim.scene.spec import DeviceSpec, FurnitureSpec, ModuleSpec, RunSpec, Style
+from kitchen_sim.scene.spec import DeviceSpec, ModuleSpec, RunSpec, Style
 
 PANEL = 0.018  # carcass panel thickness
 DOOR = 0.02  # door and drawer-front thickness
@@ -616,55 +615,21 @@ class FixtureFactory:
             b.joint(rocker, "hinge", (1, 0, 0), 0.3, dev.state / 0.3)
             b.box(rocker, (0.013, 0.006, 0.022), (0, 0.004, 0), material=white, collision=PART)
             b.end_area("turn_electricity", fixture, "switch")
+        elif dev.kind in ("frame", "mirror"):  # distractors: no functional area
+            w, h = dev.size
+            b.box(body, (w / 2, 0.012, h / 2), (0, 0.012, 0), material=self.wood)
+            inner = (0.8, 0.85, 0.9, 1.0) if dev.kind == "mirror" else dev.rgba
+            b.box(
+                body,
+                (w / 2 - 0.03, 0.002, h / 2 - 0.03),
+                (0, 0.025, 0),
+                material=b.material(
+                    inner,
+                    reflectance=0.6 if dev.kind == "mirror" else 0.0,
+                    speckle=0.0 if dev.kind == "mirror" else 0.4,
+                ),
+            )
         else:
-            raise ValueError(f"unknown wall device {dev.kind!r}; expected outlet or switch")
-
-    # -- furniture --------------------------------------------------------------------
-    def furniture(self, world: Body, f: FurnitureSpec, fixture: str) -> None:
-        b = self.b
-        body = world.add_body(pos=[f.pos[0], f.pos[1], 0.0], quat=yaw_quat(f.yaw))
-        w, dp, h = f.size
-        leg = 0.025
-        b.begin_area()
-        if f.kind == "table":
-            b.box(body, (w / 2, dp / 2, 0.02), (0, 0, h - 0.02), material=self.wood)
-            for sx in (-1, 1):
-                for sy in (-1, 1):
-                    b.box(
-                        body,
-                        (leg, leg, (h - 0.04) / 2),
-                        (sx * (w / 2 - 0.06), sy * (dp / 2 - 0.06), (h - 0.04) / 2),
-                        material=self.wood,
-                    )
-        elif f.kind == "chair":
-            b.box(body, (w / 2, dp / 2, 0.02), (0, 0, h - 0.02), material=self.wood)
-            for sx in (-1, 1):
-                for sy in (-1, 1):
-                    b.box(
-                        body,
-                        (0.018, 0.018, (h - 0.04) / 2),
-                        (sx * (w / 2 - 0.03), sy * (dp / 2 - 0.03), (h - 0.04) / 2),
-                        material=self.wood,
-                    )
-                b.box(
-                    body,
-                    (0.018, 0.018, 0.22),
-                    (sx * (w / 2 - 0.03), -dp / 2 + 0.018, h + 0.22),
-                    material=self.wood,
-                )
-            b.box(body, (w / 2, 0.015, 0.09), (0, -dp / 2 + 0.018, h + 0.33), material=self.wood)
-        elif f.kind == "stool":
-            b.cylinder(body, w / 2, 0.025, (0, 0, h - 0.025), material=self.wood)
-            for i in range(4):
-                a = math.pi / 4 + i * math.pi / 2
-                r = w / 2 - 0.04
-                b.cylinder(
-                    body,
-                    0.014,
-                    (h - 0.05) / 2,
-                    (r * math.cos(a), r * math.sin(a), (h - 0.05) / 2),
-                    material=self.metal,
-                )
-        else:
-            raise ValueError(f"unknown furniture {f.kind!r}; expected table, chair or stool")
-        b.end_area("sit_place", fixture, f.kind)
+            raise ValueError(
+                f"unknown wall device {dev.kind!r}; expected outlet, switch, frame or mirror"
+            )

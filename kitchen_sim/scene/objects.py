@@ -23,7 +23,8 @@ class ObjectKind:
     """A catalogue entry.
 
     Attributes:
-        category: contract name of its functional category.
+        category: contract name of its functional category; None for distractors, which
+            get no label (books, vases: realistic hard negatives).
         radius: footprint radius at scale 1, metres (a circle that holds it from above).
         height: height at scale 1, metres.
         surfaces: surface kinds it may stand on.
@@ -31,7 +32,7 @@ class ObjectKind:
         build: adds the object's geoms (body, scale, material name).
     """
 
-    category: str
+    category: str | None
     radius: float
     height: float
     surfaces: tuple[str, ...]
@@ -41,6 +42,7 @@ class ObjectKind:
 
 COUNTER_ONLY = ("counter", "table")
 ANYWHERE = ("counter", "table", "shelf")
+POTS = ("counter", "cooktop")
 
 
 def _vessel(profile: tuple[tuple[float, float], ...], key: str) -> Builder:
@@ -157,6 +159,25 @@ def _sponge(b: SceneBuilder, body: Body, s: float, mat: str) -> None:
     b.box(body, (0.05 * s, 0.035 * s, 0.015 * s), (0, 0, 0.015 * s), material=mat, collision=OBJECT)
 
 
+def _pen(b: SceneBuilder, body: Body, s: float, mat: str) -> None:
+    b.capsule(body, 0.005, 0.065 * s, (0, 0, 0.005), axis="x", material=mat, collision=OBJECT)
+
+
+def _remote(b: SceneBuilder, body: Body, s: float, mat: str) -> None:
+    b.box(
+        body,
+        (0.09 * s, 0.024 * s, 0.01),
+        (0, 0, 0.01),
+        rgba=(0.1, 0.1, 0.11, 1.0),
+        collision=OBJECT,
+    )
+    b.box(body, (0.03 * s, 0.015 * s, 0.002), (0.04 * s, 0, 0.021), material=mat, collision=OBJECT)
+
+
+def _book(b: SceneBuilder, body: Body, s: float, mat: str) -> None:
+    b.box(body, (0.016 * s, 0.075 * s, 0.11 * s), (0, 0, 0.11 * s), material=mat, collision=OBJECT)
+
+
 def _tool(blade: tuple[float, float, float], kind: str) -> Builder:
     """Elongated tools lying flat: a handle along -x and a working end along +x."""
 
@@ -198,7 +219,7 @@ CATALOGUE: dict[str, ObjectKind] = {
     "bowl": ObjectKind(
         "two_hands_raise_move", 0.16, 0.10, ANYWHERE, (0.8, 1.25), _vessel(meshes.BOWL, "bowl")
     ),
-    "pot": ObjectKind("two_hands_raise_move", 0.16, 0.16, ("counter", "cooktop"), (0.8, 1.1), _pot),
+    "pot": ObjectKind("two_hands_raise_move", 0.16, 0.16, POTS, (0.8, 1.1), _pot),
     "blender": ObjectKind("two_hands_raise_move", 0.11, 0.34, COUNTER_ONLY, (0.9, 1.1), _blender),
     "box": ObjectKind("two_hands_raise_move", 0.17, 0.2, COUNTER_ONLY, (0.8, 1.3), _box),
     "cup": ObjectKind(
@@ -217,10 +238,8 @@ CATALOGUE: dict[str, ObjectKind] = {
     ),
     "can": ObjectKind("cylindrical_grasp_move", 0.033, 0.122, ANYWHERE, (0.9, 1.1), _can),
     "mug": ObjectKind("hook_grasp_move", 0.08, 0.095, ANYWHERE, (0.9, 1.2), _mug),
-    "kettle": ObjectKind(
-        "hook_grasp_move", 0.14, 0.25, ("counter", "cooktop"), (0.9, 1.15), _kettle
-    ),
-    "pan": ObjectKind("hook_grasp_move", 0.36, 0.05, ("counter", "cooktop"), (0.85, 1.1), _pan),
+    "kettle": ObjectKind("hook_grasp_move", 0.14, 0.25, POTS, (0.9, 1.15), _kettle),
+    "pan": ObjectKind("hook_grasp_move", 0.36, 0.05, POTS, (0.85, 1.1), _pan),
     "paper_towel": ObjectKind("pinch_grasp_move", 0.06, 0.27, COUNTER_ONLY, (0.9, 1.1), _towel),
     "napkins": ObjectKind("pinch_grasp_move", 0.115, 0.03, COUNTER_ONLY, (0.8, 1.2), _napkins),
     "sponge": ObjectKind("pinch_grasp_move", 0.06, 0.03, COUNTER_ONLY, (0.9, 1.2), _sponge),
@@ -238,7 +257,32 @@ CATALOGUE: dict[str, ObjectKind] = {
     "ladle": ObjectKind(
         "elongated_tool", 0.3, 0.03, COUNTER_ONLY, (0.85, 1.1), _tool((0.0, 0.0, 0.0), "ladle")
     ),
+    "pen": ObjectKind("pinch_grasp_move", 0.07, 0.01, COUNTER_ONLY, (0.9, 1.1), _pen),
+    "remote": ObjectKind("pinch_grasp_move", 0.1, 0.02, COUNTER_ONLY, (0.9, 1.15), _remote),
+    # distractors
+    "book": ObjectKind(None, 0.08, 0.22, ANYWHERE, (0.85, 1.15), _book),
+    "vase": ObjectKind(None, 0.07, 0.25, ANYWHERE, (0.6, 1.0), _vessel(meshes.VASE, "vase")),
 }
+KITCHEN_OBJECTS = (
+    "bowl",
+    "pot",
+    "blender",
+    "box",
+    "cup",
+    "glass",
+    "bottle",
+    "can",
+    "mug",
+    "kettle",
+    "pan",
+    "paper_towel",
+    "napkins",
+    "sponge",
+    "knife",
+    "spatula",
+    "ladle",
+)
+DISTRACTORS = ("book", "vase")
 
 
 def build_object(b: SceneBuilder, world: Body, obj: ObjectSpec, fixture: str) -> None:
@@ -248,6 +292,9 @@ def build_object(b: SceneBuilder, world: Body, obj: ObjectSpec, fixture: str) ->
     body = world.add_body(name=fixture, pos=[x, y, z + 0.0005], quat=yaw_quat(obj.yaw))
     body.add_freejoint()
     mat = b.material(obj.rgba, reflectance=0.1)
+    if kind.category is None:
+        kind.build(b, body, obj.scale, mat)
+        return
     b.begin_area()
     kind.build(b, body, obj.scale, mat)
     b.end_area(kind.category, fixture, obj.kind)

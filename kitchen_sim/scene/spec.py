@@ -106,22 +106,34 @@ class RunSpec:
 
 @dataclass(frozen=True)
 class FurnitureSpec:
-    """A table, chair or stool standing on the floor (kind), at world `pos` and `yaw`."""
+    """A piece of furniture standing on the floor at world `pos`, turned by `yaw` (its local
+    +y, its front, faces the room). See `kitchen_sim.scene.fixtures.FURNITURE` for kinds.
+
+    Attributes:
+        size: width, depth and height (of the top, seat or carcass), metres.
+        openings: opening of each door or drawer, 0..1, in build order.
+        variant: a kind-specific style choice, e.g. a door's "knob" or "lever".
+    """
 
     kind: str
     pos: Vec2
     yaw: float
-    size: Vec3  # width, depth, height of the seat or top
+    size: Vec3
+    openings: tuple[float, ...] = ()
+    variant: str = ""
 
 
 @dataclass(frozen=True)
 class DeviceSpec:
-    """A wall outlet or light switch: centre `pos` on the wall, facing heading `yaw`."""
+    """Something flat on a wall, centre `pos` on the wall surface, facing heading `yaw`:
+    an "outlet" or "switch" (functional), or a "frame" or "mirror" (distractors)."""
 
     kind: str
     pos: Vec3
     yaw: float
     state: float = 0.0  # switch rocker angle, radians
+    size: Vec2 = (0.0, 0.0)  # width and height of frames and mirrors, metres
+    rgba: RGBA = (0.0, 0.0, 0.0, 0.0)  # picture colour of frames
 
 
 @dataclass(frozen=True)
@@ -134,6 +146,43 @@ class ObjectSpec:
     yaw: float
     scale: float
     rgba: RGBA
+
+
+@dataclass(frozen=True)
+class Randomization:
+    """The named knobs of the domain randomisation: ranges that samplers draw from. Every
+    drawn value lands in the `SceneSpec`; the ranges are recorded with each dataset.
+
+    Attributes:
+        camera_pitch_deg: head camera's downward pitch, degrees.
+        camera_fovy_deg: head camera's vertical field of view, degrees.
+        head_pan: head_pan joint angle, radians.
+        base_distance: Baxter's base to the front of what it faces, metres.
+        base_heading: jitter of the base's heading, radians.
+        clutter: objects per square metre of free surface.
+        max_objects: cap on movable objects per scene.
+        open_probability: chance that a door or drawer is ajar.
+        opening: how far an ajar door or drawer is open, fraction of its range.
+        lights: number of ceiling lights.
+        light_level: diffuse intensity of the lights (divided by sqrt(count)).
+        distractors: number of non-functional distractors (plants, frames, books, lamps).
+    """
+
+    camera_pitch_deg: tuple[float, float] = (17.0, 24.0)
+    camera_fovy_deg: tuple[float, float] = (54.0, 62.0)
+    head_pan: tuple[float, float] = (-0.25, 0.25)
+    base_distance: tuple[float, float] = (1.35, 1.75)
+    base_heading: tuple[float, float] = (-0.12, 0.12)
+    clutter: tuple[float, float] = (2.5, 5.0)
+    max_objects: int = 22
+    open_probability: float = 0.22
+    opening: tuple[float, float] = (0.3, 1.0)
+    lights: tuple[int, int] = (1, 3)
+    light_level: tuple[float, float] = (0.45, 0.85)
+    distractors: tuple[int, int] = (2, 6)
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,385 @@
+"""Parallel, resumable dataset generation.
+
+Every image is a pure function of (split, base seed, index, size, render settings, label
+thresholds), so the output is the same whatever the number of workers or the backend.
+
+On disk, while a run is in progress::
+
+    DIR/images/000123.png      written atomically
+    DIR/.progress/config.json  the run's arguments (a resumed run must match them)
+    DIR/.progress/000123.json  the image's labels and manifest row, written after its PNG
+
+An image counts as done once its progress file exists, so a run killed at any moment
+(`kill -9` included) resumes with no duplicate, missing or truncated image. When every
+image is done, `manifest.jsonl` and then `annotations.json` are written atomically and
+`.progress/` is removed: a dataset is complete exactly when `annotations.json` exists.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import shutil
+import time
+from collections.abc import Callable, Iterable, Iterator
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from dataclasses import asdict, dataclass, field
+from multiprocessing import get_context
+from pathlib import Path
+from typing import Any
+
+from kitchen_sim import dataset
+from kitchen_sim.labels import LabelParams, render_labelled
+from kitchen_sim.render import RenderSettings
+
+PROGRESS = ".progress"
+# Dataset frames: shadows on, no multisampling (4x MSAA costs ~40% more on the CPU).
+DATASET_RENDER = RenderSettings(shadow_size=1024, multisamples=0)
+
+
+class GenerateError(Exception):
+    """A user-facing problem with a generation request (bad arguments, unsafe output)."""
+
+
+@dataclass(frozen=True)
+class GenerateConfig:
+    """What a dataset is made of; two runs with equal configs write identical datasets."""
+
+    split: str
+    num_images: int
+    seed: int = 0
+    width: int = 640
+    height: int = 480
+    render: RenderSettings = DATASET_RENDER
+    labels: LabelParams = field(default_factory=LabelParams)
+
+    def __post_init__(self) -> None:
+        dataset.split(self.split)  # raises for an unknown split
+        if self.num_images <= 0:
+            raise GenerateError(f"--num-images must be positive, got {self.num_images}")
+        if self.num_images > dataset.SEEDS_PER_BASE:
+            raise GenerateError(f"--num-images must be at most {dataset.SEEDS_PER_BASE}")
+        if self.seed < 0:
+            raise GenerateError(f"--seed must be >= 0, got {self.seed}")
+        if self.width <= 0 or self.height <= 0:
+            raise GenerateError(f"image size must be positive, got {self.width}x{self.height}")
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+@dataclass
+class Item:
+    """One generated image and what goes with it."""
+
+    index: int
+    png: bytes
+    annotations: list[dict[str, Any]]
+    manifest: dict[str, Any]
+    seconds: dict[str, float]
+
+
+def file_name(index: int) -> str:
+    return f"images/{index:06d}.png"
+
+
+def render_item(config: GenerateConfig, index: int) -> Item:
+    """Sample, build, render and label image `index` of the configured split."""
+    from PIL import Image
+
+    from kitchen_sim.camera import camera_pose
+    from kitchen_sim.render import Renderer
+    from kitchen_sim.scene.build import build
+
+    t0 = time.perf_counter()
+    spec = dataset.split(config.split).sample(config.seed, index)
+    t1 = time.perf_counter()
+    scene = build(spec)
+    data = scene.make_data()
+    t2 = time.perf_counter()
+    with Renderer(scene.model, config.width, config.height, config.render) as renderer:
+        view = render_labelled(scene, data, renderer, config.labels)
+    t3 = time.perf_counter()
+    buf = io.BytesIO()
+    Image.fromarray(view.frame.rgb).save(buf, format="PNG")
+    t4 = time.perf_counter()
+    pose = camera_pose(scene.model, data, scene.camera)
+    k = view.frame.intrinsics
+    manifest = {
+        "image_id": index + 1,
+        "file_name": file_name(index),
+        "split": config.split,
+        "index": index,
+        "seed": spec.seed,
+        "room": spec.room,
+        "layout": spec.layout,
+        "palette": spec.style.palette.name,
+        "camera": {
+            "position": pose.position.tolist(),
+            "rotation": pose.rotation.tolist(),
+            "fx": k.fx,
+            "fy": k.fy,
+            "cx": k.cx,
+            "cy": k.cy,
+            "pitch_deg": spec.robot.camera.pitch_deg,
+            "fovy_deg": spec.robot.camera.fovy_deg,
+            "head_pan": spec.robot.head_pan,
+        },
+        "joint_states": scene.joint_states,
+        "renderer": {
+            "width": config.width,
+            "height": config.height,
+            **asdict(config.render),
+            "mujoco_gl": os.environ.get("MUJOCO_GL", ""),
+        },
+        "label_params": config.labels.to_dict(),
+        "scene": spec.to_dict(),
+    }
+    anns = [dataset.coco_annotation(0, index + 1, lb) for lb in view.labels]
+    seconds = {"sample": t1 - t0, "build": t2 - t1, "render_label": t3 - t2, "encode": t4 - t3}
+    return Item(index, buf.getvalue(), anns, manifest, seconds)
+
+
+# -- the run ------------------------------------------------------------------------------
+@dataclass
+class Report:
+    """What a call of `generate` did."""
+
+    done_before: int
+    generated: int
+    seconds: float
+    stage_seconds: dict[str, float] = field(default_factory=dict)
+    complete: bool = False
+
+    @property
+    def images_per_second(self) -> float:
+        return self.generated / self.seconds if self.seconds > 0 else 0.0
+
+
+def _prepare(out: Path, config: GenerateConfig, resume: bool, overwrite: bool) -> set[int]:
+    """Check the output folder; return the indices already done."""
+    progress = out / PROGRESS
+    if out.exists() and not out.is_dir():
+        raise GenerateError(f"output {str(out)!r} exists and is not a folder")
+    entries = list(out.iterdir()) if out.is_dir() else []
+    ours = (out / "annotations.json").is_file() or progress.is_dir()
+    if entries and overwrite:
+        if not ours:
+            raise GenerateError(
+                f"refusing to overwrite {str(out)!r}: it does not look like a kitchen-sim dataset"
+            )
+        shutil.rmtree(out)
+        entries = []
+    elif entries and not resume:
+        raise GenerateError(
+            f"output folder {str(out)!r} is not empty; pass --resume to continue it or "
+            "--overwrite to replace it"
+        )
+    wanted = config.to_dict()
+    if entries:
+        if (out / "annotations.json").is_file() and not progress.is_dir():
+            existing = dataset.read_annotations(out)["info"].get("generate")
+            if existing != wanted:
+                raise GenerateError(f"{str(out)!r} holds a finished dataset of other arguments")
+            return set(range(config.num_images))
+        if not progress.is_dir():
+            raise GenerateError(f"{str(out)!r} is not a kitchen-sim dataset; cannot resume it")
+        existing = json.loads((progress / "config.json").read_text())
+        if existing != wanted:
+            diff = sorted(k for k in wanted if wanted[k] != existing.get(k))
+            raise GenerateError(
+                f"cannot resume {str(out)!r}: it was started with other arguments "
+                f"({', '.join(diff)})"
+            )
+    try:
+        (out / "images").mkdir(parents=True, exist_ok=True)
+        progress.mkdir(exist_ok=True)
+    except OSError as exc:
+        raise GenerateError(f"cannot write to {str(out)!r}: {exc.strerror}") from None
+    dataset.write_json(progress / "config.json", wanted)
+    for stale in [*out.glob("images/.*.tmp"), *progress.glob(".*.tmp")]:
+        stale.unlink()  # left by a killed run: an atomic write that never finished
+    done = set()
+    for part in progress.glob("[0-9]*.json"):
+        index = int(part.stem)
+        if index < config.num_images and (out / file_name(index)).is_file():
+            done.add(index)
+    return done
+
+
+def _save(out: Path, item: Item) -> None:
+    dataset.write_bytes(out / file_name(item.index), item.png)
+    part = {"annotations": item.annotations, "manifest": item.manifest}
+    dataset.write_json(out / PROGRESS / f"{item.index:06d}.json", part)
+
+
+def _finish(out: Path, config: GenerateConfig) -> None:
+    images: list[dict[str, Any]] = []
+    annotations: list[dict[str, Any]] = []
+    rows: list[dict[str, Any]] = []
+    for index in range(config.num_images):
+        part = json.loads((out / PROGRESS / f"{index:06d}.json").read_text())
+        row = part["manifest"]
+        images.append(
+            dataset.coco_image(
+                index + 1,
+                row["file_name"],
+                config.width,
+                config.height,
+                seed=row["seed"],
+                room=row["room"],
+            )
+        )
+        for ann in part["annotations"]:
+            annotations.append({**ann, "id": len(annotations) + 1})
+        rows.append(row)
+    dataset.write_jsonl(out / "manifest.jsonl", rows)
+    info = {
+        "description": f"DFSU Kitchen {config.split}",
+        "split": config.split,
+        "generate": config.to_dict(),
+        "randomization": _randomization(),
+    }
+    dataset.write_json(out / "annotations.json", dataset.coco_document(images, annotations, info))
+    shutil.rmtree(out / PROGRESS)
+
+
+def _randomization() -> dict[str, Any]:
+    from kitchen_sim.scene.spec import Randomization
+
+    return Randomization().to_dict()
+
+
+Backend = Callable[[GenerateConfig, list[int], int], Iterator[Item]]
+
+
+def _local(config: GenerateConfig, todo: list[int], workers: int) -> Iterator[Item]:
+    if workers == 1:
+        for index in todo:
+            yield render_item(config, index)
+        return
+    # spawn, not fork: each worker makes its own OpenGL context
+    with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
+        pending: set[Future[Item]] = set()
+        queue = iter(todo)
+        try:
+            while True:
+                while len(pending) < 2 * workers:
+                    next_index = next(queue, None)
+                    if next_index is None:
+                        break
+                    pending.add(pool.submit(render_item, config, next_index))
+                if not pending:
+                    return
+                finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+                for future in finished:
+                    yield future.result()
+        finally:
+            for future in pending:
+                future.cancel()
+
+
+def _ray(config: GenerateConfig, todo: list[int], workers: int) -> Iterator[Item]:
+    try:
+        import ray
+    except ImportError:
+        raise GenerateError("the ray backend needs Ray: pip install 'dfsu-kitchen[ray]'") from None
+    started = not ray.is_initialized()
+    if started:
+        ray.init(
+            address=os.environ.get("RAY_ADDRESS"),
+            num_cpus=workers,
+            include_dashboard=False,
+            log_to_driver=False,
+        )
+    remote = ray.remote(num_cpus=1)(render_item)
+    pending: list[Any] = []
+    queue = iter(todo)
+    try:
+        while True:
+            while len(pending) < 2 * workers:
+                index = next(queue, None)
+                if index is None:
+                    break
+                pending.append(remote.remote(config, index))
+            if not pending:
+                return
+            finished, pending = ray.wait(pending, num_returns=1)
+            for ref in finished:
+                yield ray.get(ref)
+    finally:
+        for ref in pending:
+            ray.cancel(ref)
+        if started:
+            ray.shutdown()
+
+
+BACKENDS: dict[str, Backend] = {"local": _local, "ray": _ray}
+
+
+def generate(
+    out: Path,
+    config: GenerateConfig,
+    *,
+    workers: int = 1,
+    backend: str = "local",
+    resume: bool = False,
+    overwrite: bool = False,
+    progress: bool = True,
+    on_item: Callable[[Item], None] | None = None,
+) -> Report:
+    """Generate (or finish) the dataset `config` describes in the folder `out`.
+
+    Raises:
+        GenerateError: for an unsafe or inconsistent output folder or bad arguments.
+    """
+    if workers < 1:
+        raise GenerateError(f"--workers must be >= 1, got {workers}")
+    if backend not in BACKENDS:
+        raise GenerateError(f"unknown backend {backend!r}; expected one of: local, ray")
+    out = Path(out)
+    done = _prepare(out, config, resume, overwrite)
+    report = Report(done_before=len(done), generated=0, seconds=0.0)
+    if (out / "annotations.json").is_file() and not (out / PROGRESS).is_dir():
+        report.complete = True
+        return report
+    todo = [i for i in range(config.num_images) if i not in done]
+    start = time.perf_counter()
+    bar = _bar(config.num_images, len(done), config.split, progress)
+    try:
+        for item in BACKENDS[backend](config, todo, workers):
+            t = time.perf_counter()
+            _save(out, item)
+            item.seconds["write"] = time.perf_counter() - t
+            for key, value in item.seconds.items():
+                report.stage_seconds[key] = report.stage_seconds.get(key, 0.0) + value
+            report.generated += 1
+            bar.update(1)
+            if on_item is not None:
+                on_item(item)
+    finally:
+        bar.close()
+        report.seconds = time.perf_counter() - start
+    _finish(out, config)
+    report.complete = True
+    return report
+
+
+class _NoBar:
+    def update(self, n: int) -> None: ...
+
+    def close(self) -> None: ...
+
+
+def _bar(total: int, initial: int, name: str, show: bool) -> Any:
+    if not show:
+        return _NoBar()
+    from tqdm import tqdm
+
+    return tqdm(total=total, initial=initial, unit="img", desc=name, dynamic_ncols=True)
+
+
+def iter_done(out: Path) -> Iterable[int]:
+    """Indices whose images are finished in an unfinished run (for inspection and tests)."""
+    return sorted(int(p.stem) for p in (Path(out) / PROGRESS).glob("[0-9]*.json"))

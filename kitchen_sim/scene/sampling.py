@@ -1,0 +1,242 @@
+"""Sampling helpers that every room family shares: walls, styles, lights, the robot's
+placement, wall devices, distractors and objects on surfaces.
+
+All randomness comes from the one `numpy.random.Generator` that a room sampler seeds, and
+every range comes from a `Randomization`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from kitchen_sim.robot.baxter import HeadCamera
+from kitchen_sim.scene.fixtures import Surface, module_surfaces
+from kitchen_sim.scene.furniture import furniture_surfaces
+from kitchen_sim.scene.objects import CATALOGUE
+from kitchen_sim.scene.spec import (
+    DeviceSpec,
+    FurnitureSpec,
+    LightSpec,
+    ObjectSpec,
+    Palette,
+    Randomization,
+    RobotPlacement,
+    RunSpec,
+    Style,
+)
+
+ROOM_HEIGHT = 2.6
+OBJECT_COLOURS = (
+    (0.85, 0.85, 0.85, 1.0),
+    (0.2, 0.35, 0.7, 1.0),
+    (0.75, 0.2, 0.15, 1.0),
+    (0.95, 0.8, 0.3, 1.0),
+    (0.25, 0.55, 0.3, 1.0),
+    (0.15, 0.15, 0.15, 1.0),
+    (0.6, 0.6, 0.65, 1.0),
+    (0.9, 0.55, 0.25, 1.0),
+    (0.55, 0.35, 0.6, 1.0),
+    (0.7, 0.55, 0.4, 1.0),
+)
+
+
+@dataclass(frozen=True)
+class Wall:
+    """A wall's local frame: x along the wall from `origin`, y into the room, z up."""
+
+    origin: tuple[float, float]
+    yaw: float
+    length: float
+
+    def point(self, x: float, y: float = 0.0) -> tuple[float, float]:
+        return to_world(self.origin, self.yaw, x, y)
+
+
+def to_world(origin: Sequence[float], yaw: float, x: float, y: float) -> tuple[float, float]:
+    """A point (x, y) of a frame at `origin` turned by `yaw` -> world (x, y)."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    return (float(origin[0] + c * x - s * y), float(origin[1] + s * x + c * y))
+
+
+def walls(width: float, depth: float) -> dict[str, Wall]:
+    """The four walls of a width x depth room; "back" faces a robot that looks along +y."""
+    return {
+        "back": Wall((width, depth), math.pi, width),
+        "left": Wall((0.0, depth), -math.pi / 2, depth),
+        "right": Wall((width, 0.0), math.pi / 2, depth),
+        "front": Wall((0.0, 0.0), 0.0, width),
+    }
+
+
+def uniform(rng: np.random.Generator, bounds: Sequence[float]) -> float:
+    return float(rng.uniform(bounds[0], bounds[1]))
+
+
+def openings(rng: np.random.Generator, rand: Randomization, n: int) -> tuple[float, ...]:
+    """Opening fractions of `n` doors or drawers: most closed, some ajar."""
+    return tuple(
+        uniform(rng, rand.opening) if rng.random() < rand.open_probability else 0.0
+        for _ in range(n)
+    )
+
+
+def sample_style(rng: np.random.Generator, palettes: Sequence[Palette]) -> Style:
+    return Style(
+        palette=palettes[int(rng.integers(len(palettes)))],
+        handle="knob" if rng.random() < 0.5 else "bar",
+        faucet="lever" if rng.random() < 0.6 else "two_handle",
+        floor_texture=str(rng.choice(["checker", "speckle", "flat"])),
+        counter_speckle=float(rng.choice([0.0, 0.1, 0.25])),
+    )
+
+
+def sample_lights(
+    rng: np.random.Generator, rand: Randomization, width: float, depth: float
+) -> tuple[LightSpec, ...]:
+    n = int(rng.integers(rand.lights[0], rand.lights[1] + 1))
+    tint = [float(t) for t in rng.uniform(0.85, 1.0, size=3)]
+    lights = []
+    for i in range(n):
+        pos = (
+            uniform(rng, (0.25 * width, 0.75 * width)),
+            uniform(rng, (0.3 * depth, 0.8 * depth)),
+            ROOM_HEIGHT - 0.05,
+        )
+        level = uniform(rng, rand.light_level) / math.sqrt(n)
+        diffuse = (level * tint[0], level * tint[1], level * tint[2])
+        lights.append(LightSpec(pos, (0.0, 0.15, -1.0), diffuse, castshadow=i == 0))
+    return tuple(lights)
+
+
+def sample_camera(rng: np.random.Generator, rand: Randomization) -> HeadCamera:
+    return HeadCamera(
+        pitch_deg=uniform(rng, rand.camera_pitch_deg), fovy_deg=uniform(rng, rand.camera_fovy_deg)
+    )
+
+
+def place_robot(
+    rng: np.random.Generator,
+    rand: Randomization,
+    x_range: tuple[float, float],
+    front_y: float,
+    pan: float | None = None,
+) -> RobotPlacement:
+    """Baxter facing +y, `base_distance` in front of the line y = `front_y`."""
+    camera = sample_camera(rng, rand)
+    x = uniform(rng, x_range)
+    y = front_y - uniform(rng, rand.base_distance)
+    yaw = math.pi / 2 + uniform(rng, rand.base_heading)
+    return RobotPlacement((x, y), yaw, uniform(rng, rand.head_pan) if pan is None else pan, camera)
+
+
+def outlets_and_switches(
+    rng: np.random.Generator,
+    wall: Wall,
+    free: Sequence[tuple[float, float]],
+    *,
+    outlet_z: tuple[float, float],
+    p_outlet: float = 0.45,
+    p_switch: float = 0.8,
+) -> list[DeviceSpec]:
+    """Outlets in free stretches (x0, x1) of a wall, and a light switch at one end."""
+    devices = []
+    for x0, x1 in free:
+        if x1 - x0 > 0.3 and rng.random() < p_outlet:
+            x = uniform(rng, (x0 + 0.12, x1 - 0.12))
+            devices.append(DeviceSpec("outlet", (*wall.point(x), uniform(rng, outlet_z)), wall.yaw))
+    if free and rng.random() < p_switch:
+        x = free[0][0] + 0.1 if rng.random() < 0.5 else free[-1][1] - 0.1
+        state = 0.3 if rng.random() < 0.5 else 0.0
+        devices.append(DeviceSpec("switch", (*wall.point(x), 1.25), wall.yaw, state))
+    return devices
+
+
+def wall_picture(rng: np.random.Generator, wall: Wall, x: float, z: float) -> DeviceSpec:
+    """A framed picture (a distractor) centred at wall-local x, height z."""
+    w, h = uniform(rng, (0.3, 0.7)), uniform(rng, (0.25, 0.5))
+    colour = OBJECT_COLOURS[int(rng.integers(len(OBJECT_COLOURS)))]
+    return DeviceSpec("frame", (*wall.point(x), z), wall.yaw, 0.0, (w, h), colour)
+
+
+# -- surfaces and objects ---------------------------------------------------------------
+Placement = tuple[tuple[float, float], float, Surface]  # frame origin, frame yaw, surface
+
+
+def surfaces_of(runs: Sequence[RunSpec], furniture: Sequence[FurnitureSpec]) -> list[Placement]:
+    """Every surface objects may stand on, each with the frame it is expressed in."""
+    out: list[Placement] = [
+        (run.origin, run.yaw, s)
+        for run in runs
+        for m in run.modules
+        for s in module_surfaces(m, run)
+        if not (run.island and s.kind == "shelf")
+    ]
+    out += [(f.pos, f.yaw, s) for f in furniture for s in furniture_surfaces(f)]
+    return out
+
+
+def place_objects(
+    rng: np.random.Generator,
+    rand: Randomization,
+    surfaces: Sequence[Placement],
+    kinds: Sequence[str],
+    count: int | None = None,
+    avoid: Sequence[ObjectSpec] = (),
+) -> tuple[ObjectSpec, ...]:
+    """Rest objects of the given catalogue `kinds` on surfaces, overlapping neither each
+    other nor the objects in `avoid`.
+
+    The count, unless given, is the surface area times a `clutter` density, capped by
+    `max_objects`.
+    """
+    if not surfaces:
+        return ()
+    areas = np.array(
+        [4 * s.half[0] * s.half[1] * (0.6 if s.kind == "shelf" else 1.0) for _, _, s in surfaces]
+    )
+    if count is None:
+        count = min(rand.max_objects, round(uniform(rng, rand.clutter) * areas.sum()))
+    # footprints as (x, y, z, radius) in the world
+    taken = [(*o.pos, CATALOGUE[o.kind].radius * o.scale) for o in avoid]
+    objects: list[ObjectSpec] = []
+    for _ in range(count * 6):
+        if len(objects) >= count:
+            break
+        i = int(rng.choice(len(surfaces), p=areas / areas.sum()))
+        origin, yaw, surface = surfaces[i]
+        fits = [k for k in kinds if surface.kind in CATALOGUE[k].surfaces]
+        if surface.kind == "shelf":
+            fits = [k for k in fits if CATALOGUE[k].height * CATALOGUE[k].scale[1] < 0.26]
+        if not fits:
+            continue
+        kind = fits[int(rng.integers(len(fits)))]
+        entry = CATALOGUE[kind]
+        scale = uniform(rng, entry.scale)
+        r = entry.radius * scale
+        hx, hy = surface.half[0] - r, surface.half[1] - r
+        if hx <= 0 or hy <= 0:
+            continue
+        lx = surface.centre[0] + uniform(rng, (-hx, hx))
+        ly = surface.centre[1] + uniform(rng, (-hy, hy))
+        x, y = to_world(origin, yaw, lx, ly)
+        if any(
+            abs(surface.z - tz) < 0.05 and math.hypot(x - tx, y - ty) < r + tr + 0.01
+            for tx, ty, tz, tr in taken
+        ):
+            continue
+        taken.append((x, y, surface.z, r))
+        colour = OBJECT_COLOURS[int(rng.integers(len(OBJECT_COLOURS)))]
+        objects.append(
+            ObjectSpec(
+                kind,
+                (round(x, 4), round(y, 4), surface.z),
+                uniform(rng, (-math.pi, math.pi)),
+                round(scale, 4),
+                colour,
+            )
+        )
+    return tuple(objects)

@@ -1,0 +1,192 @@
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+from pycocotools.coco import COCO
+
+from kitchen_sim import dataset
+from kitchen_sim.cli import main
+from kitchen_sim.generate import PROGRESS, GenerateConfig, GenerateError, generate
+from kitchen_sim.render import RenderSettings
+
+TINY = dict(width=96, height=72, render=RenderSettings(shadow_size=256, multisamples=0))
+CONFIG = GenerateConfig("kitchen-train", num_images=6, seed=3, **TINY)
+
+
+def _files(folder: Path) -> dict[str, bytes]:
+    names = ["annotations.json", "manifest.jsonl", *(f"images/{i:06d}.png" for i in range(6))]
+    return {n: (folder / n).read_bytes() for n in names}
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("reference")
+    report = generate(out, CONFIG, workers=1, progress=False)
+    assert report.complete and report.generated == 6
+    return out
+
+
+def test_dataset_loads_in_pycocotools_and_matches_its_manifest(reference):
+    coco = COCO(str(reference / "annotations.json"))
+    rows = dataset.read_manifest(reference)
+    assert len(coco.getImgIds()) == len(rows) == 6
+    for row in rows:
+        image = coco.loadImgs(row["image_id"])[0]
+        assert image["file_name"] == row["file_name"] and (reference / row["file_name"]).is_file()
+        assert row["split"] == "kitchen-train" and row["scene"]["seed"] == row["seed"]
+    anns = coco.loadAnns(coco.getAnnIds())
+    assert anns and all("visibility" in a and "full_bbox" in a for a in anns)
+    assert sorted(a["id"] for a in anns) == list(range(1, len(anns) + 1))
+    assert not (reference / PROGRESS).exists()
+
+
+def test_two_workers_write_the_same_bytes(reference, tmp_path):
+    generate(tmp_path, CONFIG, workers=2, progress=False)
+    assert _files(tmp_path) == _files(reference)
+
+
+def test_ray_backend_writes_the_same_bytes(reference, tmp_path):
+    pytest.importorskip("ray")
+    generate(tmp_path, CONFIG, workers=2, backend="ray", progress=False)
+    assert _files(tmp_path) == _files(reference)
+
+
+def test_killed_run_resumes_to_the_same_dataset(reference, tmp_path):
+    out = tmp_path / "killed"
+    args = [
+        "generate",
+        "--split",
+        "kitchen-train",
+        "--num-images",
+        "6",
+        "--seed",
+        "3",
+        "--width",
+        "96",
+        "--height",
+        "72",
+        "--shadow-size",
+        "256",
+        "--multisamples",
+        "0",
+        "--out",
+        str(out),
+        "--quiet",
+    ]
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "kitchen_sim.cli", *args],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+    )
+    deadline = time.monotonic() + 120
+    while len(list((out / PROGRESS).glob("0*.json"))) < 2:
+        assert proc.poll() is None, proc.stderr.read().decode() if proc.stderr else ""
+        assert time.monotonic() < deadline
+        time.sleep(0.02)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert not (out / "annotations.json").exists()  # an unfinished dataset never looks done
+    done = len(list((out / PROGRESS).glob("0*.json")))
+    assert 2 <= done < 6
+    assert main([*args[:-1], "--resume", "--quiet"]) == 0
+    assert _files(out) == _files(reference)
+
+
+def test_output_folder_safety(reference, tmp_path, capsys):
+    with pytest.raises(GenerateError, match="not empty"):
+        generate(reference, CONFIG, progress=False)
+    other = GenerateConfig("kitchen-train", num_images=5, seed=3, **TINY)
+    with pytest.raises(GenerateError, match="other arguments"):
+        generate(reference, other, resume=True, progress=False)
+    report = generate(reference, CONFIG, resume=True, progress=False)
+    assert report.complete and report.generated == 0
+    foreign = tmp_path / "mine"
+    foreign.mkdir()
+    (foreign / "thesis.tex").write_text("precious")
+    assert (
+        main(
+            [
+                "generate",
+                "--split",
+                "kitchen-train",
+                "--num-images",
+                "2",
+                "--out",
+                str(foreign),
+                "--overwrite",
+                "--quiet",
+            ]
+        )
+        == 2
+    )
+    assert "refusing to overwrite" in capsys.readouterr().err
+    assert (foreign / "thesis.tex").read_text() == "precious"
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--split", "kitchen-val", "--num-images", "2"], "unknown split"),
+        (["--split", "kitchen-train", "--num-images", "-1"], "positive integer"),
+        (["--split", "kitchen-train", "--num-images", "2", "--workers", "0"], "positive integer"),
+        (["--split", "kitchen-train", "--num-images", "2", "--backend", "spark"], "invalid choice"),
+    ],
+)
+def test_bad_generate_arguments(args, message, tmp_path, capsys):
+    assert main(["generate", *args, "--out", str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0]
+
+
+def test_an_image_regenerates_from_its_manifest_line(reference, tmp_path):
+    assert main(["regenerate", str(reference), "--image-id", "4", "--out", str(tmp_path)]) == 0
+    again = np.asarray(Image.open(tmp_path / "rgb.png"))
+    stored = np.asarray(Image.open(reference / "images/000003.png"))
+    assert np.array_equal(again, stored)
+
+
+def test_stats_table_and_figure(reference, tmp_path, capsys):
+    figure = tmp_path / "stats.png"
+    assert main(["stats", str(reference), "--out", str(figure)]) == 0
+    text = capsys.readouterr().out
+    assert "images 6" in text and "sit_place" in text
+    assert Image.open(figure).size[0] > 600
+    coco = json.loads((reference / "annotations.json").read_text())
+    assert f"labelled areas {len(coco['annotations'])}" in text
+
+
+def test_splits_never_share_seeds_styles_or_the_galley_layout():
+    train, test = dataset.split("kitchen-train"), dataset.split("kitchen-test")
+    indoor = dataset.split("indoor-test")
+    seeds = {
+        name: {s.scene_seed(b, i) for b in (0, 1, 7) for i in range(0, 10**6, 997)}
+        for name, s in (("train", train), ("test", test), ("indoor", indoor))
+    }
+    assert not seeds["train"] & seeds["test"] and not seeds["train"] & seeds["indoor"]
+    assert not seeds["test"] & seeds["indoor"]
+    train_specs = [train.sample(0, i) for i in range(60)]
+    test_specs = [test.sample(0, i) for i in range(30)]
+    train_palettes = {s.style.palette.name for s in train_specs}
+    assert not train_palettes & {s.style.palette.name for s in test_specs}
+    assert "galley" not in {s.layout for s in train_specs}
+    assert "galley" in {s.layout for s in test_specs}
+    assert {s.room for s in (indoor.sample(0, i) for i in range(8))} == {
+        "office",
+        "living_room",
+        "bedroom",
+        "bathroom",
+    }
+
+
+def test_default_sizes_follow_the_paper():
+    train, test = dataset.split("kitchen-train"), dataset.split("kitchen-test")
+    assert train.default_images + test.default_images >= 500
+    assert test.default_images / (train.default_images + test.default_images) == pytest.approx(0.1)
+    assert dataset.split("indoor-test").default_images == 100
