@@ -1,0 +1,78 @@
+"""Dataset generation benchmark: labelled images per second with 1 and 2 local workers at
+320x240 and 640x480, with the time split across sample, build + compile, render + label,
+encode and write. Target: 2 workers at least 1.7x one.
+
+    python benchmarks/generate_bench.py [--images 48] [--out benchmarks/results/generate.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import tempfile
+import time
+from pathlib import Path
+
+import kitchen_sim  # noqa: F401  (sets MUJOCO_GL)
+from kitchen_sim.generate import GenerateConfig, generate
+
+
+def run(width: int, height: int, workers: int, images: int) -> dict:
+    config = GenerateConfig("kitchen-train", num_images=images, seed=1, width=width, height=height)
+    arrivals: list[float] = []
+    with tempfile.TemporaryDirectory() as tmp:
+        report = generate(
+            Path(tmp) / "ds",
+            config,
+            workers=workers,
+            progress=False,
+            on_item=lambda _: arrivals.append(time.perf_counter()),
+        )
+    per_image = {k: v / report.generated for k, v in report.stage_seconds.items()}
+    # steady state: after each worker's first image (process start, imports, GL context)
+    steady = (len(arrivals) - workers) / (arrivals[-1] - arrivals[workers - 1])
+    return {
+        "images": report.generated,
+        "seconds": report.seconds,
+        "images_per_s": report.images_per_second,
+        "steady_images_per_s": steady,
+        # stage times are summed over workers: per image, as spent inside a worker
+        "stage_seconds_per_image": per_image,
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--images", type=int, default=48)
+    parser.add_argument("--out", type=Path, default=Path("benchmarks/results/generate.json"))
+    args = parser.parse_args()
+    results: dict = {
+        "machine": {"platform": platform.platform(), "cpus": os.cpu_count()},
+        "images_per_run": args.images,
+        "runs": {},
+    }
+    for width, height in ((320, 240), (640, 480)):
+        one = run(width, height, 1, args.images)
+        two = run(width, height, 2, args.images)
+        key = f"{width}x{height}"
+        entry = {
+            "workers_1": one,
+            "workers_2": two,
+            "speedup_2_over_1": two["images_per_s"] / one["images_per_s"],
+            "steady_speedup_2_over_1": two["steady_images_per_s"] / one["steady_images_per_s"],
+        }
+        results["runs"][key] = entry
+        print(
+            f"{key}: 1 worker {one['images_per_s']:.2f} img/s, 2 workers "
+            f"{two['images_per_s']:.2f} img/s: {entry['speedup_2_over_1']:.2f}x "
+            f"(steady state {entry['steady_speedup_2_over_1']:.2f}x)"
+        )
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(results, indent=2))
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()
