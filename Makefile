@@ -29,6 +29,7 @@ test: lint typecheck
 
 bench: $(VENV)/.installed
 	$(BIN)/python benchmarks/render_bench.py
+	$(BIN)/python benchmarks/generate_bench.py
 
 clean:
 	rm -rf $(VENV) out .pytest_cache .mypy_cache .ruff_cache
