@@ -252,14 +252,7 @@ class SceneBuilder:
         axis: str = "z",
         **kw,
     ) -> Geom:
-        return self.geom(
-            body,
-            mujoco.mjtGeom.mjGEOM_CYLINDER,
-            (radius, half_len),
-            pos,
-            quat=kw.pop("quat", None) or axis_quat(axis),
-            **kw,
-        )
+        return self._axial(body, mujoco.mjtGeom.mjGEOM_CYLINDER, radius, half_len, pos, axis, kw)
 
     def capsule(
         self,
@@ -270,14 +263,21 @@ class SceneBuilder:
         axis: str = "z",
         **kw,
     ) -> Geom:
-        return self.geom(
-            body,
-            mujoco.mjtGeom.mjGEOM_CAPSULE,
-            (radius, half_len),
-            pos,
-            quat=kw.pop("quat", None) or axis_quat(axis),
-            **kw,
-        )
+        return self._axial(body, mujoco.mjtGeom.mjGEOM_CAPSULE, radius, half_len, pos, axis, kw)
+
+    def _axial(
+        self,
+        body: Body,
+        gtype: mujoco.mjtGeom,
+        radius: float,
+        half_len: float,
+        pos: Sequence[float],
+        axis: str,
+        kw: dict,
+    ) -> Geom:
+        """A cylinder or capsule along `axis` ("x", "y" or "z"), unless `quat` is given."""
+        quat = kw.pop("quat", None) or axis_quat(axis)
+        return self.geom(body, gtype, (radius, half_len), pos, quat=quat, **kw)
 
     def sphere(self, body: Body, radius: float, pos: Sequence[float] = (0, 0, 0), **kw) -> Geom:
         return self.geom(body, mujoco.mjtGeom.mjGEOM_SPHERE, (radius,), pos, **kw)

@@ -260,6 +260,31 @@ class FixtureFactory:
             run, (w / 2, 0.01, TOE / 2), (x0 + w / 2, depth - 0.07, TOE / 2), material=self.dark
         )  # toe kick
 
+    def base_unit(
+        self,
+        run: Body,
+        m: ModuleSpec,
+        depth: float,
+        openings: list[float],
+        fixture: str,
+        shelf: bool,
+    ) -> None:
+        """A base cabinet with its doors (cabinets and sinks)."""
+        self.base_box(run, m.x, m.width, depth, shelf=shelf)
+        door_h = COUNTER_TOP - COUNTER - TOE - 0.02
+        self.doors(
+            run,
+            m.x,
+            m.width,
+            m.doors,
+            depth,
+            TOE + 0.01,
+            door_h,
+            openings,
+            fixture,
+            handle_z=door_h - 0.07,
+        )
+
     def counter_slab(
         self, run: Body, x0: float, w: float, depth: float, overhang: float = 0.02
     ) -> None:
@@ -325,19 +350,7 @@ class FixtureFactory:
         d = run.depth
         door_h = COUNTER_TOP - COUNTER - TOE - 0.02
         if m.kind == "cabinet":
-            self.base_box(run_body, m.x, m.width, d)
-            self.doors(
-                run_body,
-                m.x,
-                m.width,
-                m.doors,
-                d,
-                TOE + 0.01,
-                door_h,
-                openings,
-                fixture,
-                handle_z=door_h - 0.07,
-            )
+            self.base_unit(run_body, m, d, openings, fixture, shelf=True)
         elif m.kind == "drawers":
             self.base_box(run_body, m.x, m.width, d, shelf=False)
             z = COUNTER_TOP - COUNTER - 0.005
@@ -398,20 +411,7 @@ class FixtureFactory:
     ) -> None:
         b = self.b
         d, x0, w = run.depth, m.x, m.width
-        self.base_box(run_body, x0, w, d, shelf=False)
-        door_h = COUNTER_TOP - COUNTER - TOE - 0.02
-        self.doors(
-            run_body,
-            x0,
-            w,
-            m.doors,
-            d,
-            TOE + 0.01,
-            door_h,
-            openings,
-            fixture,
-            handle_z=door_h - 0.07,
-        )
+        self.base_unit(run_body, m, d, openings, fixture, shelf=False)
         # counter with an opening: back strip, front strip, two side strips
         ow, y0, y1 = min(w - 0.16, 0.6), 0.16, d - 0.06
         ox0 = x0 + (w - ow) / 2

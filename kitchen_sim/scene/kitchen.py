@@ -14,17 +14,16 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from kitchen_sim.scene.objects import DISTRACTORS, KITCHEN_OBJECTS
+from kitchen_sim.scene.objects import KITCHEN_OBJECTS
 from kitchen_sim.scene.sampling import (
     ROOM_HEIGHT,
     Wall,
     openings,
     outlets_and_switches,
-    place_objects,
+    place_objects_and_distractors,
     place_robot,
     sample_lights,
     sample_style,
-    surfaces_of,
     to_world,
     uniform,
     wall_picture,
@@ -249,16 +248,7 @@ def sample_kitchen(
     robot = _robot(rng, rand, layout, runs, width, depth)
     furniture = _furniture(rng, rand, layout, runs, width, depth, robot.pos)
     devices = _devices(rng, runs)
-    surfaces = surfaces_of(runs, furniture)
-    objects = place_objects(rng, rand, surfaces, KITCHEN_OBJECTS)
-    clutter = place_objects(
-        rng,
-        rand,
-        surfaces,
-        DISTRACTORS,
-        int(rng.integers(rand.distractors[0], rand.distractors[1] + 1)),
-        avoid=objects,
-    )
+    objects = place_objects_and_distractors(rng, rand, runs, furniture, KITCHEN_OBJECTS)
     side = walls(width, depth)["right" if layout in ("straight", "island") else "front"]
     if rng.random() < 0.6:
         devices.append(wall_picture(rng, side, uniform(rng, (0.8, side.length - 0.8)), 1.6))
@@ -272,6 +262,6 @@ def sample_kitchen(
         runs=runs,
         furniture=tuple(furniture),
         devices=tuple(devices),
-        objects=objects + clutter,
+        objects=objects,
         robot=robot,
     )

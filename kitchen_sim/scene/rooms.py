@@ -15,16 +15,14 @@ import numpy as np
 
 from kitchen_sim.scene.furniture import FABRICS
 from kitchen_sim.scene.kitchen import sample_modules
-from kitchen_sim.scene.objects import DISTRACTORS
 from kitchen_sim.scene.sampling import (
     ROOM_HEIGHT,
     openings,
     outlets_and_switches,
-    place_objects,
+    place_objects_and_distractors,
     place_robot,
     sample_lights,
     sample_style,
-    surfaces_of,
     uniform,
     wall_picture,
     walls,
@@ -134,16 +132,7 @@ class _Room:
                         rng, back, uniform(rng, (0.6, back.length - 0.6)), uniform(rng, (1.5, 1.8))
                     )
                 )
-        surfaces = surfaces_of(self.runs, self.furniture)
-        objects = place_objects(rng, rand, surfaces, kinds)
-        clutter = place_objects(
-            rng,
-            rand,
-            surfaces,
-            DISTRACTORS,
-            int(rng.integers(rand.distractors[0], rand.distractors[1] + 1)),
-            avoid=objects,
-        )
+        objects = place_objects_and_distractors(rng, rand, self.runs, self.furniture, kinds)
         return SceneSpec(
             seed=seed,
             room=room,
@@ -154,7 +143,7 @@ class _Room:
             runs=tuple(self.runs),
             furniture=tuple(self.furniture),
             devices=tuple(self.devices),
-            objects=objects + clutter,
+            objects=objects,
             robot=robot,
         )
 

@@ -179,6 +179,22 @@ def surfaces_of(runs: Sequence[RunSpec], furniture: Sequence[FurnitureSpec]) -> 
     return out
 
 
+def place_objects_and_distractors(
+    rng: np.random.Generator,
+    rand: Randomization,
+    runs: Sequence[RunSpec],
+    furniture: Sequence[FurnitureSpec],
+    kinds: Sequence[str],
+) -> tuple[ObjectSpec, ...]:
+    """Objects of `kinds` on every surface, then distractors (books, vases) between them."""
+    from kitchen_sim.scene.objects import DISTRACTORS
+
+    surfaces = surfaces_of(runs, furniture)
+    objects = place_objects(rng, rand, surfaces, kinds)
+    n = int(rng.integers(rand.distractors[0], rand.distractors[1] + 1))
+    return objects + place_objects(rng, rand, surfaces, DISTRACTORS, n, avoid=objects)
+
+
 def place_objects(
     rng: np.random.Generator,
     rand: Randomization,
