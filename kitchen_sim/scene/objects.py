@@ -30,6 +30,9 @@ class ObjectKind:
         surfaces: surface kinds it may stand on.
         scale: (min, max) of its random uniform scale.
         build: adds the object's geoms (body, scale, material name).
+        half_length: for elongated objects (tools, pans, pens), the footprint is a capsule
+            along the body's x axis: this half-length plus `radius` at each end. Such
+            objects are laid along the longer side of their surface.
     """
 
     category: str | None
@@ -38,6 +41,7 @@ class ObjectKind:
     surfaces: tuple[str, ...]
     scale: tuple[float, float]
     build: Builder
+    half_length: float = 0.0
 
 
 COUNTER_ONLY = ("counter", "table")
@@ -239,26 +243,39 @@ CATALOGUE: dict[str, ObjectKind] = {
     "can": ObjectKind("cylindrical_grasp_move", 0.033, 0.122, ANYWHERE, (0.9, 1.1), _can),
     "mug": ObjectKind("hook_grasp_move", 0.08, 0.095, ANYWHERE, (0.9, 1.2), _mug),
     "kettle": ObjectKind("hook_grasp_move", 0.14, 0.25, POTS, (0.9, 1.15), _kettle),
-    "pan": ObjectKind("hook_grasp_move", 0.36, 0.05, POTS, (0.85, 1.1), _pan),
+    "pan": ObjectKind("hook_grasp_move", 0.14, 0.05, POTS, (0.85, 1.1), _pan, 0.22),
     "paper_towel": ObjectKind("pinch_grasp_move", 0.06, 0.27, COUNTER_ONLY, (0.9, 1.1), _towel),
     "napkins": ObjectKind("pinch_grasp_move", 0.115, 0.03, COUNTER_ONLY, (0.8, 1.2), _napkins),
     "sponge": ObjectKind("pinch_grasp_move", 0.06, 0.03, COUNTER_ONLY, (0.9, 1.2), _sponge),
     "knife": ObjectKind(
-        "elongated_tool", 0.26, 0.02, COUNTER_ONLY, (0.85, 1.2), _tool((0.1, 0.012, 0.002), "knife")
+        "elongated_tool",
+        0.03,
+        0.02,
+        COUNTER_ONLY,
+        (0.85, 1.2),
+        _tool((0.1, 0.012, 0.002), "knife"),
+        0.17,
     ),
     "spatula": ObjectKind(
         "elongated_tool",
-        0.26,
+        0.035,
         0.02,
         COUNTER_ONLY,
         (0.85, 1.15),
         _tool((0.09, 0.03, 0.002), "spatula"),
+        0.17,
     ),
     "ladle": ObjectKind(
-        "elongated_tool", 0.3, 0.03, COUNTER_ONLY, (0.85, 1.1), _tool((0.0, 0.0, 0.0), "ladle")
+        "elongated_tool",
+        0.04,
+        0.03,
+        COUNTER_ONLY,
+        (0.85, 1.1),
+        _tool((0.0, 0.0, 0.0), "ladle"),
+        0.17,
     ),
-    "pen": ObjectKind("pinch_grasp_move", 0.07, 0.01, COUNTER_ONLY, (0.9, 1.1), _pen),
-    "remote": ObjectKind("pinch_grasp_move", 0.1, 0.02, COUNTER_ONLY, (0.9, 1.15), _remote),
+    "pen": ObjectKind("pinch_grasp_move", 0.01, 0.01, COUNTER_ONLY, (0.9, 1.1), _pen, 0.065),
+    "remote": ObjectKind("pinch_grasp_move", 0.03, 0.02, COUNTER_ONLY, (0.9, 1.15), _remote, 0.07),
     # distractors
     "book": ObjectKind(None, 0.08, 0.22, ANYWHERE, (0.85, 1.15), _book),
     "vase": ObjectKind(None, 0.07, 0.25, ANYWHERE, (0.6, 1.0), _vessel(meshes.VASE, "vase")),

@@ -217,7 +217,10 @@ def place_objects(
     if count is None:
         count = min(rand.max_objects, round(uniform(rng, rand.clutter) * areas.sum()))
     # footprints as (x, y, z, radius) in the world
-    taken = [(*o.pos, CATALOGUE[o.kind].radius * o.scale) for o in avoid]
+    taken = [
+        (*o.pos, (CATALOGUE[o.kind].radius + CATALOGUE[o.kind].half_length) * o.scale)
+        for o in avoid
+    ]
     objects: list[ObjectSpec] = []
     for _ in range(count * 6):
         if len(objects) >= count:
@@ -232,25 +235,30 @@ def place_objects(
         kind = fits[int(rng.integers(len(fits)))]
         entry = CATALOGUE[kind]
         scale = uniform(rng, entry.scale)
-        r = entry.radius * scale
-        hx, hy = surface.half[0] - r, surface.half[1] - r
+        r, hl = entry.radius * scale, entry.half_length * scale
+        # elongated objects lie along the surface's longer side, give or take 0.3 rad
+        turn = 0.0 if surface.half[0] >= surface.half[1] else math.pi / 2
+        local_yaw = turn + uniform(rng, (-0.3, 0.3)) if hl else uniform(rng, (-math.pi, math.pi))
+        hx = surface.half[0] - r - hl * abs(math.cos(local_yaw))
+        hy = surface.half[1] - r - hl * abs(math.sin(local_yaw))
         if hx <= 0 or hy <= 0:
             continue
         lx = surface.centre[0] + uniform(rng, (-hx, hx))
         ly = surface.centre[1] + uniform(rng, (-hy, hy))
         x, y = to_world(origin, yaw, lx, ly)
+        reach = r + hl  # overlap test with circles: conservative for elongated objects
         if any(
-            abs(surface.z - tz) < 0.05 and math.hypot(x - tx, y - ty) < r + tr + 0.01
+            abs(surface.z - tz) < 0.05 and math.hypot(x - tx, y - ty) < reach + tr + 0.01
             for tx, ty, tz, tr in taken
         ):
             continue
-        taken.append((x, y, surface.z, r))
+        taken.append((x, y, surface.z, reach))
         colour = OBJECT_COLOURS[int(rng.integers(len(OBJECT_COLOURS)))]
         objects.append(
             ObjectSpec(
                 kind,
                 (round(x, 4), round(y, 4), surface.z),
-                uniform(rng, (-math.pi, math.pi)),
+                yaw + local_yaw,
                 round(scale, 4),
                 colour,
             )
