@@ -1,20 +1,225 @@
-"""`dfsu`: the functional-area detector's command line."""
+"""`dfsu`: the functional-area detector's command line.
+
+    dfsu train --data DIR --out RUN [--backbone B] [--mode crop|shared] [--rounds 3]
+               [--preset quick|paper] [--epochs N]
+    dfsu detect --checkpoint CKPT IMAGE... --out DIR
+    dfsu proposals-recall --data DIR [--mode quality|fast] [--num-images N]
+    dfsu categories
+
+Bad input ends with a one-line message on stderr and exit status 2; no traceback.
+"""
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import io
 import sys
+import time
 from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+
+class CliError(Exception):
+    """A user error: printed as one line, exit status 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # type: ignore[override]
+        raise CliError(message)
+
+
+def _positive(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
+    return value
 
 
 def get_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="dfsu", description=__doc__)
-    sub = parser.add_subparsers(dest="command", required=True)
+    from dfsu.models import BACKBONES
+
+    parser = _Parser(
+        prog="dfsu", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     sub.add_parser("categories", help="print the ontology: ids, names, hierarchy, colours")
+
+    train = sub.add_parser("train", help="train the region classifier with hard-negative rounds")
+    train.add_argument("--data", type=Path, required=True, help="a kitchen-train dataset folder")
+    train.add_argument("--out", type=Path, required=True, help="run folder (resumable)")
+    train.add_argument("--preset", choices=("quick", "paper"), default="quick")
+    train.add_argument(
+        "--backbone", choices=BACKBONES, default=None, help="override the preset's backbone"
+    )
+    train.add_argument(
+        "--mode",
+        choices=("crop", "shared"),
+        default=None,
+        help="per-crop (R-CNN) or shared features (RoIAlign)",
+    )
+    train.add_argument("--rounds", type=_positive, default=None)
+    train.add_argument(
+        "--epochs",
+        type=_positive,
+        default=None,
+        help="override the preset's epochs (milestones scale with it)",
+    )
+    train.add_argument("--crop-size", type=_positive, default=None)
+    train.add_argument(
+        "--num-images", type=_positive, default=None, help="train on the first N images only"
+    )
+    train.add_argument("--quiet", action="store_true")
+
+    detect = sub.add_parser("detect", help="detect functional areas in images")
+    detect.add_argument("--checkpoint", type=Path, required=True)
+    detect.add_argument("images", type=Path, nargs="+")
+    detect.add_argument("--out", type=Path, required=True)
+    detect.add_argument("--threshold", type=float, default=None, help="score threshold")
+
+    recall = sub.add_parser(
+        "proposals-recall", help="recall of selective search per category at IoU 0.5 and 0.7"
+    )
+    recall.add_argument("--data", type=Path, required=True)
+    recall.add_argument("--mode", choices=("quality", "fast"), default="quality")
+    recall.add_argument("--num-images", type=_positive, default=20)
+    recall.add_argument("--out", type=Path, default=None, help="JSON report path")
     return parser
 
 
-def cmd_categories() -> str:
+def _train_config(args: argparse.Namespace) -> Any:
+    from dfsu.train import PRESETS
+
+    config = PRESETS[args.preset]
+    changes: dict[str, Any] = {}
+    if args.backbone:
+        changes["backbone"] = args.backbone
+    if args.mode:
+        changes["mode"] = args.mode
+    if args.rounds:
+        changes["rounds"] = args.rounds
+    if args.crop_size:
+        changes["crop_size"] = args.crop_size
+    if args.epochs:
+        factor = args.epochs / config.epochs
+        changes["epochs"] = args.epochs
+        changes["milestones"] = tuple(
+            sorted({max(1, round(m * factor)) for m in config.milestones})
+        )
+    return dataclasses.replace(config, **changes)
+
+
+def _progress(quiet: bool) -> Any:
+    if quiet:
+        return None
+    from tqdm import tqdm
+
+    bars: dict[str, Any] = {}
+
+    def update(stage: str, done: int, total: int) -> None:
+        bar = bars.get(stage)
+        if bar is None:
+            for old in bars.values():
+                old.close()
+            bars.clear()
+            bar = bars[stage] = tqdm(
+                total=total,
+                desc=stage,
+                unit="sample" if "epoch" in stage else "img",
+                dynamic_ncols=True,
+            )
+        bar.update(done - bar.n)
+
+    return update
+
+
+def cmd_train(args: argparse.Namespace) -> str:
+    import torch
+
+    from dfsu.data import load_detection_data
+    from dfsu.mining import RunMismatch, train_rounds
+    from dfsu.train import plot_training_curves
+
+    torch.set_num_threads(max(1, torch.get_num_threads()))
+    try:
+        config = _train_config(args)
+        data = load_detection_data(args.data, args.num_images)
+    except (ValueError, FileNotFoundError) as exc:
+        raise CliError(str(exc)) from None
+    start = time.perf_counter()
+    try:
+        results = train_rounds(data, args.out, config, _progress(args.quiet))
+    except RunMismatch as exc:
+        raise CliError(str(exc)) from None
+    plot_training_curves(args.out, config.rounds, args.out / "training_curves.png")
+    sizes = ", ".join(f"round {r.round}: {r.training_set_size}" for r in results)
+    return (
+        f"{args.out}: {config.rounds} rounds of {config.backbone} ({config.mode}) on "
+        f"{len(data)} images; training-set sizes {sizes}; last checkpoint "
+        f"{results[-1].checkpoint} ({time.perf_counter() - start:.0f} s)"
+    )
+
+
+def cmd_detect(args: argparse.Namespace) -> str:
+    import numpy as np
+    from PIL import Image
+
+    from dfsu.checkpoint import CheckpointError, load_checkpoint
+    from dfsu.detector import Detector
+    from dfsu.train import TrainConfig
+    from kitchen_sim import dataset
+    from kitchen_sim.visualize import draw_boxes
+
+    try:
+        model, meta = load_checkpoint(args.checkpoint)
+    except CheckpointError as exc:
+        raise CliError(str(exc)) from None
+    train = meta.extra.get("train")
+    config = TrainConfig.from_dict(train) if train else TrainConfig()
+    det_config = config.detector
+    if args.threshold is not None:
+        det_config = dataclasses.replace(det_config, score_threshold=args.threshold)
+    detector = Detector(model, meta.mode, config.proposals, det_config)
+    results = []
+    out = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    total = 0
+    for k, path in enumerate(args.images, start=1):
+        try:
+            with Image.open(path) as im:
+                rgb = np.asarray(im.convert("RGB"))
+        except (OSError, ValueError) as exc:
+            raise CliError(f"cannot read image {str(path)!r}: {exc}") from None
+        det = detector(rgb)
+        total += len(det)
+        results += det.coco_results(k)
+        overlay = draw_boxes(rgb, det.boxes, det.labels, det.scores)
+        buf = io.BytesIO()
+        overlay.save(buf, format="PNG")
+        dataset.write_bytes(out / f"{path.stem}_detections.png", buf.getvalue())
+    dataset.write_json(out / "detections.json", results)
+    return f"{len(args.images)} images, {total} detections -> {out / 'detections.json'}"
+
+
+def cmd_recall(args: argparse.Namespace) -> str:
+    from dfsu.proposals import proposal_recall, recall_table
+
+    try:
+        report = proposal_recall(args.data, args.mode, args.num_images)
+    except FileNotFoundError as exc:
+        raise CliError(str(exc)) from None
+    if args.out:
+        from kitchen_sim.dataset import write_json
+
+        write_json(args.out, report)
+    return recall_table(report)
+
+
+def cmd_categories(args: argparse.Namespace) -> str:
     from kitchen_sim.ontology import CATEGORIES
 
     rows = [f"{'id':>2}  {'name':<24} {'hierarchy':<58} colour"]
@@ -24,10 +229,26 @@ def cmd_categories() -> str:
     return "\n".join(rows)
 
 
+COMMANDS = {
+    "categories": cmd_categories,
+    "train": cmd_train,
+    "detect": cmd_detect,
+    "proposals-recall": cmd_recall,
+}
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    args = get_parser().parse_args(argv)
-    if args.command == "categories":
-        print(cmd_categories())
+    try:
+        args = get_parser().parse_args(argv)
+        print(COMMANDS[args.command](args))
+    except CliError as exc:
+        print(f"dfsu: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(
+            "dfsu: interrupted (dfsu train resumes from its last finished epoch)", file=sys.stderr
+        )
+        return 130
     return 0
 
 

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 from collections import OrderedDict
 from dataclasses import dataclass
+from typing import Any
 
 import torch
 from torch import nn
@@ -66,6 +67,9 @@ class RegionClassifier(nn.Module):
         self.stride, self.roi_size, self.crop_size = stride, roi_size, crop_size
         self.register_buffer("mean", torch.tensor(norm.mean).view(1, 3, 1, 1), persistent=False)
         self.register_buffer("std", torch.tensor(norm.std).view(1, 3, 1, 1), persistent=False)
+
+    mean: torch.Tensor
+    std: torch.Tensor
 
     def normalise(self, images: torch.Tensor) -> torch.Tensor:
         """`[B, 3, H, W]` floats in [0, 1] -> the trunk's input."""
@@ -258,7 +262,7 @@ def lite0_imagenet_state() -> dict[str, torch.Tensor]:
     return mapped
 
 
-def efficientnet_lite0_imagenet() -> nn.Module:
+def efficientnet_lite0_imagenet() -> Any:
     """timm's `tf_efficientnet_lite0` with the package's ImageNet weights (1000 classes)."""
     import timm
 
@@ -270,7 +274,7 @@ def efficientnet_lite0_imagenet() -> nn.Module:
 
 
 class _Lite0Trunk(nn.Module):
-    def __init__(self, model: nn.Module) -> None:
+    def __init__(self, model: Any) -> None:
         super().__init__()
         self.model = model
 
@@ -283,7 +287,7 @@ def efficientnet_lite0(crop_size: int = 224, pretrained: bool = True) -> RegionC
     its 1280-d pooled feature feeds a new 12-way layer."""
     import timm
 
-    base = (
+    base: Any = (
         efficientnet_lite0_imagenet()
         if pretrained
         else timm.create_model("tf_efficientnet_lite0", pretrained=False)

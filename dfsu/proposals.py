@@ -20,8 +20,10 @@ import hashlib
 import io
 import json
 import os
+import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -62,8 +64,8 @@ def _libc() -> ctypes.CDLL:
     return ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
 
 
-def _strategies(cv2: object, mode: str) -> list[object]:
-    seg = cv2.ximgproc.segmentation  # type: ignore[attr-defined]
+def _strategies(cv2: Any, mode: str) -> list[Any]:
+    seg = cv2.ximgproc.segmentation
     multiple = seg.createSelectiveSearchSegmentationStrategyMultiple
     out = [
         multiple(
@@ -156,3 +158,78 @@ def cached_proposals(
     np.save(buf, boxes)
     write_bytes(path, buf.getvalue())
     return boxes
+
+
+RECALL_COUNTS = (100, 300, 1000, 2000, 0)  # 0: all proposals
+
+
+def proposal_recall(
+    folder: Path,
+    mode: str = "quality",
+    num_images: int = 20,
+    counts: tuple[int, ...] = RECALL_COUNTS,
+) -> dict:
+    """Per category, the fraction of labelled areas that some proposal covers with IoU >=
+    0.5 and >= 0.7, keeping the best-ranked `n` proposals, for each `n` in `counts`."""
+    from dfsu.data import load_detection_data
+    from dfsu.sampling import iou
+    from kitchen_sim.ontology import CATEGORIES
+
+    data = load_detection_data(folder, num_images)
+    params = ProposalParams(mode=mode, max_proposals=0)
+    hits = {(n, t): np.zeros(len(CATEGORIES) + 1) for n in counts for t in (0.5, 0.7)}
+    totals = np.zeros(len(CATEGORIES) + 1)
+    numbers, seconds = [], []
+    for i in range(len(data)):
+        start = time.perf_counter()
+        boxes = cached_proposals(data.rgb(i), params)
+        seconds.append(time.perf_counter() - start)
+        numbers.append(len(boxes))
+        gt, labels = data.gt_boxes[i], data.gt_labels[i]
+        np.add.at(totals, labels, 1)
+        for n in counts:
+            kept = boxes[:n] if n else boxes
+            best = iou(gt, kept).max(dim=1).values.numpy() if len(kept) else np.zeros(len(gt))
+            for t in (0.5, 0.7):
+                np.add.at(hits[(n, t)], labels[best >= t], 1)
+    per_category = {
+        c.name: {
+            f"iou{t}@{n or 'all'}": float(hits[(n, t)][c.id] / totals[c.id])
+            if totals[c.id]
+            else None
+            for n in counts
+            for t in (0.5, 0.7)
+        }
+        | {"areas": int(totals[c.id])}
+        for c in CATEGORIES
+    }
+    overall = {
+        f"iou{t}@{n or 'all'}": float(hits[(n, t)].sum() / max(totals.sum(), 1))
+        for n in counts
+        for t in (0.5, 0.7)
+    }
+    return {
+        "mode": mode,
+        "images": len(data),
+        "mean_proposals": float(np.mean(numbers)),
+        "mean_seconds": float(np.mean(seconds)),
+        "per_category": per_category,
+        "overall": overall,
+    }
+
+
+def recall_table(report: dict) -> str:
+    """The recall report as a fixed-width table."""
+    keys = [k for k in report["overall"]]
+    head = f"{'category':<24}{'areas':>6} " + " ".join(f"{k:>13}" for k in keys)
+    lines = [
+        f"selective search ({report['mode']}): {report['images']} images, "
+        f"{report['mean_proposals']:.0f} proposals and {report['mean_seconds']:.1f} s "
+        "per image on average",
+        head,
+    ]
+    for name, row in report["per_category"].items():
+        cells = " ".join(f"{'-':>13}" if row[k] is None else f"{row[k]:>13.2f}" for k in keys)
+        lines.append(f"{name:<24}{row['areas']:>6} {cells}")
+    lines.append(f"{'all':<24}{'':>6} " + " ".join(f"{report['overall'][k]:>13.2f}" for k in keys))
+    return "\n".join(lines)

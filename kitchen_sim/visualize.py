@@ -22,9 +22,9 @@ def _font(size: int) -> ImageFont.FreeTypeFont:
 
 def draw_boxes(
     rgb: np.ndarray,
-    boxes: Sequence[BoxLike],
-    category_ids: Sequence[int],
-    scores: Sequence[float] | None = None,
+    boxes: Sequence[BoxLike] | np.ndarray,
+    category_ids: Sequence[int] | np.ndarray,
+    scores: Sequence[float] | np.ndarray | None = None,
     legend: bool = True,
 ) -> Image.Image:
     """Draw `xyxy` boxes in their categories' colours, with a legend panel on the right.

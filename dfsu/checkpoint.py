@@ -1,0 +1,120 @@
+"""Checkpoints that are safe to load: weights in safetensors, with the architecture, crop size,
+classification mode, category names and version stored beside them in its metadata.
+
+Loading never unpickles anything, so a foreign file cannot run code; a truncated, foreign or
+mismatched file gets a `CheckpointError` that says what is wrong.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from dfsu import __version__
+from dfsu.models import BACKBONES, RegionClassifier, build_model
+from kitchen_sim.ontology import CATEGORIES
+
+FORMAT = "dfsu-region-classifier"
+FORMAT_VERSION = 1
+
+
+class CheckpointError(Exception):
+    """A checkpoint that cannot be used, and why."""
+
+
+@dataclass(frozen=True)
+class CheckpointMeta:
+    """What a checkpoint's weights mean.
+
+    Attributes:
+        backbone: one of `dfsu.models.BACKBONES`.
+        crop_size: side of the square crops, pixels.
+        mode: "crop" (per-crop, R-CNN) or "shared" (RoIAlign on shared features).
+        categories: category names by id 1..11 (the contract).
+        round: hard-negative mining round that produced it (1-based).
+        extra: anything else worth keeping (training configuration, proposal settings).
+    """
+
+    backbone: str
+    crop_size: int
+    mode: str
+    categories: tuple[str, ...] = tuple(c.name for c in CATEGORIES)
+    round: int = 1
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+def save_checkpoint(path: Path, model: RegionClassifier, meta: CheckpointMeta) -> None:
+    """Write weights and metadata atomically."""
+    from safetensors.torch import save
+
+    from kitchen_sim.dataset import write_bytes
+
+    header = {
+        "format": FORMAT,
+        "format_version": str(FORMAT_VERSION),
+        "dfsu_version": __version__,
+        "meta": json.dumps(asdict(meta)),
+    }
+    tensors = {k: v.detach().contiguous().cpu() for k, v in model.state_dict().items()}
+    write_bytes(Path(path), save(tensors, metadata=header))
+
+
+def read_meta(path: Path) -> CheckpointMeta:
+    """The metadata of a checkpoint, checked, without loading its tensors."""
+    from safetensors import safe_open
+
+    path = Path(path)
+    if not path.is_file():
+        raise CheckpointError(f"no checkpoint at {str(path)!r}")
+    try:
+        with safe_open(str(path), framework="pt") as f:
+            header = f.metadata() or {}
+    except Exception as exc:  # safetensors raises several types for damaged files
+        raise CheckpointError(
+            f"{str(path)!r} is not a readable safetensors checkpoint (truncated, damaged or "
+            f"another format): {exc}"
+        ) from None
+    if header.get("format") != FORMAT:
+        raise CheckpointError(f"{str(path)!r} is a safetensors file but not a dfsu checkpoint")
+    if int(header.get("format_version", "0")) > FORMAT_VERSION:
+        raise CheckpointError(
+            f"{str(path)!r} needs a newer dfsu (format {header['format_version']})"
+        )
+    raw = json.loads(header["meta"])
+    meta = CheckpointMeta(**{**raw, "categories": tuple(raw["categories"])})
+    expected = tuple(c.name for c in CATEGORIES)
+    if meta.categories != expected:
+        raise CheckpointError(f"{str(path)!r} was trained on other categories: {meta.categories}")
+    if meta.backbone not in BACKBONES or meta.mode not in ("crop", "shared"):
+        raise CheckpointError(
+            f"{str(path)!r} names an unknown backbone or mode: {meta.backbone!r}, {meta.mode!r}"
+        )
+    return meta
+
+
+def load_checkpoint(path: Path) -> tuple[RegionClassifier, CheckpointMeta]:
+    """The model (in eval mode) and its metadata."""
+    from safetensors.torch import load_file
+
+    meta = read_meta(path)
+    try:
+        tensors = load_file(str(path))
+    except Exception as exc:
+        raise CheckpointError(f"{str(path)!r}: its tensors cannot be read: {exc}") from None
+    model = build_model(meta.backbone, meta.crop_size, pretrained=False)
+    try:
+        model.load_state_dict(tensors, strict=True)
+    except RuntimeError as exc:
+        raise CheckpointError(
+            f"{str(path)!r} does not fit a {meta.backbone} model: {str(exc).splitlines()[0]}"
+        ) from None
+    return model.eval(), meta
+
+
+def torch_load_safe(path: Path) -> Any:
+    """`torch.load` with `weights_only=True` (training state: optimiser, epoch counters)."""
+    return torch.load(path, map_location="cpu", weights_only=True)

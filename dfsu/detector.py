@@ -1,0 +1,150 @@
+"""The two-stage detector: proposals -> region classifier -> per-class NMS -> detections.
+
+Detections follow ARCHITECTURE.md: per image `(xyxy, category_id, score)`; on disk, COCO
+results JSON (`image_id, category_id, bbox, score`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from torchvision.ops import batched_nms, roi_align
+
+from dfsu.models import RegionClassifier
+from dfsu.proposals import ProposalParams, cached_proposals
+from kitchen_sim.dataset import xyxy_to_xywh
+
+
+@dataclass(frozen=True)
+class DetectorConfig:
+    """Operating point of the detector.
+
+    Attributes:
+        score_threshold: keep detections whose class probability is at least this.
+        nms_iou: per-class non-maximum suppression overlap.
+        max_detections: per image, best first.
+        batch: regions classified at once.
+        shared_scale: image scale for the shared-feature trunk.
+    """
+
+    score_threshold: float = 0.5
+    nms_iou: float = 0.3
+    max_detections: int = 100
+    batch: int = 256
+    shared_scale: float = 1.0
+
+
+@dataclass(frozen=True)
+class Detections:
+    """One image's detections: `boxes [K, 4]` xyxy, `labels [K]` int64, `scores [K]`."""
+
+    boxes: np.ndarray
+    labels: np.ndarray
+    scores: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.labels)
+
+    def as_list(self) -> list[tuple[tuple[float, float, float, float], int, float]]:
+        return [
+            (tuple(float(v) for v in b), int(c), float(s))  # type: ignore[misc]
+            for b, c, s in zip(self.boxes, self.labels, self.scores, strict=True)
+        ]
+
+    def coco_results(self, image_id: int) -> list[dict]:
+        return [
+            {
+                "image_id": image_id,
+                "category_id": int(c),
+                "bbox": xyxy_to_xywh(b),
+                "score": float(s),
+            }
+            for b, c, s in zip(self.boxes, self.labels, self.scores, strict=True)
+        ]
+
+
+def image_tensor(image: torch.Tensor | np.ndarray) -> torch.Tensor:
+    """`[3, H, W]` float in [0, 1] from a uint8 `[3, H, W]` tensor or `[H, W, 3]` array."""
+    if isinstance(image, np.ndarray):
+        image = torch.from_numpy(np.ascontiguousarray(image)).permute(2, 0, 1)
+    return image.float() / 255.0 if image.dtype == torch.uint8 else image.float()
+
+
+def crop_regions(image: torch.Tensor, boxes: torch.Tensor, size: int) -> torch.Tensor:
+    """Square crops `[N, 3, size, size]` of `boxes` (xyxy) from `[3, H, W]`, warped as
+    R-CNN warps them (bilinear, RoIAlign-sampled)."""
+    rois = torch.cat([torch.zeros(len(boxes), 1), boxes.float()], dim=1)
+    return roi_align(
+        image.unsqueeze(0), rois, size, spatial_scale=1.0, sampling_ratio=2, aligned=True
+    )
+
+
+@torch.no_grad()
+def classify(
+    model: RegionClassifier,
+    mode: str,
+    image: torch.Tensor,
+    boxes: torch.Tensor,
+    batch: int = 256,
+    shared_scale: float = 1.0,
+) -> torch.Tensor:
+    """Class probabilities `[N, 12]` for `boxes` in one image (`[3, H, W]` in [0, 1])."""
+    if not len(boxes):
+        return torch.zeros((0, model.last_layer().out_features))
+    if mode == "shared":
+        return model.classify_regions(image, boxes, shared_scale).softmax(-1)
+    if mode != "crop":
+        raise ValueError(f"mode must be 'crop' or 'shared', got {mode!r}")
+    out = [
+        model(crop_regions(image, boxes[i : i + batch], model.crop_size)).softmax(-1)
+        for i in range(0, len(boxes), batch)
+    ]
+    return torch.cat(out)
+
+
+def postprocess(boxes: torch.Tensor, probs: torch.Tensor, config: DetectorConfig) -> Detections:
+    """Each region's best functional class and its probability, thresholded, per-class NMS."""
+    scores, labels = probs[:, 1:].max(dim=1)
+    labels = labels + 1
+    keep = scores >= config.score_threshold
+    boxes, scores, labels = boxes[keep], scores[keep], labels[keep]
+    kept = batched_nms(boxes.float(), scores, labels, config.nms_iou)[: config.max_detections]
+    return Detections(
+        boxes[kept].numpy().astype(np.float32),
+        labels[kept].numpy(),
+        scores[kept].numpy().astype(np.float32),
+    )
+
+
+class Detector:
+    """A callable `rgb image -> Detections` (what `kitchen_sim.env` takes as a detector)."""
+
+    def __init__(
+        self,
+        model: RegionClassifier,
+        mode: str = "crop",
+        proposals: ProposalParams = ProposalParams(),
+        config: DetectorConfig = DetectorConfig(),
+    ) -> None:
+        self.model = model.eval()
+        self.mode = mode
+        self.proposals = proposals
+        self.config = config
+
+    def __call__(self, rgb: np.ndarray, proposals: np.ndarray | None = None) -> Detections:
+        boxes = torch.from_numpy(
+            cached_proposals(rgb, self.proposals)
+            if proposals is None
+            else np.asarray(proposals, np.float32)
+        )
+        probs = classify(
+            self.model,
+            self.mode,
+            image_tensor(rgb),
+            boxes,
+            self.config.batch,
+            self.config.shared_scale,
+        )
+        return postprocess(boxes, probs, self.config)
