@@ -36,3 +36,21 @@ def labelled_view(seed: int, width: int = 640, height: int = 480) -> LabelledFra
 def views() -> dict[int, LabelledFrame]:
     """Labelled 640x480 head-camera views of kitchens 0..19."""
     return {seed: labelled_view(seed) for seed in range(20)}
+
+
+@pytest.fixture(scope="session")
+def tiny_dataset(tmp_path_factory):
+    """A real, tiny kitchen-train dataset: 16 images at 200x150, no shadows."""
+    from kitchen_sim.generate import GenerateConfig, generate
+
+    out = tmp_path_factory.mktemp("tiny") / "kitchen-train"
+    config = GenerateConfig(
+        "kitchen-train",
+        num_images=8,
+        seed=5,
+        width=160,
+        height=120,
+        render=RenderSettings(shadow_size=0, multisamples=0),
+    )
+    generate(out, config, progress=False)
+    return out

@@ -1,0 +1,180 @@
+import dataclasses
+from itertools import product
+
+import numpy as np
+import pytest
+import torch
+
+from dfsu.cli import main
+from dfsu.data import HARD_NEGATIVE, HARD_POSITIVE, load_detection_data
+from dfsu.detector import DetectorConfig, crop_regions, image_tensor
+from dfsu.mining import RunMismatch, train_rounds
+from dfsu.proposals import ProposalParams
+from dfsu.train import TrainConfig, read_log
+
+TINY = TrainConfig(
+    backbone="small",
+    crop_size=32,
+    epochs=12,
+    milestones=(9,),
+    batch_size=32,
+    backgrounds_per_image=20,
+    val_fraction=0.2,
+    rounds=1,
+    proposals=ProposalParams(mode="fast", max_proposals=300),
+)
+
+
+@pytest.fixture(scope="module")
+def data(tiny_dataset):
+    return load_detection_data(tiny_dataset)
+
+
+@pytest.fixture(scope="module")
+def one_round(data, tmp_path_factory, monkeypatch_module):
+    run = tmp_path_factory.mktemp("run")
+    results = train_rounds(data, run, TINY)
+    return run, results
+
+
+@pytest.fixture(scope="module")
+def monkeypatch_module(tmp_path_factory):
+    mp = pytest.MonkeyPatch()
+    mp.setenv("DFSU_CACHE", str(tmp_path_factory.mktemp("cache")))
+    yield mp
+    mp.undo()
+
+
+def test_a_tiny_training_run_beats_chance_on_held_out_samples(data, one_round):
+    from dfsu.checkpoint import load_checkpoint
+    from dfsu.data import RegionSamples
+
+    run, results = one_round
+    model, meta = load_checkpoint(results[0].checkpoint)
+    assert meta.round == 1 and meta.extra["samples"]["labelled"] > 0
+    samples = RegionSamples.load(run / "round1" / "samples.npz")
+    _, val = samples.split(TINY.val_fraction, TINY.seed + 1)
+    with torch.no_grad():
+        probs = torch.cat(
+            [
+                model(
+                    crop_regions(
+                        image_tensor(data.images[i]),
+                        torch.from_numpy(val.boxes[val.image_index == i]),
+                        32,
+                    )
+                ).softmax(1)
+                for i in np.unique(val.image_index)
+            ]
+        )
+    order = np.concatenate(
+        [np.nonzero(val.image_index == i)[0] for i in np.unique(val.image_index)]
+    )
+    labels = val.labels[order]
+    pred = probs.argmax(1).numpy()
+    fg = 1 - probs[:, 0].numpy()
+    pos, neg = fg[labels > 0], fg[labels == 0]
+    auc = np.mean([(a > b) + 0.5 * (a == b) for a, b in product(pos, neg)])
+    top5 = probs[:, 1:].topk(5).indices.numpy() + 1
+    hit5 = np.mean([lab in row for lab, row in zip(labels, top5, strict=True) if lab > 0])
+    print(
+        f"held out: foreground AUC {auc:.2f}, top-5 among functional classes {hit5:.2f}, "
+        f"accuracy {(pred == labels).mean():.2f}"
+    )
+    assert auc > 0.8  # functional areas outrank background (chance: 0.5)
+    assert hit5 > 0.6  # the right function among the top 5 of 11 (chance: 5/11 = 0.45)
+    log = read_log(run / "round1" / "log.csv")
+    assert len(log) == TINY.epochs and log[-1]["train_loss"] < log[0]["train_loss"]
+    assert log[-1]["lr_body"] == pytest.approx(0.0005)  # divided by 10 after the milestone
+
+
+def test_the_second_round_holds_the_first_rounds_hard_negatives(data, one_round, tmp_path):
+    from dfsu.data import RegionSamples
+
+    run, _ = one_round
+    config = dataclasses.replace(
+        TINY, rounds=2, epochs=2, milestones=(1,), detector=DetectorConfig(score_threshold=0.05)
+    )
+    # continue the finished round one under a two-round configuration, in a copy
+    import shutil
+
+    copy = tmp_path / "run"
+    shutil.copytree(run, copy)
+    (copy / "config.json").unlink()
+    results = train_rounds(data, copy, config)
+    first = RegionSamples.load(copy / "round1" / "samples.npz")
+    second = RegionSamples.load(copy / "round2" / "samples.npz")
+    assert np.array_equal(second.boxes[: len(first)], first.boxes)  # round one's set, then
+    hard = second.origin[len(first) :]
+    assert (hard == HARD_NEGATIVE).any() and set(hard.tolist()) <= {HARD_NEGATIVE, HARD_POSITIVE}
+    assert (second.labels[len(first) :][hard == HARD_NEGATIVE] == 0).all()
+    assert results[1].training_set_size == len(second) > len(first)
+
+
+def test_a_run_refuses_another_configuration(data, one_round):
+    run, _ = one_round
+    with pytest.raises(RunMismatch):
+        train_rounds(data, run, dataclasses.replace(TINY, epochs=3))
+
+
+def test_shared_feature_mode_trains(data, tmp_path):
+    config = dataclasses.replace(TINY, mode="shared", epochs=3, milestones=(2,))
+    results = train_rounds(data, tmp_path / "shared", config)
+    log = read_log(tmp_path / "shared" / "round1" / "log.csv")
+    assert log[-1]["train_loss"] < log[0]["train_loss"]
+    assert results[0].checkpoint.is_file()
+
+
+def test_cli_train_then_detect(tiny_dataset, tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("DFSU_CACHE", str(tmp_path / "cache"))
+    run = tmp_path / "run"
+    assert (
+        main(
+            [
+                "train",
+                "--data",
+                str(tiny_dataset),
+                "--out",
+                str(run),
+                "--epochs",
+                "2",
+                "--rounds",
+                "1",
+                "--num-images",
+                "4",
+                "--crop-size",
+                "32",
+                "--quiet",
+            ]
+        )
+        == 0
+    )
+    assert "round 1" in capsys.readouterr().out
+    assert (run / "training_curves.png").is_file()
+    image = tiny_dataset / "images" / "000000.png"
+    out = tmp_path / "det"
+    assert (
+        main(
+            [
+                "detect",
+                "--checkpoint",
+                str(run / "round1" / "model.safetensors"),
+                str(image),
+                "--out",
+                str(out),
+                "--threshold",
+                "0.0",
+            ]
+        )
+        == 0
+    )
+    import json
+
+    results = json.loads((out / "detections.json").read_text())
+    assert results and {"image_id", "category_id", "bbox", "score"} <= set(results[0])
+    assert (out / "000000_detections.png").is_file()
+    bad = tmp_path / "bad.safetensors"
+    bad.write_bytes(b"not a checkpoint")
+    assert main(["detect", "--checkpoint", str(bad), str(image), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "not a readable safetensors" in err[0]
