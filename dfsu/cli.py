@@ -73,6 +73,11 @@ def get_parser() -> argparse.ArgumentParser:
     train.add_argument(
         "--num-images", type=_positive, default=None, help="train on the first N images only"
     )
+    train.add_argument(
+        "--proposal-positives",
+        action="store_true",
+        help="also train on proposals with IoU >= 0.5 to a label",
+    )
     train.add_argument("--quiet", action="store_true")
 
     detect = sub.add_parser("detect", help="detect functional areas in images")
@@ -104,6 +109,8 @@ def _train_config(args: argparse.Namespace) -> Any:
         changes["rounds"] = args.rounds
     if args.crop_size:
         changes["crop_size"] = args.crop_size
+    if args.proposal_positives:
+        changes["proposal_positives"] = True
     if args.epochs:
         factor = args.epochs / config.epochs
         changes["epochs"] = args.epochs
