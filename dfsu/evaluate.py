@@ -1,0 +1,342 @@
+"""Evaluation as in the paper, and COCO's numbers beside it.
+
+- Precision, recall and F1 = 2PR/(P+R) at IoU > 0.5 with the right class, by the paper's
+  matching rule (`dfsu.sampling.match`), micro-averaged and per category, at the detector's
+  operating threshold.
+- Curves over the score threshold: precision-recall, and the paper's "ROC" as recall
+  against false positives per image; the threshold that maximises F1. Because matching is
+  greedy in descending score, the detections above any threshold match exactly as the
+  first ones of the full list, so one sort gives every point of the curves.
+- Confusion matrix over the 11 categories plus background, by this rule: each labelled area
+  is counted under the class of the highest-scoring detection overlapping it with IoU > 0.5
+  (background if none); each detection overlapping no labelled area that much is counted
+  as background predicted as its class.
+- COCO AP@0.5 and AP@[.5:.95] from pycocotools on the same detections, and our own AP@0.5
+  under COCO's rules (checked against pycocotools in the tests).
+"""
+
+from __future__ import annotations
+
+import io
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from dfsu import figures
+from dfsu.detector import Detections
+from dfsu.sampling import iou, match
+from kitchen_sim.ontology import CATEGORIES, NUM_CLASSES
+
+
+@dataclass
+class ImageResult:
+    """One image: ground truth, and detections sorted by descending score."""
+
+    image_id: int
+    gt_boxes: np.ndarray
+    gt_labels: np.ndarray
+    det: Detections
+
+
+def _sorted(det: Detections) -> Detections:
+    order = np.argsort(-det.scores, kind="stable")
+    return Detections(det.boxes[order], det.labels[order], det.scores[order])
+
+
+def _tp_flags(r: ImageResult) -> np.ndarray:
+    m = match(
+        torch.from_numpy(r.det.boxes),
+        torch.from_numpy(r.det.labels),
+        torch.from_numpy(r.det.scores),
+        torch.from_numpy(r.gt_boxes),
+        torch.from_numpy(r.gt_labels),
+    )
+    return m.tp.numpy()
+
+
+def prf(tp: int, n_det: int, n_gt: int) -> dict[str, float]:
+    p = tp / n_det if n_det else 0.0
+    r = tp / n_gt if n_gt else 0.0
+    f1 = 2 * p * r / (p + r) if p + r else 0.0
+    return {"precision": p, "recall": r, "f1": f1, "tp": tp, "detections": n_det, "labels": n_gt}
+
+
+def precision_recall_f1(results: Sequence[ImageResult], threshold: float) -> dict[str, Any]:
+    """Micro P/R/F1 and per-category P/R/F1 of the detections scoring >= `threshold`."""
+    tp = np.zeros(NUM_CLASSES, int)
+    nd = np.zeros(NUM_CLASSES, int)
+    ng = np.zeros(NUM_CLASSES, int)
+    for r in results:
+        keep = r.det.scores >= threshold
+        sub = ImageResult(
+            r.image_id,
+            r.gt_boxes,
+            r.gt_labels,
+            Detections(r.det.boxes[keep], r.det.labels[keep], r.det.scores[keep]),
+        )
+        flags = _tp_flags(sub)
+        np.add.at(tp, sub.det.labels[flags], 1)
+        np.add.at(nd, sub.det.labels, 1)
+        np.add.at(ng, r.gt_labels, 1)
+    out: dict[str, Any] = prf(int(tp.sum()), int(nd.sum()), int(ng.sum()))
+    out["threshold"] = threshold
+    out["per_category"] = {
+        c.name: prf(int(tp[c.id]), int(nd[c.id]), int(ng[c.id])) for c in CATEGORIES
+    }
+    return out
+
+
+def score_curves(results: Sequence[ImageResult]) -> dict[str, list[float]]:
+    """Precision, recall, F1 and false positives per image at every distinct score."""
+    scores, flags = [], []
+    n_gt = sum(len(r.gt_labels) for r in results)
+    for r in results:
+        scores.append(r.det.scores)
+        flags.append(_tp_flags(r))
+    s = np.concatenate(scores) if scores else np.zeros(0)
+    f = np.concatenate(flags) if flags else np.zeros(0, bool)
+    order = np.argsort(-s, kind="stable")
+    s, f = s[order], f[order]
+    tp = np.cumsum(f)
+    fp = np.cumsum(~f)
+    last = np.r_[s[1:] != s[:-1], True] if len(s) else np.zeros(0, bool)  # one point per score
+    tp, fp, s = tp[last], fp[last], s[last]
+    precision = tp / np.maximum(tp + fp, 1)
+    recall = tp / max(n_gt, 1)
+    f1 = np.where(
+        precision + recall > 0, 2 * precision * recall / np.maximum(precision + recall, 1e-12), 0.0
+    )
+    return {
+        "threshold": s.tolist(),
+        "precision": precision.tolist(),
+        "recall": recall.tolist(),
+        "f1": f1.tolist(),
+        "fp_per_image": (fp / max(len(results), 1)).tolist(),
+    }
+
+
+def confusion_matrix(results: Sequence[ImageResult], threshold: float) -> np.ndarray:
+    """`[12, 12]` counts, rows = truth (0 background), columns = prediction (see module doc)."""
+    cm = np.zeros((NUM_CLASSES, NUM_CLASSES), dtype=np.int64)
+    for r in results:
+        keep = r.det.scores >= threshold
+        boxes, labels = r.det.boxes[keep], r.det.labels[keep]
+        overlaps = iou(r.gt_boxes, boxes).numpy()
+        for g, true in enumerate(r.gt_labels):
+            hit = np.nonzero(overlaps[g] > 0.5)[0] if len(boxes) else np.zeros(0, int)
+            cm[true, labels[hit[0]] if len(hit) else 0] += 1  # detections are best first
+        if len(boxes):
+            lonely = (
+                ~(overlaps > 0.5).any(axis=0) if len(r.gt_labels) else np.ones(len(boxes), bool)
+            )
+            np.add.at(cm[0], labels[lonely], 1)
+    return cm
+
+
+# -- COCO ---------------------------------------------------------------------------------
+def coco_ap50(results: Sequence[ImageResult], max_dets: int = 100) -> float:
+    """AP at IoU 0.5 under COCO's rules (area range "all", `max_dets` per image and class,
+    101-point interpolated precision, mean over categories that have labels)."""
+    rec_thrs = np.linspace(0.0, 1.0, 101)
+    aps = []
+    for c in CATEGORIES:
+        scores, tps = [], []
+        n_gt = 0
+        for r in results:
+            gt = r.gt_boxes[r.gt_labels == c.id]
+            n_gt += len(gt)
+            sel = np.nonzero(r.det.labels == c.id)[0]
+            sel = sel[np.argsort(-r.det.scores[sel], kind="mergesort")][:max_dets]
+            if not len(sel):
+                continue
+            overlaps = _coco_iou(r.det.boxes[sel], gt)
+            matched = np.zeros(len(gt), bool)
+            for d in range(len(sel)):
+                best, j = 0.5 - 1e-10, -1  # COCO: min(t, 1 - 1e-10), then ">=" comparisons
+                for g in range(len(gt)):
+                    if matched[g] or overlaps[d, g] < best:
+                        continue
+                    best, j = overlaps[d, g], g
+                tps.append(j >= 0)
+                if j >= 0:
+                    matched[j] = True
+            scores += r.det.scores[sel].tolist()
+        if n_gt == 0:
+            continue
+        order = np.argsort(-np.array(scores), kind="mergesort")
+        tp = np.cumsum(np.array(tps, bool)[order]) if tps else np.zeros(0)
+        fp = np.cumsum(~np.array(tps, bool)[order]) if tps else np.zeros(0)
+        recall = tp / n_gt
+        precision = tp / np.maximum(tp + fp, np.spacing(1))
+        precision = np.maximum.accumulate(precision[::-1])[::-1] if len(precision) else precision
+        idx = np.searchsorted(recall, rec_thrs, side="left")
+        q = np.array([precision[i] if i < len(precision) else 0.0 for i in idx])
+        aps.append(q.mean())
+    return float(np.mean(aps)) if aps else float("nan")
+
+
+def _coco_iou(det: np.ndarray, gt: np.ndarray) -> np.ndarray:
+    if not len(det) or not len(gt):
+        return np.zeros((len(det), len(gt)))
+    return iou(det, gt).numpy().astype(np.float64)
+
+
+def coco_documents(results: Sequence[ImageResult], width: int, height: int) -> tuple[dict, list]:
+    """Ground truth and detections as COCO documents (for pycocotools)."""
+    from kitchen_sim.dataset import xyxy_to_xywh
+    from kitchen_sim.ontology import coco_categories
+
+    images: list[dict] = []
+    anns: list[dict] = []
+    dets: list[dict] = []
+    for r in results:
+        images.append({"id": r.image_id, "width": width, "height": height})
+        for b, c in zip(r.gt_boxes, r.gt_labels, strict=True):
+            w, h = float(b[2] - b[0]), float(b[3] - b[1])
+            anns.append(
+                {
+                    "id": len(anns) + 1,
+                    "image_id": r.image_id,
+                    "category_id": int(c),
+                    "bbox": xyxy_to_xywh(b),
+                    "area": w * h,
+                    "iscrowd": 0,
+                }
+            )
+        dets += r.det.coco_results(r.image_id)
+    return {"images": images, "annotations": anns, "categories": coco_categories()}, dets
+
+
+def pycocotools_ap(results: Sequence[ImageResult], width: int, height: int) -> dict[str, float]:
+    """COCO AP@[.5:.95] and AP@0.5 by pycocotools."""
+    import contextlib
+
+    from pycocotools.coco import COCO
+    from pycocotools.cocoeval import COCOeval
+
+    gt_doc, dets = coco_documents(results, width, height)
+    if not dets or not gt_doc["annotations"]:
+        return {"ap": 0.0, "ap50": 0.0}
+    with contextlib.redirect_stdout(io.StringIO()):
+        gt = COCO()
+        gt.dataset = gt_doc
+        gt.createIndex()
+        dt = gt.loadRes(dets)
+        ev = COCOeval(gt, dt, "bbox")
+        ev.evaluate()
+        ev.accumulate()
+        ev.summarize()
+    return {"ap": float(ev.stats[0]), "ap50": float(ev.stats[1])}
+
+
+# -- running a detector over a dataset ----------------------------------------------------
+def detect_dataset(detector: Any, data: Any, progress: Any = None) -> list[ImageResult]:
+    """Run `detector` (image -> Detections) over every image of a `DetectionData`."""
+    out = []
+    for i in range(len(data)):
+        det = _sorted(detector(data.rgb(i)))
+        out.append(ImageResult(data.image_ids[i], data.gt_boxes[i], data.gt_labels[i], det))
+        if progress is not None:
+            progress("detecting", i + 1, len(data))
+    return out
+
+
+def results_from_coco(data: Any, detections: list[dict]) -> list[ImageResult]:
+    """Pair a dataset with detections from a COCO results file (any detector's)."""
+    from kitchen_sim.dataset import xywh_to_xyxy
+
+    by_image: dict[int, list[dict]] = {}
+    for d in detections:
+        by_image.setdefault(int(d["image_id"]), []).append(d)
+    out = []
+    for i in range(len(data)):
+        rows = by_image.get(data.image_ids[i], [])
+        det = Detections(
+            np.array([xywh_to_xyxy(d["bbox"]) for d in rows], np.float32).reshape(-1, 4),
+            np.array([d["category_id"] for d in rows], np.int64),
+            np.array([d["score"] for d in rows], np.float32),
+        )
+        out.append(
+            ImageResult(data.image_ids[i], data.gt_boxes[i], data.gt_labels[i], _sorted(det))
+        )
+    return out
+
+
+def evaluate_results(
+    results: Sequence[ImageResult], threshold: float, width: int, height: int
+) -> dict[str, Any]:
+    """Every number of the report."""
+    curves = score_curves(results)
+    best = int(np.argmax(curves["f1"])) if curves["f1"] else -1
+    return {
+        "images": len(results),
+        "operating_point": precision_recall_f1(results, threshold),
+        "best_f1": {
+            "threshold": curves["threshold"][best],
+            "f1": curves["f1"][best],
+            "precision": curves["precision"][best],
+            "recall": curves["recall"][best],
+        }
+        if best >= 0
+        else None,
+        "coco": {**pycocotools_ap(results, width, height), "ours_ap50": coco_ap50(results)},
+        "confusion": confusion_matrix(results, threshold).tolist(),
+        "curves": curves,
+    }
+
+
+def write_report(
+    out: Path,
+    name: str,
+    metrics: dict[str, Any],
+    data: Any,
+    results: Sequence[ImageResult],
+    threshold: float,
+) -> None:
+    """`metrics.json`, `report.md` and figures (PR, ROC-style, confusion, samples)."""
+    from kitchen_sim.dataset import write_bytes, write_json
+
+    out.mkdir(parents=True, exist_ok=True)
+    write_json(out / "metrics.json", metrics)
+    figures.pr_and_roc({name: metrics["curves"]}, out / "curves.png")
+    figures.confusion(np.array(metrics["confusion"]), out / "confusion.png", name)
+    figures.samples(data, results, threshold, out / "samples.png")
+    op = metrics["operating_point"]
+    lines = [
+        f"# {name}",
+        "",
+        f"{metrics['images']} images, score threshold {threshold:.2f}.",
+        "",
+        "| | precision | recall | F1 |",
+        "|---|---|---|---|",
+        f"| all | {op['precision']:.3f} | {op['recall']:.3f} | {op['f1']:.3f} |",
+    ]
+    for cname, row in op["per_category"].items():
+        lines.append(
+            f"| {cname} | {row['precision']:.3f} | {row['recall']:.3f} | {row['f1']:.3f} |"
+        )
+    best = metrics["best_f1"]
+    if best:
+        lines += [
+            "",
+            f"Best F1 {best['f1']:.3f} at threshold {best['threshold']:.3f} "
+            f"(precision {best['precision']:.3f}, recall {best['recall']:.3f}).",
+        ]
+    coco = metrics["coco"]
+    lines += [
+        "",
+        f"COCO AP@[.5:.95] {coco['ap']:.3f}, AP@0.5 {coco['ap50']:.3f} "
+        f"(pycocotools); ours AP@0.5 {coco['ours_ap50']:.3f}.",
+        "",
+        "![curves](curves.png)",
+        "",
+        "![confusion](confusion.png)",
+        "",
+        "![samples](samples.png)",
+        "",
+    ]
+    write_bytes(out / "report.md", "\n".join(lines).encode())

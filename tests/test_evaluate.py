@@ -1,0 +1,102 @@
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from dfsu.detector import Detections
+from dfsu.evaluate import (
+    ImageResult,
+    coco_ap50,
+    confusion_matrix,
+    precision_recall_f1,
+    pycocotools_ap,
+    score_curves,
+)
+
+
+def _det(boxes, labels, scores):
+    return Detections(
+        np.array(boxes, np.float32).reshape(-1, 4),
+        np.array(labels, np.int64),
+        np.array(scores, np.float32),
+    )
+
+
+def _img(i, gt, gl, boxes, labels, scores):
+    return ImageResult(
+        i,
+        np.array(gt, np.float32).reshape(-1, 4),
+        np.array(gl, np.int64),
+        _det(boxes, labels, scores),
+    )
+
+
+A = [0, 0, 10, 10]
+B = [20, 20, 30, 40]
+
+
+def test_prf_by_hand():
+    results = [
+        _img(1, [A, B], [1, 2], [A, A, B], [1, 1, 3], [0.9, 0.8, 0.7]),  # 1 TP, dup, wrong class
+        _img(2, [A], [4], [], [], []),  # a missed label
+    ]
+    m = precision_recall_f1(results, 0.5)
+    assert (m["tp"], m["detections"], m["labels"]) == (1, 3, 3)
+    assert m["precision"] == pytest.approx(1 / 3) and m["recall"] == pytest.approx(1 / 3)
+    assert m["f1"] == pytest.approx(1 / 3)  # 2PR/(P+R)
+    assert m["per_category"]["spherical_grasp_open"]["precision"] == pytest.approx(0.5)
+    above = precision_recall_f1(results, 0.85)
+    assert (above["tp"], above["detections"]) == (1, 1) and above["precision"] == 1.0
+
+
+def test_no_detections_and_no_labels():
+    assert precision_recall_f1([_img(1, [], [], [], [], [])], 0.5)["f1"] == 0.0
+    none = precision_recall_f1([_img(1, [A], [1], [], [], [])], 0.5)
+    assert none["recall"] == 0.0 and none["precision"] == 0.0
+    only = precision_recall_f1([_img(1, [], [], [A], [1], [0.9])], 0.5)
+    assert only["precision"] == 0.0 and only["detections"] == 1
+
+
+def test_curves_agree_with_thresholded_counts():
+    results = [_img(1, [A, B], [1, 2], [A, B, [50, 50, 60, 60]], [1, 2, 2], [0.9, 0.6, 0.3])]
+    c = score_curves(results)
+    for t, p, r in zip(c["threshold"], c["precision"], c["recall"], strict=True):
+        m = precision_recall_f1(results, t)
+        assert (m["precision"], m["recall"]) == pytest.approx((p, r))
+    assert c["fp_per_image"][-1] == 1.0
+
+
+def test_confusion_rule():
+    results = [_img(1, [A, B], [1, 2], [A, [50, 50, 60, 60]], [3, 5], [0.9, 0.8])]
+    cm = confusion_matrix(results, 0.5)
+    assert cm[1, 3] == 1  # a knob taken for a stove knob
+    assert cm[2, 0] == 1  # a handle missed
+    assert cm[0, 5] == 1  # an outlet where there is nothing
+    assert cm.sum() == 3
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(0, 10_000))
+def test_our_ap50_equals_pycocotools(seed):
+    rng = np.random.default_rng(seed)
+    results = []
+    for i in range(1, 5):
+        n_gt, n_det = rng.integers(0, 6), rng.integers(0, 12)
+        xy = rng.uniform(0, 150, (n_gt, 2))
+        gt = np.hstack([xy, xy + rng.uniform(5, 60, (n_gt, 2))])
+        gl = rng.integers(1, 4, n_gt)
+        # detections near labels (jittered) and random ones, with tied scores now and then
+        near = gt[rng.integers(0, max(n_gt, 1), n_det)] if n_gt else rng.uniform(0, 150, (n_det, 4))
+        jitter = rng.normal(0, 4, (n_det, 4))
+        boxes = np.sort((near + jitter).reshape(n_det, 2, 2), axis=1).reshape(n_det, 4)
+        boxes[:, 2:] = np.maximum(boxes[:, 2:], boxes[:, :2] + 1)
+        labels = rng.integers(1, 4, n_det)
+        scores = np.round(rng.uniform(0, 1, n_det), 1)
+        results.append(_img(i, gt, gl, boxes, labels, scores))
+    if not any(len(r.gt_labels) for r in results):
+        return
+    theirs = pycocotools_ap(results, 256, 256)["ap50"]
+    ours = coco_ap50(results)
+    if theirs < 0:  # pycocotools' -1: nothing to score
+        return
+    assert ours == pytest.approx(theirs, abs=1e-6)
