@@ -3,6 +3,8 @@
     dfsu train --data DIR --out RUN [--backbone B] [--mode crop|shared] [--rounds 3]
                [--preset quick|paper] [--epochs N]
     dfsu detect --checkpoint CKPT IMAGE... --out DIR
+    dfsu evaluate (--checkpoint CKPT | --detections RESULTS.json) --data DIR --out REPORT
+    dfsu reproduce --out DIR [--preset quick|paper]
     dfsu proposals-recall --data DIR [--mode quality|fast] [--num-images N]
     dfsu categories
 
@@ -86,6 +88,26 @@ def get_parser() -> argparse.ArgumentParser:
     detect.add_argument("--out", type=Path, required=True)
     detect.add_argument("--threshold", type=float, default=None, help="score threshold")
 
+    ev = sub.add_parser("evaluate", help="P/R/F1, curves, confusion and COCO AP on a dataset")
+    source = ev.add_mutually_exclusive_group(required=True)
+    source.add_argument("--checkpoint", type=Path, help="a dfsu checkpoint to run")
+    source.add_argument(
+        "--detections", type=Path, help="a COCO results JSON from any detector (image ids of DIR)"
+    )
+    ev.add_argument("--data", type=Path, required=True, help="a test dataset folder")
+    ev.add_argument("--out", type=Path, required=True, help="report folder")
+    ev.add_argument(
+        "--threshold",
+        type=float,
+        default=0.5,
+        help="operating score threshold for --detections (default 0.5)",
+    )
+
+    rep = sub.add_parser("reproduce", help="the paper's whole experiment: data, rounds, table")
+    rep.add_argument("--out", type=Path, required=True)
+    rep.add_argument("--preset", choices=("quick", "paper"), default="quick")
+    rep.add_argument("--quiet", action="store_true")
+
     recall = sub.add_parser(
         "proposals-recall", help="recall of selective search per category at IoU 0.5 and 0.7"
     )
@@ -121,27 +143,9 @@ def _train_config(args: argparse.Namespace) -> Any:
 
 
 def _progress(quiet: bool) -> Any:
-    if quiet:
-        return None
-    from tqdm import tqdm
+    from dfsu.progress import progress_bar
 
-    bars: dict[str, Any] = {}
-
-    def update(stage: str, done: int, total: int) -> None:
-        bar = bars.get(stage)
-        if bar is None:
-            for old in bars.values():
-                old.close()
-            bars.clear()
-            bar = bars[stage] = tqdm(
-                total=total,
-                desc=stage,
-                unit="sample" if "epoch" in stage else "img",
-                dynamic_ncols=True,
-            )
-        bar.update(done - bar.n)
-
-    return update
+    return None if quiet else progress_bar()
 
 
 def cmd_train(args: argparse.Namespace) -> str:
@@ -212,6 +216,50 @@ def cmd_detect(args: argparse.Namespace) -> str:
     return f"{len(args.images)} images, {total} detections -> {out / 'detections.json'}"
 
 
+def cmd_evaluate(args: argparse.Namespace) -> str:
+    import json
+
+    from dfsu.checkpoint import CheckpointError
+    from dfsu.data import load_detection_data
+    from dfsu.evaluate import evaluate_results, results_from_coco, write_report
+    from dfsu.reproduce import evaluate_checkpoint
+
+    try:
+        if args.checkpoint:
+            metrics = evaluate_checkpoint(args.checkpoint, args.data, args.out, _progress(False))
+        else:
+            data = load_detection_data(args.data)
+            try:
+                rows = json.loads(args.detections.read_text())
+            except (OSError, ValueError) as exc:
+                raise CliError(f"cannot read detections {str(args.detections)!r}: {exc}") from None
+            if not isinstance(rows, list) or any(
+                not {"image_id", "category_id", "bbox", "score"} <= set(r) for r in rows
+            ):
+                raise CliError(
+                    f"{args.detections}: expected a COCO results list of "
+                    "{image_id, category_id, bbox, score}"
+                )
+            results = results_from_coco(data, rows)
+            h, w = data.images[0].shape[1:]
+            metrics = evaluate_results(results, args.threshold, w, h)
+            write_report(args.out, args.detections.name, metrics, data, results, args.threshold)
+    except (CheckpointError, FileNotFoundError) as exc:
+        raise CliError(str(exc)) from None
+    op = metrics["operating_point"]
+    return (
+        f"precision {op['precision']:.3f}, recall {op['recall']:.3f}, F1 {op['f1']:.3f} "
+        f"at threshold {op['threshold']:.2f}; COCO AP@0.5 {metrics['coco']['ap50']:.3f}; "
+        f"report {args.out / 'report.md'}"
+    )
+
+
+def cmd_reproduce(args: argparse.Namespace) -> str:
+    from dfsu.reproduce import PRESETS, reproduce
+
+    return reproduce(args.out, PRESETS[args.preset], progress=not args.quiet)
+
+
 def cmd_recall(args: argparse.Namespace) -> str:
     from dfsu.proposals import proposal_recall, recall_table
 
@@ -240,6 +288,8 @@ COMMANDS = {
     "categories": cmd_categories,
     "train": cmd_train,
     "detect": cmd_detect,
+    "evaluate": cmd_evaluate,
+    "reproduce": cmd_reproduce,
     "proposals-recall": cmd_recall,
 }
 

@@ -7,7 +7,6 @@ previous round's weights and keeps its own checkpoint; a finished round is never
 from __future__ import annotations
 
 import json
-from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -18,12 +17,11 @@ from dfsu.checkpoint import load_checkpoint
 from dfsu.data import HARD_NEGATIVE, HARD_POSITIVE, DetectionData, RegionSamples, initial_samples
 from dfsu.detector import Detector
 from dfsu.models import build_model
+from dfsu.progress import Progress
 from dfsu.proposals import cached_proposals
 from dfsu.sampling import match
 from dfsu.train import TrainConfig, finish_round, train_round
 from kitchen_sim.dataset import write_bytes, write_json
-
-Progress = Callable[[str, int, int], None]
 
 
 class RunMismatch(Exception):

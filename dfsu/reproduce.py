@@ -1,0 +1,291 @@
+"""`dfsu reproduce`: the paper's experiment in one resumable command.
+
+Generate `kitchen-train`, `kitchen-test` and `indoor-test`; train rounds one to three of
+hard-negative mining for each configured backbone; evaluate every round on both test sets;
+write the analogue of the paper's table "Precision and Recall for Different Networks"
+(markdown and CSV, the paper's own figures beside it) with the ROC, confusion-matrix,
+training-curve and sample-detection figures. Every step writes its result atomically and a
+second run reuses what is finished.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import io
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from dfsu.progress import Progress
+from dfsu.proposals import ProposalParams
+from dfsu.train import PRESETS as TRAIN_PRESETS
+from dfsu.train import TrainConfig
+from kitchen_sim.dataset import write_bytes, write_json
+from kitchen_sim.render import RenderSettings
+
+# The paper's Table (precision, recall, F1) on SUN kitchens and NYU rooms.
+PAPER_TABLE = {
+    ("VGG-S", 1): ((0.0526, 0.2392, 0.0862), (0.0169, 0.5025, 0.0327)),
+    ("VGG-S", 2): ((0.1618, 0.1505, 0.1559), (0.0848, 0.1558, 0.1098)),
+    ("VGG-S", 3): ((0.3152, 0.1158, 0.1694), (0.2382, 0.1553, 0.1880)),
+    ("VGG-F", 1): ((0.0478, 0.2508, 0.0803), (0.0129, 0.4975, 0.0251)),
+    ("VGG-F", 2): ((0.1989, 0.0908, 0.1247), (0.1334, 0.1559, 0.1438)),
+    ("VGG-F", 3): ((0.2974, 0.1154, 0.1663), (0.1341, 0.1005, 0.1149)),
+}
+TEST_SPLITS = ("kitchen-test", "indoor-test")
+
+
+@dataclass(frozen=True)
+class ReproducePreset:
+    """Sizes of one reproduction."""
+
+    name: str
+    images: dict[str, int]
+    width: int
+    height: int
+    render: RenderSettings
+    backbones: tuple[str, ...]
+    train: TrainConfig
+    workers: int = 2
+
+
+QUICK_TRAIN = dataclasses.replace(
+    TRAIN_PRESETS["quick"],
+    crop_size=48,
+    epochs=6,
+    milestones=(4, 5),
+    backgrounds_per_image=40,
+    hard_negatives_per_image=40,
+    proposals=ProposalParams(mode="fast", max_proposals=1000),
+)
+PRESETS = {
+    "quick": ReproducePreset(
+        "quick",
+        {"kitchen-train": 150, "kitchen-test": 40, "indoor-test": 40},
+        320,
+        240,
+        RenderSettings(1024, 0),
+        ("small",),
+        QUICK_TRAIN,
+    ),
+    "paper": ReproducePreset(
+        "paper",
+        {"kitchen-train": 540, "kitchen-test": 60, "indoor-test": 100},
+        640,
+        480,
+        RenderSettings(1024, 0),
+        ("vgg_s", "vgg_f"),
+        TRAIN_PRESETS["paper"],
+    ),
+}
+
+
+def _say(message: str) -> None:
+    print(f"[{time.strftime('%H:%M:%S')}] {message}", flush=True)
+
+
+def generate_splits(out: Path, preset: ReproducePreset, progress: bool = True) -> dict[str, Path]:
+    from kitchen_sim.generate import GenerateConfig, generate
+
+    folders = {}
+    for split, n in preset.images.items():
+        folder = out / "data" / split
+        config = GenerateConfig(
+            split, num_images=n, width=preset.width, height=preset.height, render=preset.render
+        )
+        _say(f"generate {split}: {n} images at {preset.width}x{preset.height}")
+        generate(folder, config, workers=preset.workers, resume=folder.exists(), progress=progress)
+        folders[split] = folder
+    return folders
+
+
+def evaluate_checkpoint(
+    checkpoint: Path, data_dir: Path, out: Path, progress: Progress | None = None
+) -> dict[str, Any]:
+    """Run a checkpoint over a dataset and write its report to `out` (reused if there)."""
+    from dfsu.checkpoint import load_checkpoint
+    from dfsu.data import load_detection_data
+    from dfsu.detector import Detector
+    from dfsu.evaluate import detect_dataset, evaluate_results, write_report
+
+    metrics_path = out / "metrics.json"
+    if metrics_path.is_file():
+        return json.loads(metrics_path.read_text())
+    model, meta = load_checkpoint(checkpoint)
+    train = TrainConfig.from_dict(meta.extra["train"]) if "train" in meta.extra else TrainConfig()
+    threshold = train.detector.score_threshold
+    # detect down to a low score for the curves; the table uses the operating threshold
+    low = dataclasses.replace(
+        train.detector, score_threshold=min(0.05, threshold), max_detections=300
+    )
+    data = load_detection_data(data_dir)
+    results = detect_dataset(Detector(model, meta.mode, train.proposals, low), data, progress)
+    h, w = data.images[0].shape[1:]
+    metrics = evaluate_results(results, threshold, w, h)
+    write_report(
+        out,
+        f"{meta.backbone} round {meta.round} on {data_dir.name}",
+        metrics,
+        data,
+        results,
+        threshold,
+    )
+    return metrics
+
+
+def _label(backbone: str) -> str:
+    return {
+        "vgg_s": "VGG-S",
+        "vgg_f": "VGG-F",
+        "efficientnet_lite0": "EfficientNet-Lite0",
+        "small": "Small CNN",
+    }.get(backbone, backbone)
+
+
+def write_table(out: Path, rows: list[dict[str, Any]]) -> str:
+    """The paper's table, ours first, the paper's figures beside; markdown and CSV."""
+    header = (
+        "| network | P kitchen (SUN) | R kitchen | F1 kitchen | P indoor (NYU) | "
+        "R indoor | F1 indoor |"
+    )
+    lines = ["## This reproduction", "", header, "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        k, n = r["kitchen-test"], r["indoor-test"]
+        lines.append(
+            f"| {r['network']} | {k['precision']:.2%} | {k['recall']:.2%} | "
+            f"{k['f1']:.4f} | {n['precision']:.2%} | {n['recall']:.2%} | "
+            f"{n['f1']:.4f} |"
+        )
+    lines += [
+        "",
+        "## The paper (real SUN and NYU photos)",
+        "",
+        header,
+        "|---|---|---|---|---|---|---|",
+    ]
+    for (net, rnd), (sun, nyu) in PAPER_TABLE.items():
+        lines.append(
+            f"| {net} {['One', 'Two', 'Three'][rnd - 1]} round{'s' * (rnd > 1)} | "
+            f"{sun[0]:.2%} | {sun[1]:.2%} | {sun[2]:.4f} | {nyu[0]:.2%} | "
+            f"{nyu[1]:.2%} | {nyu[2]:.4f} |"
+        )
+    text = "\n".join(lines) + "\n"
+    write_bytes(out / "table.md", text.encode())
+    buf = io.StringIO()
+    writer = csv.writer(buf)
+    writer.writerow(
+        [
+            "source",
+            "network",
+            "round",
+            "precision_kitchen",
+            "recall_kitchen",
+            "f1_kitchen",
+            "precision_indoor",
+            "recall_indoor",
+            "f1_indoor",
+        ]
+    )
+    for r in rows:
+        k, n = r["kitchen-test"], r["indoor-test"]
+        writer.writerow(
+            [
+                "ours",
+                r["backbone"],
+                r["round"],
+                k["precision"],
+                k["recall"],
+                k["f1"],
+                n["precision"],
+                n["recall"],
+                n["f1"],
+            ]
+        )
+    for (net, rnd), (sun, nyu) in PAPER_TABLE.items():
+        writer.writerow(["paper", net, rnd, *sun, *nyu])
+    write_bytes(out / "table.csv", buf.getvalue().encode())
+    return text
+
+
+def reproduce(out: Path, preset: ReproducePreset, progress: bool = True) -> str:
+    """The whole experiment; returns the table as markdown."""
+    from dfsu.data import load_detection_data
+    from dfsu.figures import pr_and_roc
+    from dfsu.mining import train_rounds
+    from dfsu.progress import progress_bar
+    from dfsu.train import plot_training_curves
+
+    start = time.perf_counter()
+    out.mkdir(parents=True, exist_ok=True)
+    write_json(out / "preset.json", dataclasses.asdict(preset))
+    folders = generate_splits(out, preset, progress)
+    bar = progress_bar() if progress else None
+    rows: list[dict[str, Any]] = []
+    curves: dict[str, dict[str, Any]] = {s: {} for s in TEST_SPLITS}
+    for backbone in preset.backbones:
+        config = dataclasses.replace(preset.train, backbone=backbone)
+        run = out / "runs" / backbone
+        _say(f"train {backbone}: {config.rounds} rounds of {config.epochs} epochs")
+        data = load_detection_data(folders["kitchen-train"])
+        results = train_rounds(data, run, config, bar)
+        plot_training_curves(run, config.rounds, run / "training_curves.png")
+        for res in results:
+            row: dict[str, Any] = {
+                "backbone": backbone,
+                "round": res.round,
+                "network": f"{_label(backbone)} round {res.round}",
+                "training_set_size": res.training_set_size,
+            }
+            for split in TEST_SPLITS:
+                _say(f"evaluate {backbone} round {res.round} on {split}")
+                metrics = evaluate_checkpoint(
+                    res.checkpoint,
+                    folders[split],
+                    out / "eval" / backbone / f"round{res.round}" / split,
+                    bar,
+                )
+                row[split] = metrics["operating_point"]
+                row[f"{split}_best_f1"] = metrics["best_f1"]
+                row[f"{split}_coco"] = metrics["coco"]
+                curves[split][row["network"]] = metrics["curves"]
+            rows.append(row)
+    for split in TEST_SPLITS:
+        pr_and_roc(curves[split], out / f"roc_{split}.png", f"{split}: every model and round")
+    text = write_table(out, rows)
+    write_json(out / "results.json", rows)
+    best = max(rows, key=lambda r: r["kitchen-test"]["f1"])
+    minutes = (time.perf_counter() - start) / 60
+    summary = _summary(preset, best, minutes)
+    write_bytes(out / "report.md", (summary + "\n" + text).encode())
+    _say(f"done in {minutes:.1f} min: {out / 'report.md'}")
+    return text
+
+
+def _summary(preset: ReproducePreset, best: dict, minutes: float) -> str:
+    b, r = best["backbone"], best["round"]
+    lines = [
+        f"# DFSU reproduction ({preset.name} preset)",
+        "",
+        f"{preset.images} images at {preset.width}x{preset.height}; backbones "
+        f"{', '.join(preset.backbones)}; {preset.train.rounds} rounds; {minutes:.1f} minutes.",
+        "",
+        f"Best on kitchen-test: {best['network']} (F1 {best['kitchen-test']['f1']:.3f}; "
+        f"indoor-test F1 {best['indoor-test']['f1']:.3f}).",
+        "",
+        "![ROC kitchen](roc_kitchen-test.png)",
+        "",
+        "![ROC indoor](roc_indoor-test.png)",
+        "",
+        f"![confusion](eval/{b}/round{r}/kitchen-test/confusion.png)",
+        "",
+        f"![training curves](runs/{b}/training_curves.png)",
+        "",
+        f"![samples](eval/{b}/round{r}/kitchen-test/samples.png)",
+        "",
+        "Per-model reports: `eval/<backbone>/round<N>/<split>/report.md`.",
+        "",
+    ]
+    return "\n".join(lines)

@@ -1,0 +1,57 @@
+import dataclasses
+import json
+
+from dfsu.proposals import ProposalParams
+from dfsu.reproduce import QUICK_TRAIN, ReproducePreset, reproduce
+from kitchen_sim.render import RenderSettings
+
+TINY = ReproducePreset(
+    "tiny",
+    {"kitchen-train": 6, "kitchen-test": 3, "indoor-test": 3},
+    160,
+    120,
+    RenderSettings(0, 0),
+    ("small",),
+    dataclasses.replace(
+        QUICK_TRAIN,
+        crop_size=32,
+        epochs=2,
+        milestones=(1,),
+        rounds=2,
+        backgrounds_per_image=10,
+        hard_negatives_per_image=10,
+        proposals=ProposalParams(mode="fast", max_proposals=200),
+    ),
+    workers=1,
+)
+
+
+def test_a_tiny_reproduction_writes_the_table_and_figures(tmp_path, monkeypatch):
+    monkeypatch.setenv("DFSU_CACHE", str(tmp_path / "cache"))
+    out = tmp_path / "repro"
+    table = reproduce(out, TINY, progress=False)
+    assert "Small CNN round 2" in table and "VGG-S Three rounds" in table
+    for name in (
+        "table.md",
+        "table.csv",
+        "report.md",
+        "results.json",
+        "roc_kitchen-test.png",
+        "roc_indoor-test.png",
+        "runs/small/training_curves.png",
+    ):
+        assert (out / name).is_file(), name
+    for split in ("kitchen-test", "indoor-test"):
+        report = out / "eval" / "small" / "round2" / split
+        for name in ("metrics.json", "report.md", "curves.png", "confusion.png", "samples.png"):
+            assert (report / name).is_file(), (split, name)
+        metrics = json.loads((report / "metrics.json").read_text())
+        assert 0 <= metrics["operating_point"]["f1"] <= 1
+        assert len(metrics["confusion"]) == 12
+    rows = json.loads((out / "results.json").read_text())
+    assert [r["round"] for r in rows] == [1, 2]
+    assert rows[1]["training_set_size"] >= rows[0]["training_set_size"]
+    # a second run reuses every finished step
+    before = (out / "eval/small/round1/kitchen-test/metrics.json").stat().st_mtime_ns
+    reproduce(out, TINY, progress=False)
+    assert (out / "eval/small/round1/kitchen-test/metrics.json").stat().st_mtime_ns == before
