@@ -7,3 +7,13 @@ import os
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 __version__ = "0.1.0"
+
+
+def _register() -> None:
+    from gymnasium.envs.registration import register, registry
+
+    if "KitchenReach-v0" not in registry:
+        register(id="KitchenReach-v0", entry_point="kitchen_sim.env:KitchenReachEnv")
+
+
+_register()

@@ -8,6 +8,7 @@ are returned top row first (row 0 is the top of the picture), matching the box c
 from __future__ import annotations
 
 import functools
+import os
 from dataclasses import dataclass
 
 import mujoco
@@ -63,7 +64,18 @@ def _gl_context() -> mujoco.GLContext:
     than rendering a kitchen frame; renderers draw into MuJoCo's own offscreen framebuffer,
     so the context's size does not matter.
     """
-    return mujoco.GLContext(64, 64)
+    backend = os.environ.get("MUJOCO_GL", "egl").lower()
+    # Pick the backend module ourselves: `mujoco.GLContext` is fixed when mujoco is first
+    # imported, which may have been before kitchen_sim set MUJOCO_GL.
+    if backend == "egl":
+        from mujoco.egl import GLContext
+    elif backend == "osmesa":
+        from mujoco.osmesa import GLContext
+    elif backend == "glfw":
+        from mujoco.glfw import GLContext
+    else:
+        raise RuntimeError(f"MUJOCO_GL={backend!r}; expected egl, osmesa or glfw")
+    return GLContext(64, 64)
 
 
 class Renderer:

@@ -47,6 +47,12 @@ HOME_POSE: dict[str, dict[str, float]] = {
     "left": _LEFT_HOME,
     "right": {**_LEFT_HOME, "s0": -_LEFT_HOME["s0"]},
 }
+# Ready to reach: tips 0.36 m ahead, 0.31 m to each side, 1.13 m up, above counter height.
+_LEFT_READY = {"s0": -0.6, "s1": -0.8, "e0": 0.0, "e1": 1.5, "w0": 0.0, "w1": 2.0, "w2": 0.0}
+READY_POSE: dict[str, dict[str, float]] = {
+    "left": _LEFT_READY,
+    "right": {**_LEFT_READY, "s0": -_LEFT_READY["s0"]},
+}
 PEDESTAL_HEIGHT = 0.93  # base frame above the floor: the pedestal mesh reaches z = -0.924
 
 
@@ -352,6 +358,8 @@ def baxter_spec(camera: HeadCamera = HeadCamera(), collide_with: int = 0xFF) -> 
         A spec whose root body is `base`; attach it into a scene with `MjSpec.attach`.
         Joint names are the URDF's (`head_pan`, `left_s0` ... `right_w2`, gripper fingers);
         actuators are named after their joints (`left_gripper` / `right_gripper` for hands).
+        Site and geom `left_tip` / `right_tip` mark the point between each gripper's finger
+        tips.
         The compiled model starts at joint zero; `apply_home` puts its data into `HOME_POSE`.
     """
     meshes = ensure_meshes()
@@ -362,6 +370,19 @@ def baxter_spec(camera: HeadCamera = HeadCamera(), collide_with: int = 0xFF) -> 
     builder = _Builder(spec, _urdf(), meshes, collide_with)
     builder.link(root, "base")
     _add_head_camera(spec.body("head"), camera)
+    for side in SIDES:
+        # the URDF's `<side>_gripper` frame sits between the finger tips: the arm's tip
+        hand = spec.body(f"{side}_gripper")
+        hand.add_site(name=f"{side}_tip", size=[0.008, 0, 0], rgba=[1, 0.5, 0, 1], group=4)
+        hand.add_geom(
+            name=f"{side}_tip",
+            type=mujoco.mjtGeom.mjGEOM_SPHERE,
+            size=[0.005, 0, 0],
+            contype=0,
+            conaffinity=0,
+            group=4,
+            density=0,
+        )
     for body in spec.bodies:
         body.gravcomp = 1.0
 
@@ -413,8 +434,14 @@ def baxter_spec(camera: HeadCamera = HeadCamera(), collide_with: int = 0xFF) -> 
     return spec
 
 
-def apply_home(model: mujoco.MjModel, data: mujoco.MjData, prefix: str = "") -> None:
-    """Put the arms of `data` in `HOME_POSE` and hold them there with their actuators.
+def apply_home(
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    prefix: str = "",
+    pose: dict[str, dict[str, float]] = HOME_POSE,
+) -> None:
+    """Put the arms of `data` in `pose` (default `HOME_POSE`) and hold them there with their
+    actuators.
 
     `model.qpos0` is left alone: MuJoCo measures hinge angles from it, so changing it would
     move the reference, not the arm.
@@ -423,7 +450,7 @@ def apply_home(model: mujoco.MjModel, data: mujoco.MjData, prefix: str = "") -> 
         prefix: the prefix Baxter was attached with (`"baxter/"` in scenes).
     """
     for side in SIDES:
-        for j, value in HOME_POSE[side].items():
+        for j, value in pose[side].items():
             name = f"{prefix}{side}_{j}"
             adr = model.joint(name).qposadr[0]
             data.qpos[adr] = value

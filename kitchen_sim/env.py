@@ -1,0 +1,370 @@
+"""Gymnasium environments: Baxter reaches the functional areas that detections point to.
+
+`KitchenReach-v0` is registered when `kitchen_sim` is imported.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+from gymnasium import spaces
+
+from kitchen_sim.camera import CameraPose, Intrinsics, camera_intrinsics, camera_pose
+from kitchen_sim.labels import AreaLabel, LabelParams, render_labelled
+from kitchen_sim.ontology import CATEGORIES, NUM_CLASSES
+from kitchen_sim.render import Renderer, RenderSettings
+from kitchen_sim.robot.baxter import ARM_JOINTS, READY_POSE, apply_home, baxter_spec
+from kitchen_sim.scene.build import build
+from kitchen_sim.scene.builder import Scene
+from kitchen_sim.scene.kitchen import sample_kitchen
+from kitchen_sim.scene.spec import Randomization
+
+# A detector maps an RGB image to detections: (xyxy box, category id, score) triples.
+Detection = tuple[Sequence[float], int, float]
+Detector = Callable[[np.ndarray], Sequence[Detection]]
+
+# Baxter close to the counter, head tilted down, doors shut (an open door would hit it).
+REACH_RANDOMIZATION = Randomization(
+    camera_pitch_deg=(40.0, 46.0),
+    base_distance=(0.55, 0.68),
+    head_pan=(-0.15, 0.15),
+    open_probability=0.0,
+)
+REACH = 0.88  # metres from the shoulder (s1) that targets may lie within
+ENV_RENDER = RenderSettings(shadow_size=0, multisamples=0)
+
+
+class GroundTruthDetector:
+    """The default detector: the scene's own labels (no torch needed). `env.labels` holds
+    the labels of the last head-camera frame."""
+
+    def __init__(self) -> None:
+        self.labels: list[AreaLabel] = []
+
+    def __call__(self, rgb: np.ndarray) -> list[Detection]:
+        return [(lb.bbox, lb.category_id, 1.0) for lb in self.labels]
+
+
+class KitchenReachEnv(gym.Env):
+    """Reach a functional area of a named category with Baxter's arm.
+
+    An episode samples a kitchen from the seed, places Baxter close to its counters, and
+    names a target category with at least one instance that the head camera sees and the
+    arm can reach. The arm on the target's side is the active one. Success: the gripper tip
+    comes within `success_distance` of the target area's surface.
+
+    ## Action space
+    | mode | space | meaning |
+    |---|---|---|
+    | "ee" (default) | Box(-1, 1, (3,)) | tip displacement x `max_step` m, world frame (mink IK) |
+    | "joint" | Box(-1, 1, (7,)) | joint velocity, times `max_joint_speed` rad/s, for one step |
+
+    ## Observation space (Dict)
+    | key | space | meaning |
+    |---|---|---|
+    | image | Box(0, 255, (H, W, 3), uint8) | head camera RGB (unless `image=False`) |
+    | depth | Box(0, inf, (H, W, 1), float32) | head camera depth, metres (with `depth=True`) |
+    | joint_pos, joint_vel | Box((7,)) | the active arm's joints |
+    | gripper_pos | Box((3,)) | the tip, world frame, metres |
+    | target_category | Discrete(12) | category id of the target (1..11) |
+    | detections | Box((K, 6)) | top-K detections at reset: x0, y0, x1, y1, category, score |
+
+    Detections come from the head camera's view at reset (the scene is static; rows of -1
+    pad). The detector is any callable image -> [(xyxy, category, score)]; by default the
+    scene's own labels, so the environment runs without torch.
+
+    Reward: `-distance` to the target surface each step, plus `success_bonus` on success;
+    `info` holds `distance`, `reward_distance`, `reward_success`, `is_success`, the target's
+    fixture and part. The episode terminates on success and truncates after `max_steps`.
+    """
+
+    metadata = {  # noqa: RUF012  (gymnasium's own convention)
+        "render_modes": ["rgb_array", "depth_array"],
+        "render_fps": 25,
+    }
+
+    def __init__(
+        self,
+        render_mode: str | None = None,
+        *,
+        image_size: tuple[int, int] = (128, 128),
+        image: bool = True,
+        depth: bool = False,
+        detector: Detector | None = None,
+        top_k: int = 10,
+        control: str = "ee",
+        max_steps: int = 150,
+        success_distance: float = 0.03,
+        max_step: float = 0.02,
+        max_joint_speed: float = 1.0,
+        frame_skip: int = 10,
+        success_bonus: float = 10.0,
+        randomization: Randomization = REACH_RANDOMIZATION,
+    ) -> None:
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}")
+        if control not in ("ee", "joint"):
+            raise ValueError(f"control must be 'ee' or 'joint', got {control!r}")
+        self.render_mode = render_mode
+        self.width, self.height = image_size
+        self.use_depth = depth
+        self.detector: Detector = detector or GroundTruthDetector()
+        self.top_k = top_k
+        self.control = control
+        self.max_steps = max_steps
+        self.success_distance = success_distance
+        self.max_step = max_step
+        self.max_joint_speed = max_joint_speed
+        self.frame_skip = frame_skip
+        self.success_bonus = success_bonus
+        self.randomization = randomization
+        self.observe_image = image
+        obs: dict[str, spaces.Space] = {
+            "joint_pos": spaces.Box(-np.inf, np.inf, (7,), np.float64),
+            "joint_vel": spaces.Box(-np.inf, np.inf, (7,), np.float64),
+            "gripper_pos": spaces.Box(-np.inf, np.inf, (3,), np.float64),
+            "target_category": spaces.Discrete(NUM_CLASSES),
+            "detections": spaces.Box(-1.0, np.inf, (top_k, 6), np.float32),
+        }
+        if image:
+            obs["image"] = spaces.Box(0, 255, (self.height, self.width, 3), np.uint8)
+        if depth:
+            obs["depth"] = spaces.Box(0.0, np.inf, (self.height, self.width, 1), np.float32)
+        self.observation_space = spaces.Dict(obs)
+        dim = 3 if control == "ee" else 7
+        self.action_space = spaces.Box(-1.0, 1.0, (dim,), np.float32)
+        self.scene: Scene | None = None
+        self._renderer: Renderer | None = None
+
+    # -- episode ------------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        for _ in range(50):  # a kitchen with a visible, reachable target
+            scene_seed = int(self.np_random.integers(2**31))
+            if self._load(scene_seed):
+                break
+        else:
+            raise RuntimeError("no kitchen with a reachable functional area in 50 draws")
+        self._steps = 0
+        self._tip_goal = self.data.site_xpos[self._tip_site].copy()
+        return self._observation(), self._info()
+
+    def _load(self, scene_seed: int) -> bool:
+        spec = sample_kitchen(scene_seed, rand=self.randomization)
+        scene = build(spec)
+        if self._renderer is not None:
+            self._renderer.close()
+        self.scene = scene
+        self.model = scene.model
+        self.data = scene.make_data()
+        apply_home(self.model, self.data, "baxter/", READY_POSE)
+        for side in ("left", "right"):  # open hands: a knob or handle fits between the fingers
+            act = self.model.actuator(f"baxter/{side}_gripper").id
+            self.data.ctrl[act] = self.model.actuator_ctrlrange[act][1]
+        mujoco.mj_forward(self.model, self.data)
+        self._renderer = Renderer(self.model, self.width, self.height, ENV_RENDER)
+        view = render_labelled(scene, self.data, self._renderer, LabelParams(min_pixels=12))
+        candidates = []
+        for lb in view.labels:
+            area = scene.areas[lb.instance_id - 1]
+            for side in ("left", "right"):
+                shoulder = self.data.xpos[self.model.body(f"baxter/{side}_lower_shoulder").id]
+                point = self._area_centre(area.geoms)
+                if np.linalg.norm(point - shoulder) < REACH and point[2] > 0.4:
+                    candidates.append((lb, side))
+        if not candidates:
+            return False
+        lb, side = candidates[int(self.np_random.integers(len(candidates)))]
+        self.target_category = lb.category_id
+        # every reachable instance of the category counts; the arm is the chosen one's
+        self.targets = [
+            c[0] for c in candidates if c[0].category_id == lb.category_id and c[1] == side
+        ]
+        self.side = side
+        self._arm_joints = [f"baxter/{side}_{j}" for j in ARM_JOINTS]
+        self._qadr = np.array([self.model.joint(j).qposadr[0] for j in self._arm_joints])
+        self._dadr = np.array([self.model.joint(j).dofadr[0] for j in self._arm_joints])
+        self._act = np.array([self.model.actuator(j).id for j in self._arm_joints])
+        self._tip_geom = self.model.geom(f"baxter/{side}_tip").id
+        self._tip_site = self.model.site(f"baxter/{side}_tip").id
+        self._target_geoms = [
+            np.array([self.model.geom(g).id for g in scene.areas[t.instance_id - 1].geoms])
+            for t in self.targets
+        ]
+        self._ik = _ArmIK(scene, side)
+        self._frame_labels = view.labels
+        self._head = view.frame
+        self._detect()
+        return True
+
+    def _area_centre(self, geoms: Sequence[str]) -> np.ndarray:
+        ids = [self.model.geom(g).id for g in geoms]
+        return self.data.geom_xpos[ids].mean(axis=0)
+
+    # -- stepping -----------------------------------------------------------------------
+    def step(self, action):
+        action = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
+        q = self.data.qpos[self._qadr].copy()
+        dt = self.model.opt.timestep * self.frame_skip
+        if self.control == "ee":
+            # the goal runs ahead of the lagging servos, but never far from the tip
+            tip = self.data.site_xpos[self._tip_site]
+            self._tip_goal = np.clip(
+                self._tip_goal + action * self.max_step, tip - 0.05, tip + 0.05
+            )
+            q_goal = self._ik.solve(self.data, self._tip_goal)
+        else:
+            q_goal = q + action * self.max_joint_speed * dt
+        lo, hi = self.model.actuator_ctrlrange[self._act].T
+        self.data.ctrl[self._act] = np.clip(q_goal, lo, hi)
+        for _ in range(self.frame_skip):
+            mujoco.mj_step(self.model, self.data)
+        self._steps += 1
+        distance = self.distance()
+        success = distance <= self.success_distance
+        reward = -distance + (self.success_bonus if success else 0.0)
+        info = self._info(distance)
+        truncated = self._steps >= self.max_steps and not success
+        return self._observation(), reward, bool(success), bool(truncated), info
+
+    def distance(self) -> float:
+        """Distance from the gripper tip to the nearest target area's surface, metres."""
+        best = np.inf
+        fromto = np.zeros(6)
+        for geoms in self._target_geoms:
+            for g in geoms:
+                d = mujoco.mj_geomDistance(
+                    self.model, self.data, self._tip_geom, int(g), 1.0, fromto
+                )
+                best = min(best, d + self.model.geom_size[self._tip_geom][0])
+        return float(max(best, 0.0))
+
+    def _info(self, distance: float | None = None) -> dict[str, Any]:
+        d = self.distance() if distance is None else distance
+        success = d <= self.success_distance
+        t = self.targets[0]
+        return {
+            "distance": d,
+            "reward_distance": -d,
+            "reward_success": self.success_bonus if success else 0.0,
+            "is_success": bool(success),
+            "target": CATEGORIES[self.target_category - 1].name,
+            "target_fixture": t.fixture,
+            "target_part": t.part,
+            "arm": self.side,
+            "scene_seed": self.scene.spec.seed if self.scene else None,
+        }
+
+    # -- observations -------------------------------------------------------------------
+    def head_view(self) -> tuple[np.ndarray, np.ndarray, Intrinsics, CameraPose]:
+        """The head camera's RGB, depth, intrinsics and pose now."""
+        assert self._renderer is not None and self.scene is not None
+        frame = self._renderer.frame(self.data, self.scene.camera)
+        return frame.rgb, frame.depth, frame.intrinsics, frame.pose
+
+    def _detect(self) -> None:
+        """Run the detector on the head camera's view (at reset: the scene is static, so
+        one look tells where things are)."""
+        assert self._renderer is not None and self.scene is not None
+        if isinstance(self.detector, GroundTruthDetector):
+            self.detector.labels = self._frame_labels
+        dets = sorted(self.detector(self._head.rgb), key=lambda d: -d[2])[: self.top_k]
+        self._detections = np.full((self.top_k, 6), -1.0, dtype=np.float32)
+        for i, (box, cat, score) in enumerate(dets):
+            self._detections[i] = [*box, cat, score]
+
+    def _observation(self) -> dict[str, Any]:
+        assert self._renderer is not None and self.scene is not None
+        obs: dict[str, Any] = {
+            "joint_pos": self.data.qpos[self._qadr].copy(),
+            "joint_vel": self.data.qvel[self._dadr].copy(),
+            "gripper_pos": self.data.site_xpos[self._tip_site].copy(),
+            "target_category": int(self.target_category),
+            "detections": self._detections.copy(),
+        }
+        if self.observe_image:
+            obs["image"] = self._renderer.rgb(self.data, self.scene.camera)
+        if self.use_depth:
+            depth = self._renderer.depth(self.data, self.scene.camera)
+            obs["depth"] = np.minimum(depth, 1e3)[..., None].astype(np.float32)
+        return obs
+
+    def camera(self) -> tuple[Intrinsics, CameraPose]:
+        assert self.scene is not None
+        return (
+            camera_intrinsics(self.model, self.scene.camera, self.width, self.height),
+            camera_pose(self.model, self.data, self.scene.camera),
+        )
+
+    def render(self):
+        if self.render_mode is None:
+            return None
+        rgb, depth, _, _ = self.head_view()
+        return rgb if self.render_mode == "rgb_array" else np.minimum(depth, 1e3)
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+
+class _ArmIK:
+    """Differential IK for one arm with mink, on a model of Baxter alone placed where the
+    scene has it (the kitchen's free objects are not the solver's business)."""
+
+    def __init__(self, scene: Scene, side: str) -> None:
+        import mink
+
+        spec = baxter_spec(scene.spec.robot.camera)
+        root = spec.body("base")
+        yaw = scene.spec.robot.yaw
+        root.pos = [*scene.spec.robot.pos, root.pos[2]]
+        root.quat = [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]
+        self.model = spec.compile()
+        self.configuration = mink.Configuration(self.model)
+        # soft orientation: fingers level, pointing away from the base towards the goal, so
+        # the hand slips under counter edges to knobs and handles on fronts
+        self.task = mink.FrameTask(f"{side}_tip", "site", position_cost=1.0, orientation_cost=0.03)
+        self.base = np.array(scene.spec.robot.pos, dtype=np.float64)
+        self.posture = mink.PostureTask(self.model, cost=1e-3)
+        self.limits = [mink.ConfigurationLimit(self.model)]
+        self.side = side
+        names = [self.model.joint(i).name for i in range(self.model.njnt)]
+        self.scene_adr = np.array([scene.model.joint(f"baxter/{n}").qposadr[0] for n in names])
+        self.arm = np.array([names.index(f"{side}_{j}") for j in ARM_JOINTS])
+        self._mink = mink
+        self.posture_set = False
+
+    def solve(self, data: mujoco.MjData, target: np.ndarray, iterations: int = 3) -> np.ndarray:
+        """Joint positions of the arm that move its tip towards `target` (world, metres)."""
+        mink = self._mink
+        q = data.qpos[self.scene_adr].copy()
+        self.configuration.update(q)
+        if not self.posture_set:
+            self.posture.set_target(q)
+            self.posture_set = True
+        target = np.asarray(target, dtype=np.float64)
+        ahead = target[:2] - self.base
+        z = np.array([*(ahead / max(np.linalg.norm(ahead), 1e-6)), 0.0])  # finger direction
+        y = np.cross([0.0, 0.0, 1.0], z)
+        rotation = np.column_stack([np.cross(y, z), y, z])
+        self.task.set_target(
+            mink.SE3.from_rotation_and_translation(mink.SO3.from_matrix(rotation), target)
+        )
+        dt = 0.05
+        for _ in range(iterations):
+            v = mink.solve_ik(
+                self.configuration,
+                [self.task, self.posture],
+                dt,
+                "daqp",
+                damping=1e-3,
+                limits=self.limits,
+            )
+            self.configuration.integrate_inplace(v, dt)
+        return self.configuration.q[self.arm].copy()

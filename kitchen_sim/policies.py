@@ -1,0 +1,143 @@
+"""Reaching policies for `KitchenReachEnv`, with one small interface: `reset(env, obs)` at
+the start of an episode, then `act(obs) -> action` each step.
+
+- `OraclePolicy` goes to the nearest point of the true target area.
+- `DetectionPolicy` takes the best detection of the target category, lifts its box centre
+  to 3-D with the head camera's depth image, intrinsics and pose, and goes there.
+- `RandomPolicy` samples actions.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Protocol
+
+import mujoco
+import numpy as np
+
+from kitchen_sim.camera import backproject
+from kitchen_sim.env import KitchenReachEnv
+
+
+class Policy(Protocol):
+    def reset(self, env: KitchenReachEnv, obs: dict[str, Any]) -> None: ...
+
+    def act(self, obs: dict[str, Any]) -> np.ndarray: ...
+
+
+def _towards(goal: np.ndarray, tip: np.ndarray, max_step: float) -> np.ndarray:
+    return np.clip((goal - tip) / max_step, -1.0, 1.0).astype(np.float32)
+
+
+class _Approach:
+    """Go to a point `standoff` metres short of the goal on the robot's side first, then
+    in: the hand arrives square to fronts and handles instead of raking across counters."""
+
+    def __init__(self, standoff: float = 0.1) -> None:
+        self.standoff = standoff
+        self.stage = 0
+
+    def action(self, env: KitchenReachEnv, goal: np.ndarray, tip: np.ndarray) -> np.ndarray:
+        if self.stage == 0:
+            base = np.array([*env.scene.spec.robot.pos, goal[2]]) if env.scene else tip
+            away = base - goal
+            away[2] = 0.0
+            norm = np.linalg.norm(away)
+            waypoint = goal + (away / norm * self.standoff if norm > 1e-6 else 0.0)
+            if np.linalg.norm(waypoint - tip) < 0.02:
+                self.stage = 1
+            else:
+                return _towards(waypoint, tip, env.max_step)
+        return _towards(goal, tip, env.max_step)
+
+
+class OraclePolicy:
+    """Straight to the closest point of the closest target area (the simulator's truth)."""
+
+    def reset(self, env: KitchenReachEnv, obs: dict[str, Any]) -> None:
+        self.env = env
+        self.approach = _Approach()
+
+    def goal(self) -> np.ndarray:
+        env = self.env
+        best, point = np.inf, np.zeros(3)
+        fromto = np.zeros(6)
+        for geoms in env._target_geoms:
+            for g in geoms:
+                d = mujoco.mj_geomDistance(env.model, env.data, env._tip_geom, int(g), 1.0, fromto)
+                if d < best:
+                    best, point = d, fromto[3:].copy()
+        return point
+
+    def act(self, obs: dict[str, Any]) -> np.ndarray:
+        return self.approach.action(self.env, self.goal(), obs["gripper_pos"])
+
+
+class DetectionPolicy:
+    """Best detection of the target category -> box centre -> depth -> 3-D goal.
+
+    The depth is the median over the central third of the box (robust to a box that
+    slightly misses a thin part); with no detection of the category, the arm holds still.
+    """
+
+    def reset(self, env: KitchenReachEnv, obs: dict[str, Any]) -> None:
+        self.env = env
+        self.approach = _Approach()
+        self.goal: np.ndarray | None = None
+        dets = obs["detections"]
+        mine = dets[(dets[:, 4] == obs["target_category"]) & (dets[:, 5] >= 0)]
+        if not len(mine):
+            return
+        x0, y0, x1, y1 = mine[np.argmax(mine[:, 5]), :4]
+        _, depth, k, pose = env.head_view()
+        cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
+        w, h = max(1.0, (x1 - x0) / 3), max(1.0, (y1 - y0) / 3)
+        rows = slice(int(max(0, cy - h / 2)), int(min(depth.shape[0], cy + h / 2 + 1)))
+        cols = slice(int(max(0, cx - w / 2)), int(min(depth.shape[1], cx + w / 2 + 1)))
+        patch = depth[rows, cols]
+        patch = patch[np.isfinite(patch)]
+        if not len(patch):
+            return
+        self.goal = backproject(np.array([[cx, cy]]), np.array([np.median(patch)]), pose, k)[0]
+
+    def act(self, obs: dict[str, Any]) -> np.ndarray:
+        if self.goal is None:
+            return np.zeros(3, dtype=np.float32)
+        return self.approach.action(self.env, self.goal, obs["gripper_pos"])
+
+
+class RandomPolicy:
+    """Uniform random actions from the environment's own generator."""
+
+    def reset(self, env: KitchenReachEnv, obs: dict[str, Any]) -> None:
+        self.env = env
+
+    def act(self, obs: dict[str, Any]) -> np.ndarray:
+        return self.env.np_random.uniform(-1.0, 1.0, self.env.action_space.shape).astype(np.float32)
+
+
+POLICIES = {"oracle": OraclePolicy, "detector": DetectionPolicy, "random": RandomPolicy}
+
+
+def run_episode(
+    env: KitchenReachEnv, policy: Policy, seed: int, frames: list[np.ndarray] | None = None
+) -> dict[str, Any]:
+    """One seeded episode; returns success, final distance, steps and the target."""
+    obs, info = env.reset(seed=seed)
+    policy.reset(env, obs)
+    steps, success = 0, False
+    while True:
+        obs, _, terminated, truncated, info = env.step(policy.act(obs))
+        steps += 1
+        if frames is not None:
+            frames.append(env.head_view()[0])
+        if terminated or truncated:
+            success = bool(info["is_success"])
+            break
+    return {
+        "seed": seed,
+        "success": success,
+        "distance": info["distance"],
+        "steps": steps,
+        "target": info["target"],
+        "part": info["target_part"],
+    }
