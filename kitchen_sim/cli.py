@@ -5,6 +5,7 @@
                          [--width W --height H] [--backend local|ray] [--resume|--overwrite]
     kitchen-sim stats DIR [--out PNG]
     kitchen-sim regenerate DIR --image-id N --out DIR
+    kitchen-sim reach-eval --policy oracle|detector|random [--checkpoint CKPT] [--episodes N]
 
 Bad input ends with a one-line message on stderr and exit status 2; no traceback.
 """
@@ -125,6 +126,20 @@ def get_parser() -> argparse.ArgumentParser:
     stats.add_argument(
         "--out", type=Path, default=None, help="figure path (default: FOLDER/stats.png)"
     )
+
+    reach = sub.add_parser("reach-eval", help="success of a reaching policy in KitchenReach-v0")
+    reach.add_argument("--policy", choices=("oracle", "detector", "random"), required=True)
+    reach.add_argument(
+        "--checkpoint",
+        type=Path,
+        default=None,
+        help="dfsu checkpoint for --policy detector (default: true labels)",
+    )
+    reach.add_argument("--episodes", type=_positive, default=20)
+    reach.add_argument("--seed", type=_seed, default=0)
+    _size_args(reach, 320, 240)
+    reach.add_argument("--video", type=Path, default=None, help="GIF of the first episode")
+    reach.add_argument("--out", type=Path, default=None, help="JSON results")
 
     regen = sub.add_parser("regenerate", help="re-create one image of a dataset from its manifest")
     regen.add_argument("folder", type=Path)
@@ -285,11 +300,89 @@ def cmd_regenerate(args: argparse.Namespace) -> str:
     return _render_view(spec, r["width"], r["height"], settings, _writable_dir(args.out))
 
 
+def cmd_reach_eval(args: argparse.Namespace) -> str:
+    from collections import defaultdict
+
+    from kitchen_sim import dataset
+    from kitchen_sim.env import KitchenReachEnv
+    from kitchen_sim.policies import POLICIES, run_episode
+
+    detector = None
+    if args.checkpoint is not None:
+        if args.policy != "detector":
+            raise CliError("--checkpoint goes with --policy detector")
+        detector = _dfsu_detector(args.checkpoint)
+    env = KitchenReachEnv(image_size=(args.width, args.height), image=False, detector=detector)
+    policy: Any = POLICIES[args.policy]()
+    results: list[dict[str, Any]] = []
+    frames: list[np.ndarray] = []
+    start = time.perf_counter()
+    for k in range(args.episodes):
+        results.append(
+            run_episode(env, policy, args.seed + k, frames if (k == 0 and args.video) else None)
+        )
+    env.close()
+    by_target: dict[str, list[dict]] = defaultdict(list)
+    for r in results:
+        by_target[r["target"]].append(r)
+    rows = [f"{'target':<24}{'episodes':>9}{'success':>9}{'distance':>10}{'steps':>7}"]
+    summary: dict[str, dict[str, Any]] = {}
+    for name, rs in [*sorted(by_target.items()), ("all", results)]:
+        ok = [r for r in rs if r["success"]]
+        summary[name] = {
+            "episodes": len(rs),
+            "success_rate": len(ok) / len(rs),
+            "final_distance": sum(r["distance"] for r in rs) / len(rs),
+            "steps_to_success": sum(r["steps"] for r in ok) / len(ok) if ok else None,
+        }
+        steps = summary[name]["steps_to_success"]
+        rows.append(
+            f"{name:<24}{len(rs):>9}{summary[name]['success_rate']:>9.0%}"
+            f"{summary[name]['final_distance']:>10.3f}{steps or float('nan'):>7.0f}"
+        )
+    if args.out:
+        dataset.write_json(
+            args.out, {"policy": args.policy, "summary": summary, "episodes": results}
+        )
+    if args.video and frames:
+        from PIL import Image
+
+        images = [Image.fromarray(f) for f in frames[::2]]
+        buf = io.BytesIO()
+        images[0].save(
+            buf, format="GIF", save_all=True, append_images=images[1:], duration=80, loop=0
+        )
+        dataset.write_bytes(args.video, buf.getvalue())
+    rows.append(
+        f"{args.policy} policy, {args.episodes} episodes from seed {args.seed} "
+        f"({time.perf_counter() - start:.0f} s)"
+    )
+    return "\n".join(rows)
+
+
+def _dfsu_detector(path: Path) -> Any:
+    """A dfsu checkpoint as a detector callable: image -> [(xyxy, category, score)]."""
+    try:
+        from dfsu.checkpoint import CheckpointError, load_checkpoint
+        from dfsu.detector import Detector
+        from dfsu.train import TrainConfig
+    except ImportError:
+        raise CliError("--checkpoint needs the detector: pip install -e '.[detect]'") from None
+    try:
+        model, meta = load_checkpoint(path)
+    except CheckpointError as exc:
+        raise CliError(str(exc)) from None
+    train = TrainConfig.from_dict(meta.extra["train"]) if "train" in meta.extra else TrainConfig()
+    detector = Detector(model, meta.mode, train.proposals, train.detector)
+    return lambda rgb: detector(rgb).as_list()
+
+
 COMMANDS = {
     "render": cmd_render,
     "generate": cmd_generate,
     "stats": cmd_stats,
     "regenerate": cmd_regenerate,
+    "reach-eval": cmd_reach_eval,
 }
 
 

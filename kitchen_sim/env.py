@@ -350,7 +350,7 @@ class _ArmIK:
             self.posture_set = True
         target = np.asarray(target, dtype=np.float64)
         ahead = target[:2] - self.base
-        z = np.array([*(ahead / max(np.linalg.norm(ahead), 1e-6)), 0.0])  # finger direction
+        z = np.array([*(ahead / max(float(np.linalg.norm(ahead)), 1e-6)), 0.0])  # fingers
         y = np.cross([0.0, 0.0, 1.0], z)
         rotation = np.column_stack([np.cross(y, z), y, z])
         self.task.set_target(

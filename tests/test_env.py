@@ -1,0 +1,87 @@
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import kitchen_sim  # noqa: F401  (registers the environments)
+from kitchen_sim.camera import backproject, project
+from kitchen_sim.env import KitchenReachEnv
+from kitchen_sim.policies import DetectionPolicy, OraclePolicy, RandomPolicy, run_episode
+
+
+@pytest.fixture(scope="module")
+def env():
+    e = KitchenReachEnv(image_size=(64, 48), image=False, max_steps=120)
+    yield e
+    e.close()
+
+
+def test_check_env_passes_with_images_and_render():
+    env = gym.make(
+        "KitchenReach-v0", render_mode="rgb_array", image_size=(32, 24), depth=True, max_steps=5
+    )
+    check_env(env.unwrapped, skip_render_check=False)
+    env.reset(seed=0)
+    frame = env.render()
+    assert frame.shape == (24, 32, 3) and frame.dtype == np.uint8
+    env.close()
+
+
+def test_depth_render_mode():
+    env = gym.make("KitchenReach-v0", render_mode="depth_array", image_size=(32, 24), image=False)
+    env.reset(seed=3)
+    depth = env.render()
+    assert depth.shape == (24, 32) and (depth > 0).all()
+    env.close()
+
+
+def test_same_seed_same_episode_and_different_seeds_differ(env):
+    def rollout(seed):
+        obs, info = env.reset(seed=seed)
+        rewards, states = [], [obs["gripper_pos"].copy()]
+        for a in np.linspace(-1, 1, 15).reshape(5, 3):
+            obs, r, *_ = env.step(a)
+            rewards.append(r)
+            states.append(obs["gripper_pos"].copy())
+        return info["scene_seed"], info["target_fixture"], np.array(rewards), np.array(states), obs
+
+    a, b, c = rollout(4), rollout(4), rollout(5)
+    assert a[0] == b[0] and a[1] == b[1]
+    assert np.array_equal(a[2], b[2]) and np.array_equal(a[3], b[3])
+    assert np.array_equal(a[4]["detections"], b[4]["detections"])
+    assert a[0] != c[0]
+
+
+def test_oracle_reaches_and_random_rarely_does(env):
+    seeds = range(10)
+    oracle = [run_episode(env, OraclePolicy(), s) for s in seeds]
+    random = [run_episode(env, RandomPolicy(), s) for s in seeds]
+    assert sum(r["success"] for r in oracle) >= 7, oracle
+    assert sum(r["success"] for r in random) <= 2, random
+    assert all(r["steps"] <= env.max_steps for r in oracle)
+
+
+def test_detection_guided_policy_lifts_boxes_to_targets(env):
+    results = [run_episode(env, DetectionPolicy(), s) for s in range(6)]
+    assert sum(r["success"] for r in results) >= 3, results
+
+
+def test_backprojection_through_the_head_camera_is_exact(env):
+    env.reset(seed=2)
+    _, depth, k, pose = env.head_view()
+    point = env.data.site_xpos[env._tip_site] + np.array([0.3, 0.4, -0.2])
+    uv, z = project(point[None], pose, k)
+    assert np.abs(backproject(uv, z, pose, k)[0] - point).max() < 1e-3
+    # and a pixel's rendered depth lifts onto the surface it shows
+    rows, cols = np.nonzero(np.isfinite(depth))
+    r, c = rows[len(rows) // 2], cols[len(cols) // 2]
+    lifted = backproject(np.array([[c + 0.5, r + 0.5]]), depth[r, c : c + 1], pose, k)[0]
+    uv2, z2 = project(lifted[None], pose, k)
+    assert np.abs(uv2[0] - [c + 0.5, r + 0.5]).max() < 1e-6 and z2[0] == pytest.approx(depth[r, c])
+
+
+def test_bad_arguments():
+    with pytest.raises(ValueError, match="control"):
+        KitchenReachEnv(control="torque")
+    with pytest.raises(ValueError, match="render_mode"):
+        KitchenReachEnv(render_mode="human")
