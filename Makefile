@@ -1,10 +1,12 @@
 # Two commands matter on a fresh machine: `make demo` and `make test` (see README.md).
+# The virtual environment holds the simulator, the detector (PyTorch, about 5 GB) and the
+# dev tools; it is made once and refreshed when pyproject.toml changes.
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 export MUJOCO_GL ?= egl
 
-.PHONY: demo test lint typecheck bench clean
+.PHONY: demo render test lint typecheck bench clean
 
 $(BIN)/activate:
 	$(PYTHON) -m venv $(VENV)
@@ -15,6 +17,9 @@ $(VENV)/.installed: pyproject.toml | $(BIN)/activate
 	touch $@
 
 demo: $(VENV)/.installed
+	$(BIN)/dfsu reproduce --out out/reproduce-quick --preset quick
+
+render: $(VENV)/.installed
 	$(BIN)/kitchen-sim render --seed 0 --out out/kitchen-seed0
 
 lint: $(VENV)/.installed
