@@ -129,11 +129,12 @@ def initial_samples(
     seed: int,
     backgrounds_per_image: int = 100,
     proposals: list[np.ndarray] | None = None,
+    proposals_per_label: int | None = None,
 ) -> RegionSamples:
     """The paper's round-one set: every labelled area is a positive, and per image
     `backgrounds_per_image` random boxes with IoU < 0.5 to all of them are background.
     With `proposals` (per image), proposals overlapping a label by IoU >= 0.5 are positives
-    too."""
+    too (at most `proposals_per_label` per label)."""
     rng = np.random.default_rng(seed)
     parts = []
     for i in range(len(data)):
@@ -144,7 +145,9 @@ def initial_samples(
         lab = [labels, np.zeros(len(bg), np.int64)]
         org = [np.full(len(gt), LABELLED, np.int8), np.full(len(bg), BACKGROUND, np.int8)]
         if proposals is not None:
-            pb, pl = proposal_positives(proposals[i], gt, labels)
+            pb, pl = proposal_positives(
+                proposals[i], gt, labels, per_label=proposals_per_label, rng=rng
+            )
             boxes.append(pb)
             lab.append(pl)
             org.append(np.full(len(pb), PROPOSAL, np.int8))

@@ -94,7 +94,11 @@ def train_rounds(
                         cached_proposals(data.rgb(i), config.proposals) for i in range(len(data))
                     ]
                 samples = initial_samples(
-                    data, config.seed, config.backgrounds_per_image, proposals
+                    data,
+                    config.seed,
+                    config.backgrounds_per_image,
+                    proposals,
+                    config.proposals_per_label,
                 )
             else:
                 previous = RegionSamples.load(run / f"round{r - 1}" / "samples.npz")

@@ -59,6 +59,7 @@ QUICK_TRAIN = dataclasses.replace(
     milestones=(4, 5),
     backgrounds_per_image=40,
     hard_negatives_per_image=40,
+    proposal_positives=True,
     proposals=ProposalParams(mode="fast", max_proposals=1000),
 )
 PRESETS = {

@@ -104,13 +104,25 @@ def random_background_boxes(
 
 
 def proposal_positives(
-    proposals: np.ndarray, gt_boxes: np.ndarray, gt_labels: np.ndarray, min_iou: float = 0.5
+    proposals: np.ndarray,
+    gt_boxes: np.ndarray,
+    gt_labels: np.ndarray,
+    min_iou: float = 0.5,
+    per_label: int | None = None,
+    rng: np.random.Generator | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Proposals that overlap a labelled area by IoU >= `min_iou`, with that area's label
-    (the optional extra positives)."""
+    (the optional extra positives: boxes shaped like those the detector will classify).
+    With `per_label`, at most that many (drawn at random) per labelled area."""
     if not len(proposals) or not len(gt_boxes):
         return np.zeros((0, 4), np.float32), np.zeros(0, np.int64)
     overlaps = iou(proposals, gt_boxes)
     best, idx = overlaps.max(dim=1)
-    keep = (best >= min_iou).numpy()
-    return proposals[keep].astype(np.float32), np.asarray(gt_labels)[idx.numpy()[keep]]
+    keep = np.nonzero((best >= min_iou).numpy())[0]
+    owner = idx.numpy()[keep]
+    if per_label is not None:
+        rng = rng or np.random.default_rng(0)
+        chosen = [rng.permutation(keep[owner == g])[:per_label] for g in np.unique(owner)]
+        keep = np.sort(np.concatenate(chosen)) if chosen else keep[:0]
+        owner = idx.numpy()[keep]
+    return proposals[keep].astype(np.float32), np.asarray(gt_labels)[owner]

@@ -53,6 +53,7 @@ class TrainConfig:
     val_fraction: float = 0.02
     backgrounds_per_image: int = 100
     proposal_positives: bool = False
+    proposals_per_label: int = 3
     rounds: int = 3
     hard_negatives_per_image: int = 100
     seed: int = 0

@@ -100,3 +100,15 @@ def test_nms_leaves_no_same_class_overlap(b, seed):
         overlaps = iou(kept, kept) - torch.eye(len(kept))
         assert (overlaps <= 0.3 + 1e-5).all()
     assert (np.diff(det.scores) <= 1e-6).all()  # best first
+
+
+def test_proposal_positives_take_the_label_they_overlap_and_respect_the_cap():
+    from dfsu.sampling import proposal_positives
+
+    gt = np.array([[0, 0, 10, 10], [50, 50, 70, 70]], np.float32)
+    near_a = np.array([[0, 0, 10, 9], [0, 0, 9, 10], [1, 0, 10, 10], [0, 1, 10, 10]], np.float32)
+    props = np.vstack([near_a, [[50, 50, 70, 69]], [[100, 100, 120, 120]]])
+    boxes, labels = proposal_positives(props, gt, np.array([3, 7]))
+    assert len(boxes) == 5 and labels.tolist() == [3, 3, 3, 3, 7]
+    boxes, labels = proposal_positives(props, gt, np.array([3, 7]), per_label=2)
+    assert sorted(labels.tolist()) == [3, 3, 7]
