@@ -22,7 +22,7 @@ import json
 import os
 import shutil
 import time
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import asdict, dataclass, field
 from multiprocessing import get_context
@@ -378,8 +378,3 @@ def _bar(total: int, initial: int, name: str, show: bool) -> Any:
     from tqdm import tqdm
 
     return tqdm(total=total, initial=initial, unit="img", desc=name, dynamic_ncols=True)
-
-
-def iter_done(out: Path) -> Iterable[int]:
-    """Indices whose images are finished in an unfinished run (for inspection and tests)."""
-    return sorted(int(p.stem) for p in (Path(out) / PROGRESS).glob("[0-9]*.json"))
