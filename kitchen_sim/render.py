@@ -8,6 +8,8 @@ are returned top row first (row 0 is the top of the picture), matching the box c
 from __future__ import annotations
 
 import functools
+import importlib
+import importlib.util
 import os
 from dataclasses import dataclass
 
@@ -65,6 +67,10 @@ def _gl_context() -> mujoco.GLContext:
     so the context's size does not matter.
     """
     backend = os.environ.get("MUJOCO_GL", "egl").lower()
+    if backend == "egl" and importlib.util.find_spec("triton") is not None:
+        # Triton (shipped with CUDA builds of torch, imported by torchvision) segfaults when
+        # first imported after a Mesa EGL context exists; importing it first is harmless.
+        importlib.import_module("triton")
     # Pick the backend module ourselves: `mujoco.GLContext` is fixed when mujoco is first
     # imported, which may have been before kitchen_sim set MUJOCO_GL.
     if backend == "egl":

@@ -85,3 +85,17 @@ def test_rendered_sphere_lands_where_it_projects(sphere_scene):
     r0, c0 = int(uv[0, 1]), int(uv[0, 0])
     assert frame.depth[r0, c0] == pytest.approx(z[0] - 0.05, abs=0.01)
     assert np.isinf(frame.depth[0, 0])  # nothing drawn there
+
+
+def test_importing_torchvision_after_rendering_is_safe():
+    import subprocess
+    import sys
+
+    code = (
+        "import kitchen_sim\nfrom kitchen_sim.render import _gl_context\n"
+        "_gl_context().make_current()\nimport torchvision.ops\nprint('ok')\n"
+    )
+    proc = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=False
+    )
+    assert proc.returncode == 0 and proc.stdout.strip() == "ok", proc.stderr[-500:]
