@@ -25,14 +25,17 @@ from kitchen_sim.policies import POLICIES, run_episode
 
 
 def steps_per_second(env: KitchenReachEnv, steps: int = 300) -> float:
+    """Random-action steps per second, resets not counted (see `resets_per_second`)."""
     env.reset(seed=0)
     rng = np.random.default_rng(0)
-    start = time.perf_counter()
+    spent = 0.0
     for _ in range(steps):
+        start = time.perf_counter()
         _, _, terminated, truncated, _ = env.step(rng.uniform(-1, 1, env.action_space.shape))
+        spent += time.perf_counter() - start
         if terminated or truncated:
             env.reset(seed=int(rng.integers(1000)))
-    return steps / (time.perf_counter() - start)
+    return steps / spent
 
 
 def resets_per_second(env: KitchenReachEnv, n: int = 5) -> float:

@@ -36,6 +36,7 @@ REACH_RANDOMIZATION = Randomization(
     open_probability=0.0,
 )
 REACH = 0.88  # metres from the shoulder (s1) that targets may lie within
+MIN_HEIGHT = 0.7  # lower targets (oven and dishwasher handles) fold the wrist into the torso
 ENV_RENDER = RenderSettings(shadow_size=0, multisamples=0)
 
 
@@ -175,7 +176,7 @@ class KitchenReachEnv(gym.Env):
             for side in ("left", "right"):
                 shoulder = self.data.xpos[self.model.body(f"baxter/{side}_lower_shoulder").id]
                 point = self._area_centre(area.geoms)
-                if np.linalg.norm(point - shoulder) < REACH and point[2] > 0.4:
+                if np.linalg.norm(point - shoulder) < REACH and point[2] > MIN_HEIGHT:
                     candidates.append((lb, side))
         if not candidates:
             return False

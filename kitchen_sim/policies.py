@@ -29,18 +29,23 @@ def _towards(goal: np.ndarray, tip: np.ndarray, max_step: float) -> np.ndarray:
 
 
 class _Approach:
-    """Go to a point `standoff` metres short of the goal on the robot's side first, then
-    in: the hand arrives square to fronts and handles instead of raking across counters."""
+    """Go to a point `standoff` metres short of the goal first, then in: on the robot's side
+    for fixture parts (the hand arrives square to fronts and handles instead of raking across
+    counters), above for objects resting on surfaces (categories 6-10)."""
 
-    def __init__(self, standoff: float = 0.1) -> None:
+    def __init__(self, category: int, standoff: float = 0.1) -> None:
         self.standoff = standoff
+        self.from_above = 6 <= category <= 10
         self.stage = 0
 
     def action(self, env: KitchenReachEnv, goal: np.ndarray, tip: np.ndarray) -> np.ndarray:
         if self.stage == 0:
-            base = np.array([*env.scene.spec.robot.pos, goal[2]]) if env.scene else tip
-            away = base - goal
-            away[2] = 0.0
+            if self.from_above:
+                away = np.array([0.0, 0.0, 1.0])
+            else:
+                base = np.array([*env.scene.spec.robot.pos, goal[2]]) if env.scene else tip
+                away = base - goal
+                away[2] = 0.0
             norm = np.linalg.norm(away)
             waypoint = goal + (away / norm * self.standoff if norm > 1e-6 else 0.0)
             if np.linalg.norm(waypoint - tip) < 0.02:
@@ -55,7 +60,7 @@ class OraclePolicy:
 
     def reset(self, env: KitchenReachEnv, obs: dict[str, Any]) -> None:
         self.env = env
-        self.approach = _Approach()
+        self.approach = _Approach(int(obs["target_category"]))
 
     def goal(self) -> np.ndarray:
         env = self.env
@@ -81,7 +86,7 @@ class DetectionPolicy:
 
     def reset(self, env: KitchenReachEnv, obs: dict[str, Any]) -> None:
         self.env = env
-        self.approach = _Approach()
+        self.approach = _Approach(int(obs["target_category"]))
         self.goal: np.ndarray | None = None
         dets = obs["detections"]
         mine = dets[(dets[:, 4] == obs["target_category"]) & (dets[:, 5] >= 0)]
