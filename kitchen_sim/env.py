@@ -38,6 +38,7 @@ REACH_RANDOMIZATION = Randomization(
 REACH = 0.88  # metres from the shoulder (s1) that targets may lie within
 MIN_HEIGHT = 0.7  # lower targets (oven and dishwasher handles) fold the wrist into the torso
 ENV_RENDER = RenderSettings(shadow_size=0, multisamples=0)
+RENDER_MODES = ("rgb_array", "depth_array")
 
 
 class GroundTruthDetector:
@@ -85,7 +86,7 @@ class KitchenReachEnv(gym.Env):
     """
 
     metadata = {  # noqa: RUF012  (gymnasium's own convention)
-        "render_modes": ["rgb_array", "depth_array"],
+        "render_modes": list(RENDER_MODES),
         "render_fps": 25,
     }
 
@@ -107,8 +108,8 @@ class KitchenReachEnv(gym.Env):
         success_bonus: float = 10.0,
         randomization: Randomization = REACH_RANDOMIZATION,
     ) -> None:
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}")
+        if render_mode is not None and render_mode not in RENDER_MODES:
+            raise ValueError(f"render_mode must be one of {RENDER_MODES}, got {render_mode!r}")
         if control not in ("ee", "joint"):
             raise ValueError(f"control must be 'ee' or 'joint', got {control!r}")
         self.render_mode = render_mode
