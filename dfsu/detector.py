@@ -68,7 +68,7 @@ class Detections:
 def image_tensor(image: torch.Tensor | np.ndarray) -> torch.Tensor:
     """`[3, H, W]` float in [0, 1] from a uint8 `[3, H, W]` tensor or `[H, W, 3]` array."""
     if isinstance(image, np.ndarray):
-        image = torch.from_numpy(np.ascontiguousarray(image)).permute(2, 0, 1)
+        image = torch.from_numpy(np.array(image, dtype=np.uint8)).permute(2, 0, 1)  # a copy
     return image.float() / 255.0 if image.dtype == torch.uint8 else image.float()
 
 
