@@ -1,7 +1,7 @@
 """Rendering benchmark: labelled kitchen frames per second beside a trivial one-box scene.
 
-A labelled frame is: sample + build + compile the scene, create its renderer, render RGB,
-render the segment pass (segmentation and metric depth), and label it (area-only and
+A labelled frame is: sample + build + compile the scene, create its renderer, render RGB
+and the segment pass (segmentation and metric depth), and label it (area-only and
 isolation renders included). The trivial scene's RGB rate, measured in the same run at the
 same size and render settings, is the baseline: the target is a ratio >= 0.5 at 320x240.
 
@@ -53,7 +53,7 @@ def trivial_rate(width: int, height: int, settings: RenderSettings, frames: int)
 
 def kitchen_timings(width: int, height: int, settings: RenderSettings, seeds: range) -> dict:
     parts: dict[str, list[float]] = {
-        k: [] for k in ("build", "renderer", "rgb", "segmentation_depth", "labels")
+        k: [] for k in ("build", "renderer", "frame_rgb_segmentation_depth", "labels")
     }
     areas = []
     for seed in seeds:
@@ -63,15 +63,11 @@ def kitchen_timings(width: int, height: int, settings: RenderSettings, seeds: ra
         t.append(time.perf_counter())
         with Renderer(scene.model, width, height, settings) as r:
             t.append(time.perf_counter())
-            r.rgb(data, scene.camera)
-            t.append(time.perf_counter())
-            frame = r.frame(data, scene.camera)  # rgb again + the segment pass with depth
+            frame = r.frame(data, scene.camera)  # the model's first draws: RGB, segment pass
             t.append(time.perf_counter())
             labels = label_frame(scene, data, frame, r, scene.camera)
             t.append(time.perf_counter())
-        steps = np.diff(t)
-        steps[3] -= steps[2]  # frame() = rgb + segment pass: keep the segment pass
-        for key, dt in zip(parts, steps, strict=True):
+        for key, dt in zip(parts, np.diff(t), strict=True):
             parts[key].append(float(dt))
         areas.append(len(labels))
     total = sum(sum(v) for v in parts.values())
