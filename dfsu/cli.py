@@ -22,33 +22,16 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-
-class CliError(Exception):
-    """A user error: printed as one line, exit status 2."""
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:  # type: ignore[override]
-        raise CliError(message)
-
-
-def _positive(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if value <= 0:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
-    return value
+from kitchen_sim.cli import CliError, Parser, positive_int, run_commands
 
 
 def get_parser() -> argparse.ArgumentParser:
     from dfsu.models import BACKBONES
 
-    parser = _Parser(
+    parser = Parser(
         prog="dfsu", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
     sub.add_parser("categories", help="print the ontology: ids, names, hierarchy, colours")
 
     train = sub.add_parser("train", help="train the region classifier with hard-negative rounds")
@@ -64,16 +47,16 @@ def get_parser() -> argparse.ArgumentParser:
         default=None,
         help="per-crop (R-CNN) or shared features (RoIAlign)",
     )
-    train.add_argument("--rounds", type=_positive, default=None)
+    train.add_argument("--rounds", type=positive_int, default=None)
     train.add_argument(
         "--epochs",
-        type=_positive,
+        type=positive_int,
         default=None,
         help="override the preset's epochs (milestones scale with it)",
     )
-    train.add_argument("--crop-size", type=_positive, default=None)
+    train.add_argument("--crop-size", type=positive_int, default=None)
     train.add_argument(
-        "--num-images", type=_positive, default=None, help="train on the first N images only"
+        "--num-images", type=positive_int, default=None, help="train on the first N images only"
     )
     train.add_argument(
         "--proposal-positives",
@@ -113,7 +96,7 @@ def get_parser() -> argparse.ArgumentParser:
     )
     recall.add_argument("--data", type=Path, required=True)
     recall.add_argument("--mode", choices=("quality", "fast"), default="quality")
-    recall.add_argument("--num-images", type=_positive, default=20)
+    recall.add_argument("--num-images", type=positive_int, default=20)
     recall.add_argument("--out", type=Path, default=None, help="JSON report path")
     return parser
 
@@ -295,18 +278,9 @@ COMMANDS = {
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    try:
-        args = get_parser().parse_args(argv)
-        print(COMMANDS[args.command](args))
-    except CliError as exc:
-        print(f"dfsu: error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print(
-            "dfsu: interrupted (dfsu train resumes from its last finished epoch)", file=sys.stderr
-        )
-        return 130
-    return 0
+    return run_commands(
+        "dfsu", get_parser(), COMMANDS, argv, "dfsu train resumes from its last finished epoch"
+    )
 
 
 if __name__ == "__main__":

@@ -226,11 +226,11 @@ def reproduce(out: Path, preset: ReproducePreset, progress: bool = True) -> str:
     bar = progress_bar() if progress else None
     rows: list[dict[str, Any]] = []
     curves: dict[str, dict[str, Any]] = {s: {} for s in TEST_SPLITS}
+    data = load_detection_data(folders["kitchen-train"])  # once for every backbone
     for backbone in preset.backbones:
         config = dataclasses.replace(preset.train, backbone=backbone)
         run = out / "runs" / backbone
         _say(f"train {backbone}: {config.rounds} rounds of {config.epochs} epochs")
-        data = load_detection_data(folders["kitchen-train"])
         results = train_rounds(data, run, config, bar)
         plot_training_curves(run, config.rounds, run / "training_curves.png")
         for res in results:

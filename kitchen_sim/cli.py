@@ -27,7 +27,9 @@ class CliError(Exception):
     """A user error: printed as one line, exit status 2."""
 
 
-class _Parser(argparse.ArgumentParser):
+class Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are `CliError`s (one line, no usage dump)."""
+
     def error(self, message: str) -> None:  # type: ignore[override]
         raise CliError(message)
 
@@ -45,15 +47,17 @@ def _int_at_least(low: int, what: str) -> Any:
     return parse
 
 
-_positive = _int_at_least(1, "a positive integer")
+positive_int = _int_at_least(1, "a positive integer")
 _seed = _int_at_least(0, "an integer seed >= 0")
 _non_negative = _int_at_least(0, "an integer >= 0")
 
 
 def _size_args(p: argparse.ArgumentParser, width: int = 640, height: int = 480) -> None:
-    p.add_argument("--width", type=_positive, default=width, help=f"image width (default {width})")
     p.add_argument(
-        "--height", type=_positive, default=height, help=f"image height (default {height})"
+        "--width", type=positive_int, default=width, help=f"image width (default {width})"
+    )
+    p.add_argument(
+        "--height", type=positive_int, default=height, help=f"image height (default {height})"
     )
 
 
@@ -77,12 +81,12 @@ def get_parser() -> argparse.ArgumentParser:
     from kitchen_sim.generate import DATASET_RENDER
     from kitchen_sim.scene import ROOMS
 
-    parser = _Parser(
+    parser = Parser(
         prog="kitchen-sim",
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
 
     render = sub.add_parser("render", help="render one labelled view from Baxter's head camera")
     render.add_argument("--seed", type=_seed, required=True, help="scene seed (integer >= 0)")
@@ -99,7 +103,7 @@ def get_parser() -> argparse.ArgumentParser:
     gen.add_argument("--split", required=True, help=f"one of: {', '.join(SPLITS)}")
     gen.add_argument(
         "--num-images",
-        type=_positive,
+        type=positive_int,
         default=None,
         help="images to generate (default: the split's paper-sized default: "
         + ", ".join(f"{s.name} {s.default_images}" for s in SPLITS.values())
@@ -107,7 +111,7 @@ def get_parser() -> argparse.ArgumentParser:
     )
     gen.add_argument("--out", type=Path, required=True, help="output folder")
     gen.add_argument("--seed", type=_seed, default=0, help="base seed (default 0)")
-    gen.add_argument("--workers", type=_positive, default=1, help="parallel workers (default 1)")
+    gen.add_argument("--workers", type=positive_int, default=1, help="parallel workers (default 1)")
     gen.add_argument(
         "--backend",
         choices=("local", "ray"),
@@ -135,7 +139,7 @@ def get_parser() -> argparse.ArgumentParser:
         default=None,
         help="dfsu checkpoint for --policy detector (default: true labels)",
     )
-    reach.add_argument("--episodes", type=_positive, default=20)
+    reach.add_argument("--episodes", type=positive_int, default=20)
     reach.add_argument("--seed", type=_seed, default=0)
     _size_args(reach, 320, 240)
     reach.add_argument("--video", type=Path, default=None, help="GIF of the first episode")
@@ -143,7 +147,7 @@ def get_parser() -> argparse.ArgumentParser:
 
     regen = sub.add_parser("regenerate", help="re-create one image of a dataset from its manifest")
     regen.add_argument("folder", type=Path)
-    regen.add_argument("--image-id", type=_positive, required=True)
+    regen.add_argument("--image-id", type=positive_int, required=True)
     regen.add_argument("--out", type=Path, required=True, help="output folder")
     return parser
 
@@ -386,17 +390,31 @@ COMMANDS = {
 }
 
 
-def main(argv: Sequence[str] | None = None) -> int:
+def run_commands(
+    prog: str,
+    parser: argparse.ArgumentParser,
+    commands: dict[str, Any],
+    argv: Sequence[str] | None,
+    interrupted: str,
+) -> int:
+    """Parse `argv`, run the chosen command and print what it returns; a `CliError` becomes
+    one line on stderr and exit status 2, Ctrl-C a hint and 130."""
     try:
-        args = get_parser().parse_args(argv)
-        print(COMMANDS[args.command](args))
+        args = parser.parse_args(argv)
+        print(commands[args.command](args))
     except CliError as exc:
-        print(f"kitchen-sim: error: {exc}", file=sys.stderr)
+        print(f"{prog}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print("kitchen-sim: interrupted (a generate run continues with --resume)", file=sys.stderr)
+        print(f"{prog}: interrupted ({interrupted})", file=sys.stderr)
         return 130
     return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    return run_commands(
+        "kitchen-sim", get_parser(), COMMANDS, argv, "a generate run continues with --resume"
+    )
 
 
 if __name__ == "__main__":

@@ -172,11 +172,13 @@ class KitchenReachEnv(gym.Env):
         self._renderer = Renderer(self.model, self.width, self.height, ENV_RENDER)
         view = render_labelled(scene, self.data, self._renderer, LabelParams(min_pixels=12))
         candidates = []
+        shoulders = {
+            side: self.data.xpos[self.model.body(f"baxter/{side}_lower_shoulder").id]
+            for side in ("left", "right")
+        }
         for lb in view.labels:
-            area = scene.areas[lb.instance_id - 1]
-            for side in ("left", "right"):
-                shoulder = self.data.xpos[self.model.body(f"baxter/{side}_lower_shoulder").id]
-                point = self._area_centre(area.geoms)
+            point = self._area_centre(scene.areas[lb.instance_id - 1].geoms)
+            for side, shoulder in shoulders.items():
                 if np.linalg.norm(point - shoulder) < REACH and point[2] > MIN_HEIGHT:
                     candidates.append((lb, side))
         if not candidates:
