@@ -13,7 +13,7 @@ $(BIN)/activate:
 	$(BIN)/pip install --quiet --upgrade pip
 
 $(VENV)/.installed: pyproject.toml | $(BIN)/activate
-	$(BIN)/pip install --quiet -e '.[dev,ray,detect]'
+	$(BIN)/pip install --quiet -e '.[dev,ray,detect,dm]'
 	touch $@
 
 demo: $(VENV)/.installed
@@ -35,6 +35,7 @@ test: lint typecheck
 bench: $(VENV)/.installed
 	$(BIN)/python benchmarks/render_bench.py
 	$(BIN)/python benchmarks/generate_bench.py
+	$(BIN)/python benchmarks/env_bench.py
 
 clean:
 	rm -rf $(VENV) out .pytest_cache .mypy_cache .ruff_cache

@@ -22,7 +22,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from kitchen_sim.cli import CliError, Parser, positive_int, run_commands
+from kitchen_sim.cli import CliError, Parser, positive_int, probability, run_commands
 
 
 def get_parser() -> argparse.ArgumentParser:
@@ -69,7 +69,7 @@ def get_parser() -> argparse.ArgumentParser:
     detect.add_argument("--checkpoint", type=Path, required=True)
     detect.add_argument("images", type=Path, nargs="+")
     detect.add_argument("--out", type=Path, required=True)
-    detect.add_argument("--threshold", type=float, default=None, help="score threshold")
+    detect.add_argument("--threshold", type=probability, default=None, help="score threshold")
 
     ev = sub.add_parser("evaluate", help="P/R/F1, curves, confusion and COCO AP on a dataset")
     source = ev.add_mutually_exclusive_group(required=True)
@@ -81,7 +81,7 @@ def get_parser() -> argparse.ArgumentParser:
     ev.add_argument("--out", type=Path, required=True, help="report folder")
     ev.add_argument(
         "--threshold",
-        type=float,
+        type=probability,
         default=0.5,
         help="operating score threshold for --detections (default 0.5)",
     )

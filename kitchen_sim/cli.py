@@ -13,6 +13,7 @@ Bad input ends with a one-line message on stderr and exit status 2; no traceback
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import io
 import sys
 import time
@@ -46,6 +47,19 @@ def _int_at_least(low: int, what: str) -> Any:
 
     return parse
 
+
+def probability(text: str) -> float:
+    """An argument type: a number in [0, 1]."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number in [0, 1], got {text!r}") from None
+    if not 0.0 <= value <= 1.0:
+        raise argparse.ArgumentTypeError(f"expected a number in [0, 1], got {value}")
+    return value
+
+
+REACH_THRESHOLD = 0.1  # reach-eval's detector score threshold
 
 positive_int = _int_at_least(1, "a positive integer")
 _seed = _int_at_least(0, "an integer seed >= 0")
@@ -138,6 +152,13 @@ def get_parser() -> argparse.ArgumentParser:
         type=Path,
         default=None,
         help="dfsu checkpoint for --policy detector (default: true labels)",
+    )
+    reach.add_argument(
+        "--threshold",
+        type=probability,
+        default=REACH_THRESHOLD,
+        help=f"detector score threshold (default {REACH_THRESHOLD}: the policy takes the best "
+        "reachable detection, so weak ones are candidates, not actions)",
     )
     reach.add_argument("--episodes", type=positive_int, default=20)
     reach.add_argument("--seed", type=_seed, default=0)
@@ -315,7 +336,7 @@ def cmd_reach_eval(args: argparse.Namespace) -> str:
     if args.checkpoint is not None:
         if args.policy != "detector":
             raise CliError("--checkpoint goes with --policy detector")
-        detector = _dfsu_detector(args.checkpoint)
+        detector = _dfsu_detector(args.checkpoint, args.threshold)
     env = KitchenReachEnv(image_size=(args.width, args.height), image=False, detector=detector)
     policy: Any = POLICIES[args.policy]()
     results: list[dict[str, Any]] = []
@@ -364,8 +385,9 @@ def cmd_reach_eval(args: argparse.Namespace) -> str:
     return "\n".join(rows)
 
 
-def _dfsu_detector(path: Path) -> Any:
-    """A dfsu checkpoint as a detector callable: image -> [(xyxy, category, score)]."""
+def _dfsu_detector(path: Path, threshold: float = REACH_THRESHOLD) -> Any:
+    """A dfsu checkpoint as a detector callable: image -> [(xyxy, category, score)], keeping
+    detections that score at least `threshold`."""
     try:
         from dfsu.checkpoint import CheckpointError, load_checkpoint
         from dfsu.detector import Detector
@@ -377,7 +399,8 @@ def _dfsu_detector(path: Path) -> Any:
     except CheckpointError as exc:
         raise CliError(str(exc)) from None
     train = TrainConfig.from_dict(meta.extra["train"]) if "train" in meta.extra else TrainConfig()
-    detector = Detector(model, meta.mode, train.proposals, train.detector)
+    config = dataclasses.replace(train.detector, score_threshold=threshold)
+    detector = Detector(model, meta.mode, train.proposals, config)
     return lambda rgb: detector(rgb).as_list()
 
 

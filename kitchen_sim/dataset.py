@@ -20,7 +20,7 @@ from typing import Any
 
 from kitchen_sim.labels import AreaLabel
 from kitchen_sim.ontology import coco_categories
-from kitchen_sim.scene.spec import SceneSpec
+from kitchen_sim.scene.spec import CLOSE_VIEW, Randomization, SceneSpec
 
 FORMAT_VERSION = 1
 
@@ -129,7 +129,9 @@ class Split:
     """A named dataset split: which rooms, palettes and layouts it draws, and its seeds.
 
     Scene seeds are `seed_offset + base_seed * SEEDS_PER_BASE + index`; the offsets keep the
-    splits' seeds disjoint for any base seed.
+    splits' seeds disjoint for any base seed. With `close_every` = n, every n-th image is a
+    close view (`CLOSE_VIEW`: Baxter at the counter, about to act), the others are drawn
+    from the default `Randomization`.
     """
 
     name: str
@@ -138,11 +140,24 @@ class Split:
     layouts: tuple[str, ...]
     seed_offset: int
     default_images: int
+    close_every: int = 0
 
     def scene_seed(self, base_seed: int, index: int) -> int:
         if not 0 <= index < SEEDS_PER_BASE:
             raise ValueError(f"image index must be in [0, {SEEDS_PER_BASE}), got {index}")
         return self.seed_offset + base_seed * SEEDS_PER_BASE + index
+
+    def randomization(self, index: int) -> Randomization:
+        """The ranges image `index` is drawn from."""
+        close = self.close_every and index % self.close_every == self.close_every - 1
+        return CLOSE_VIEW if close else Randomization()
+
+    def randomization_info(self) -> dict[str, Any]:
+        """What the dataset records of its randomisation."""
+        info: dict[str, Any] = {"default": Randomization().to_dict()}
+        if self.close_every:
+            info |= {"close_view": CLOSE_VIEW.to_dict(), "close_every": self.close_every}
+        return info
 
     def sample(self, base_seed: int, index: int) -> SceneSpec:
         """The scene of image `index` (rooms take turns, so indoor-test is balanced)."""
@@ -152,17 +167,18 @@ class Split:
         seed = self.scene_seed(base_seed, index)
         room = self.rooms[index % len(self.rooms)]
         palettes = [palette(p) for p in self.palettes]
+        rand = self.randomization(index)
         if room == "kitchen":
-            return ROOMS[room](seed, layouts=self.layouts, palettes=palettes)
-        return ROOMS[room](seed, palettes=palettes)
+            return ROOMS[room](seed, layouts=self.layouts, palettes=palettes, rand=rand)
+        return ROOMS[room](seed, palettes=palettes, rand=rand)
 
 
 _ALL = TRAIN_PALETTES + TEST_PALETTES
 SPLITS: dict[str, Split] = {
     s.name: s
     for s in (
-        Split("kitchen-train", ("kitchen",), TRAIN_PALETTES, TRAIN_LAYOUTS, 0, 540),
-        Split("kitchen-test", ("kitchen",), TEST_PALETTES, TEST_LAYOUTS, 1 << 40, 60),
+        Split("kitchen-train", ("kitchen",), TRAIN_PALETTES, TRAIN_LAYOUTS, 0, 540, 3),
+        Split("kitchen-test", ("kitchen",), TEST_PALETTES, TEST_LAYOUTS, 1 << 40, 60, 3),
         Split(
             "indoor-test", ("office", "living_room", "bedroom", "bathroom"), _ALL, (), 1 << 41, 100
         ),

@@ -5,6 +5,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -22,19 +23,14 @@ from kitchen_sim.robot.baxter import ARM_JOINTS, READY_POSE, apply_home, baxter_
 from kitchen_sim.scene.build import build
 from kitchen_sim.scene.builder import Scene
 from kitchen_sim.scene.kitchen import sample_kitchen
-from kitchen_sim.scene.spec import Randomization
+from kitchen_sim.scene.spec import CLOSE_VIEW, Randomization
 
 # A detector maps an RGB image to detections: (xyxy box, category id, score) triples.
 Detection = tuple[Sequence[float], int, float]
 Detector = Callable[[np.ndarray], Sequence[Detection]]
 
 # Baxter close to the counter, head tilted down, doors shut (an open door would hit it).
-REACH_RANDOMIZATION = Randomization(
-    camera_pitch_deg=(40.0, 46.0),
-    base_distance=(0.55, 0.68),
-    head_pan=(-0.15, 0.15),
-    open_probability=0.0,
-)
+REACH_RANDOMIZATION = dataclasses.replace(CLOSE_VIEW, open_probability=0.0)
 REACH = 0.88  # metres from the shoulder (s1) that targets may lie within
 MIN_HEIGHT = 0.7  # lower targets (oven and dishwasher handles) fold the wrist into the torso
 ENV_RENDER = RenderSettings(shadow_size=0, multisamples=0)
@@ -98,7 +94,7 @@ class KitchenReachEnv(gym.Env):
         image: bool = True,
         depth: bool = False,
         detector: Detector | None = None,
-        top_k: int = 10,
+        top_k: int = 64,
         control: str = "ee",
         max_steps: int = 150,
         success_distance: float = 0.03,
@@ -163,6 +159,9 @@ class KitchenReachEnv(gym.Env):
             self._renderer.close()
         self.scene = scene
         self.model = scene.model
+        # resting objects and shut doors sleep (the arm's actuated trees never do, and a
+        # touch wakes what it touches): a third of the physics cost per step
+        self.model.opt.enableflags |= mujoco.mjtEnableBit.mjENBL_SLEEP
         self.data = scene.make_data()
         apply_home(self.model, self.data, "baxter/", READY_POSE)
         for side in ("left", "right"):  # open hands: a knob or handle fits between the fingers
@@ -172,15 +171,9 @@ class KitchenReachEnv(gym.Env):
         self._renderer = Renderer(self.model, self.width, self.height, ENV_RENDER)
         view = render_labelled(scene, self.data, self._renderer, LabelParams(min_pixels=12))
         candidates = []
-        shoulders = {
-            side: self.data.xpos[self.model.body(f"baxter/{side}_lower_shoulder").id]
-            for side in ("left", "right")
-        }
         for lb in view.labels:
             point = self._area_centre(scene.areas[lb.instance_id - 1].geoms)
-            for side, shoulder in shoulders.items():
-                if np.linalg.norm(point - shoulder) < REACH and point[2] > MIN_HEIGHT:
-                    candidates.append((lb, side))
+            candidates += [(lb, side) for side in ("left", "right") if self.reachable(point, side)]
         if not candidates:
             return False
         lb, side = candidates[int(self.np_random.integers(len(candidates)))]
@@ -201,10 +194,19 @@ class KitchenReachEnv(gym.Env):
             for t in self.targets
         ]
         self._ik = _ArmIK(scene, side)
+        self._robot_geoms = np.array(
+            [self.model.body(b).name.startswith("baxter/") for b in self.model.geom_bodyid]
+        )
         self._frame_labels = view.labels
         self._head = view.frame
         self._detect()
         return True
+
+    def reachable(self, point: np.ndarray, side: str | None = None) -> bool:
+        """Whether a world point lies within the reach of an arm (default: the active one):
+        `REACH` from its shoulder and above `MIN_HEIGHT`."""
+        shoulder = self.data.xpos[self.model.body(f"baxter/{side or self.side}_lower_shoulder").id]
+        return bool(np.linalg.norm(point - shoulder) < REACH and point[2] > MIN_HEIGHT)
 
     def _area_centre(self, geoms: Sequence[str]) -> np.ndarray:
         ids = [self.model.geom(g).id for g in geoms]
@@ -265,11 +267,21 @@ class KitchenReachEnv(gym.Env):
         }
 
     # -- observations -------------------------------------------------------------------
-    def head_view(self) -> tuple[np.ndarray, np.ndarray, Intrinsics, CameraPose]:
-        """The head camera's RGB, depth, intrinsics and pose now."""
+    def head_view(
+        self, self_filter: bool = False
+    ) -> tuple[np.ndarray, np.ndarray, Intrinsics, CameraPose]:
+        """The head camera's RGB, depth, intrinsics and pose now.
+
+        With `self_filter`, the depth is `inf` where the camera sees Baxter itself, as a
+        robot's self-filter removes its own body from what its sensors see.
+        """
         assert self._renderer is not None and self.scene is not None
         frame = self._renderer.frame(self.data, self.scene.camera)
-        return frame.rgb, frame.depth, frame.intrinsics, frame.pose
+        depth = frame.depth
+        if self_filter:
+            seg = frame.segmentation
+            depth = np.where((seg >= 0) & self._robot_geoms[np.maximum(seg, 0)], np.inf, depth)
+        return frame.rgb, depth, frame.intrinsics, frame.pose
 
     def _detect(self) -> None:
         """Run the detector on the head camera's view (at reset: the scene is static, so
@@ -331,10 +343,13 @@ class _ArmIK:
         root.quat = [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]
         self.model = spec.compile()
         self.configuration = mink.Configuration(self.model)
-        # soft orientation: fingers level, pointing away from the base towards the goal, so
-        # the hand slips under counter edges to knobs and handles on fronts
+        # soft orientation: fingers along the line from the shoulder to the goal, level
+        # across, so the arm reaches out straight; with level fingers, low knobs and handles
+        # folded the forearm back into the torso
         self.task = mink.FrameTask(f"{side}_tip", "site", position_cost=1.0, orientation_cost=0.03)
-        self.base = np.array(scene.spec.robot.pos, dtype=np.float64)
+        data = mujoco.MjData(self.model)
+        mujoco.mj_kinematics(self.model, data)
+        self.shoulder = data.xpos[self.model.body(f"{side}_lower_shoulder").id].copy()
         self.posture = mink.PostureTask(self.model, cost=1e-3)
         self.limits = [mink.ConfigurationLimit(self.model)]
         self.side = side
@@ -353,9 +368,10 @@ class _ArmIK:
             self.posture.set_target(q)
             self.posture_set = True
         target = np.asarray(target, dtype=np.float64)
-        ahead = target[:2] - self.base
-        z = np.array([*(ahead / max(float(np.linalg.norm(ahead)), 1e-6)), 0.0])  # fingers
+        z = target - self.shoulder  # fingers
+        z /= max(float(np.linalg.norm(z)), 1e-6)
         y = np.cross([0.0, 0.0, 1.0], z)
+        y /= max(float(np.linalg.norm(y)), 1e-6)
         rotation = np.column_stack([np.cross(y, z), y, z])
         self.task.set_target(
             mink.SE3.from_rotation_and_translation(mink.SO3.from_matrix(rotation), target)

@@ -239,16 +239,10 @@ def _finish(out: Path, config: GenerateConfig) -> None:
         "description": f"DFSU Kitchen {config.split}",
         "split": config.split,
         "generate": config.to_dict(),
-        "randomization": _randomization(),
+        "randomization": dataset.split(config.split).randomization_info(),
     }
     dataset.write_json(out / "annotations.json", dataset.coco_document(images, annotations, info))
     shutil.rmtree(out / PROGRESS)
-
-
-def _randomization() -> dict[str, Any]:
-    from kitchen_sim.scene.spec import Randomization
-
-    return Randomization().to_dict()
 
 
 Backend = Callable[[GenerateConfig, list[int], int], Iterator[Item]]

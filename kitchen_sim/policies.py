@@ -2,8 +2,9 @@
 the start of an episode, then `act(obs) -> action` each step.
 
 - `OraclePolicy` goes to the nearest point of the true target area.
-- `DetectionPolicy` takes the best detection of the target category, lifts its box centre
-  to 3-D with the head camera's depth image, intrinsics and pose, and goes there.
+- `DetectionPolicy` takes the best detection of the target category within the arm's
+  reach, lifts its box centre to 3-D with the head camera's depth image, intrinsics and
+  pose, and goes there.
 - `RandomPolicy` samples actions.
 """
 
@@ -78,11 +79,16 @@ class OraclePolicy:
 
 
 class DetectionPolicy:
-    """Best detection of the target category -> box centre -> depth -> 3-D goal.
+    """Best reachable detection of the target category -> box centre -> depth -> 3-D goal.
 
-    The depth is the median over the central third of the box (robust to a box that
-    slightly misses a thin part); with no detection of the category, the arm holds still.
+    Every detection of the category is lifted to 3-D: its box centre at a low percentile of
+    the depths in the box's central third (functional parts stand out from the surfaces
+    behind them, and a thin handle's box holds some of the door behind it). The goal is the
+    highest-scoring point the active arm can reach; with none, the arm holds still.
     """
+
+    def __init__(self, depth_percentile: float = 25.0) -> None:
+        self.depth_percentile = depth_percentile
 
     def reset(self, env: KitchenReachEnv, obs: dict[str, Any]) -> None:
         self.env = env
@@ -90,19 +96,21 @@ class DetectionPolicy:
         self.goal: np.ndarray | None = None
         dets = obs["detections"]
         mine = dets[(dets[:, 4] == obs["target_category"]) & (dets[:, 5] >= 0)]
-        if not len(mine):
-            return
-        x0, y0, x1, y1 = mine[np.argmax(mine[:, 5]), :4]
-        _, depth, k, pose = env.head_view()
-        cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
-        w, h = max(1.0, (x1 - x0) / 3), max(1.0, (y1 - y0) / 3)
-        rows = slice(int(max(0, cy - h / 2)), int(min(depth.shape[0], cy + h / 2 + 1)))
-        cols = slice(int(max(0, cx - w / 2)), int(min(depth.shape[1], cx + w / 2 + 1)))
-        patch = depth[rows, cols]
-        patch = patch[np.isfinite(patch)]
-        if not len(patch):
-            return
-        self.goal = backproject(np.array([[cx, cy]]), np.array([np.median(patch)]), pose, k)[0]
+        _, depth, k, pose = env.head_view(self_filter=True)
+        best = -np.inf
+        for x0, y0, x1, y1, _, score in mine:
+            cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
+            w, h = max(1.0, (x1 - x0) / 3), max(1.0, (y1 - y0) / 3)
+            rows = slice(int(max(0, cy - h / 2)), int(min(depth.shape[0], cy + h / 2 + 1)))
+            cols = slice(int(max(0, cx - w / 2)), int(min(depth.shape[1], cx + w / 2 + 1)))
+            patch = depth[rows, cols]
+            patch = patch[np.isfinite(patch)]
+            if not len(patch) or score <= best:
+                continue
+            z = np.percentile(patch, self.depth_percentile)
+            point = backproject(np.array([[cx, cy]]), np.array([z]), pose, k)[0]
+            if env.reachable(point):
+                best, self.goal = score, point
 
     def act(self, obs: dict[str, Any]) -> np.ndarray:
         if self.goal is None:

@@ -56,14 +56,38 @@ def test_oracle_reaches_and_random_rarely_does(env):
     seeds = range(10)
     oracle = [run_episode(env, OraclePolicy(), s) for s in seeds]
     random = [run_episode(env, RandomPolicy(), s) for s in seeds]
-    assert sum(r["success"] for r in oracle) >= 7, oracle
+    assert sum(r["success"] for r in oracle) >= 9, oracle
     assert sum(r["success"] for r in random) <= 2, random
     assert all(r["steps"] <= env.max_steps for r in oracle)
 
 
 def test_detection_guided_policy_lifts_boxes_to_targets(env):
     results = [run_episode(env, DetectionPolicy(), s) for s in range(6)]
-    assert sum(r["success"] for r in results) >= 3, results
+    assert sum(r["success"] for r in results) >= 5, results
+
+
+def test_self_filter_masks_baxter_and_nothing_else(env):
+    env.reset(seed=2)
+    _, raw, _, _ = env.head_view()
+    _, filtered, _, _ = env.head_view(self_filter=True)
+    seg = env._renderer.segmentation(env.data, env.scene.camera)
+    robot = (seg >= 0) & env._robot_geoms[np.maximum(seg, 0)]
+    assert robot.any() and (~robot).any()  # the ready arm shows at the bottom of the view
+    assert np.isinf(filtered[robot]).all()
+    assert np.array_equal(filtered[~robot], raw[~robot])
+
+
+def test_resting_objects_sleep_and_the_arm_never_does(env):
+    env.reset(seed=1)
+    for _ in range(30):
+        env.step(np.zeros(3))
+    arm = env.model.body_treeid[env.model.body(f"baxter/{env.side}_wrist").id]
+    assert env.data.tree_awake[arm]
+    assert env.data.ntree_awake < env.model.ntree  # doors, drawers and objects at rest
+    tip = env.data.site_xpos[env._tip_site].copy()
+    for _ in range(10):
+        env.step(np.array([0.0, 0.0, -1.0]))
+    assert tip[2] - env.data.site_xpos[env._tip_site][2] > 0.05
 
 
 def test_backprojection_through_the_head_camera_is_exact(env):

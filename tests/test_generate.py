@@ -15,6 +15,7 @@ from kitchen_sim import dataset
 from kitchen_sim.cli import main
 from kitchen_sim.generate import PROGRESS, GenerateConfig, GenerateError, generate
 from kitchen_sim.render import RenderSettings
+from kitchen_sim.scene.spec import CLOSE_VIEW
 
 TINY = dict(width=96, height=72, render=RenderSettings(shadow_size=256, multisamples=0))
 CONFIG = GenerateConfig("kitchen-train", num_images=6, seed=3, **TINY)
@@ -190,3 +191,16 @@ def test_default_sizes_follow_the_paper():
     assert train.default_images + test.default_images >= 500
     assert test.default_images / (train.default_images + test.default_images) == pytest.approx(0.1)
     assert dataset.split("indoor-test").default_images == 100
+
+
+def test_kitchen_splits_mix_in_the_close_views_baxter_acts_from(reference):
+    close = CLOSE_VIEW.camera_pitch_deg
+    for name in ("kitchen-train", "kitchen-test"):
+        s = dataset.split(name)
+        pitches = [s.sample(0, i).robot.camera.pitch_deg for i in range(9)]
+        is_close = [close[0] <= p <= close[1] for p in pitches]
+        assert is_close == [i % 3 == 2 for i in range(9)], (name, pitches)
+    indoor = dataset.split("indoor-test")
+    assert all(indoor.sample(0, i).robot.camera.pitch_deg < close[0] for i in range(4))
+    info = json.loads((reference / "annotations.json").read_text())["info"]["randomization"]
+    assert info["close_every"] == 3 and info["close_view"]["camera_pitch_deg"] == list(close)

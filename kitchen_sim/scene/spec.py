@@ -185,6 +185,14 @@ class Randomization:
         return dataclasses.asdict(self)
 
 
+# Baxter at the counter, about to act: close to the fronts, head tilted down. These are the
+# views of `KitchenReach-v0`; the kitchen splits mix them in, so the detector is trained on
+# the views it is used on.
+CLOSE_VIEW = Randomization(
+    camera_pitch_deg=(40.0, 46.0), base_distance=(0.55, 0.68), head_pan=(-0.15, 0.15)
+)
+
+
 @dataclass(frozen=True)
 class RobotPlacement:
     """Baxter's base on the floor (its mobile base is imagined) and its head."""
