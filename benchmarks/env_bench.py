@@ -67,18 +67,21 @@ def main() -> None:
         with_det = KitchenReachEnv(image_size=(320, 240), image=False, detector=detector)
         results["resets_per_s_with_detector"] = resets_per_second(with_det, 3)
     print(json.dumps(results, indent=1))
+    results["checkpoint"] = str(args.checkpoint) if args.checkpoint else None
     results["policies"] = {}
-    for name in ("oracle", "detector", "random"):
-        env = KitchenReachEnv(
-            image_size=(320, 240), image=False, detector=detector if name == "detector" else None
-        )
-        runs = [run_episode(env, POLICIES[name](), seed) for seed in range(args.episodes)]
+    runs_of = [("oracle", "oracle", None), ("detector", "detector", detector)]
+    if detector is not None:  # the same policy on true boxes: what detection errors cost
+        runs_of.append(("detector_true_labels", "detector", None))
+    runs_of.append(("random", "random", None))
+    for name, policy, det in runs_of:
+        env = KitchenReachEnv(image_size=(320, 240), image=False, detector=det)
+        runs = [run_episode(env, POLICIES[policy](), seed) for seed in range(args.episodes)]
         rate = sum(r["success"] for r in runs) / len(runs)
         results["policies"][name] = {
             "episodes": len(runs),
             "success_rate": rate,
             "final_distance_mean": float(np.mean([r["distance"] for r in runs])),
-            "detector": "checkpoint" if (name == "detector" and detector) else "ground truth",
+            "detector": "checkpoint" if det is not None else "ground truth",
         }
         print(f"{name}: success {rate:.1%} over {len(runs)} episodes")
     args.out.parent.mkdir(parents=True, exist_ok=True)
