@@ -32,7 +32,7 @@ Detector = Callable[[np.ndarray], Sequence[Detection]]
 # Baxter close to the counter, head tilted down, doors shut (an open door would hit it).
 REACH_RANDOMIZATION = dataclasses.replace(CLOSE_VIEW, open_probability=0.0)
 REACH = 0.88  # metres from the shoulder (s1) that targets may lie within
-MIN_HEIGHT = 0.7  # lower targets (oven and dishwasher handles) fold the wrist into the torso
+MIN_HEIGHT = 0.7  # metres above the floor; the close views rarely label anything lower
 ENV_RENDER = RenderSettings(shadow_size=0, multisamples=0)
 RENDER_MODES = ("rgb_array", "depth_array")
 
@@ -358,11 +358,17 @@ class _ArmIK:
         self.arm = np.array([names.index(f"{side}_{j}") for j in ARM_JOINTS])
         self._mink = mink
         self.posture_set = False
+        self.command: np.ndarray | None = None
 
-    def solve(self, data: mujoco.MjData, target: np.ndarray, iterations: int = 3) -> np.ndarray:
+    def solve(self, data: mujoco.MjData, target: np.ndarray, iterations: int = 2) -> np.ndarray:
         """Joint positions of the arm that move its tip towards `target` (world, metres)."""
         mink = self._mink
         q = data.qpos[self.scene_adr].copy()
+        # continue from the last command while the servos follow it (within 0.2 rad): solving
+        # from the lagging measured joints made successive commands disagree and the arm
+        # dither; two iterations from the last command track as well as three did from q
+        if self.command is not None and np.abs(q[self.arm] - self.command).max() < 0.2:
+            q[self.arm] = self.command
         self.configuration.update(q)
         if not self.posture_set:
             self.posture.set_target(q)
@@ -387,4 +393,5 @@ class _ArmIK:
                 limits=self.limits,
             )
             self.configuration.integrate_inplace(v, dt)
-        return self.configuration.q[self.arm].copy()
+        self.command = self.configuration.q[self.arm].copy()
+        return self.command.copy()

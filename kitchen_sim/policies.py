@@ -49,7 +49,7 @@ class _Approach:
                 away[2] = 0.0
             norm = np.linalg.norm(away)
             waypoint = goal + (away / norm * self.standoff if norm > 1e-6 else 0.0)
-            if np.linalg.norm(waypoint - tip) < 0.02:
+            if np.linalg.norm(waypoint - tip) < 0.03:
                 self.stage = 1
             else:
                 return _towards(waypoint, tip, env.max_step)
