@@ -23,6 +23,8 @@ from typing import Any
 
 import numpy as np
 
+from kitchen_sim.ontology import CATEGORIES
+
 
 class CliError(Exception):
     """A user error: printed as one line, exit status 2."""
@@ -159,6 +161,12 @@ def get_parser() -> argparse.ArgumentParser:
         default=REACH_THRESHOLD,
         help=f"detector score threshold (default {REACH_THRESHOLD}: the policy takes the best "
         "reachable detection, so weak ones are candidates, not actions)",
+    )
+    reach.add_argument(
+        "--target",
+        choices=[c.name for c in CATEGORIES],
+        default=None,
+        help="the category every episode names (default: drawn per episode)",
     )
     reach.add_argument("--episodes", type=positive_int, default=20)
     reach.add_argument("--seed", type=_seed, default=0)
@@ -337,7 +345,9 @@ def cmd_reach_eval(args: argparse.Namespace) -> str:
         if args.policy != "detector":
             raise CliError("--checkpoint goes with --policy detector")
         detector = _dfsu_detector(args.checkpoint, args.threshold)
-    env = KitchenReachEnv(image_size=(args.width, args.height), image=False, detector=detector)
+    env = KitchenReachEnv(
+        image_size=(args.width, args.height), image=False, detector=detector, target=args.target
+    )
     policy: Any = POLICIES[args.policy]()
     results: list[dict[str, Any]] = []
     frames: list[np.ndarray] = []

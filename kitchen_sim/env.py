@@ -31,7 +31,7 @@ Detector = Callable[[np.ndarray], Sequence[Detection]]
 
 # Baxter close to the counter, head tilted down, doors shut (an open door would hit it).
 REACH_RANDOMIZATION = dataclasses.replace(CLOSE_VIEW, open_probability=0.0)
-REACH = 0.88  # metres from the shoulder (s1) that targets may lie within
+REACH = 1.0  # metres from the shoulder (s1) that targets may lie within (faucets sit ~0.95 m)
 MIN_HEIGHT = 0.7  # metres above the floor; the close views rarely label anything lower
 ENV_RENDER = RenderSettings(shadow_size=0, multisamples=0)
 RENDER_MODES = ("rgb_array", "depth_array")
@@ -53,8 +53,10 @@ class KitchenReachEnv(gym.Env):
 
     An episode samples a kitchen from the seed, places Baxter close to its counters, and
     names a target category with at least one instance that the head camera sees and the
-    arm can reach. The arm on the target's side is the active one. Success: the gripper tip
-    comes within `success_distance` of the target area's surface.
+    arm can reach: `target` (a category name such as "turn_water"), or by default the
+    category of a visible, reachable instance drawn at random (so categories come up as
+    often as their instances do). The arm on the target's side is the active one. Success:
+    the gripper tip comes within `success_distance` of the target area's surface.
 
     ## Action space
     | mode | space | meaning |
@@ -103,11 +105,17 @@ class KitchenReachEnv(gym.Env):
         frame_skip: int = 10,
         success_bonus: float = 10.0,
         randomization: Randomization = REACH_RANDOMIZATION,
+        target: str | None = None,
     ) -> None:
         if render_mode is not None and render_mode not in RENDER_MODES:
             raise ValueError(f"render_mode must be one of {RENDER_MODES}, got {render_mode!r}")
         if control not in ("ee", "joint"):
             raise ValueError(f"control must be 'ee' or 'joint', got {control!r}")
+        names = [c.name for c in CATEGORIES]
+        if target is not None and target not in names:
+            raise ValueError(f"target must be a category name ({', '.join(names)}), got {target!r}")
+        self.target = target
+        self._target_id = names.index(target) + 1 if target else 0
         self.render_mode = render_mode
         self.width, self.height = image_size
         self.use_depth = depth
@@ -142,12 +150,14 @@ class KitchenReachEnv(gym.Env):
     # -- episode ------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
-        for _ in range(50):  # a kitchen with a visible, reachable target
+        draws = 50 if self.target is None else 500  # one faucet per kitchen, so: more draws
+        for _ in range(draws):  # a kitchen with a visible, reachable target
             scene_seed = int(self.np_random.integers(2**31))
             if self._load(scene_seed):
                 break
         else:
-            raise RuntimeError("no kitchen with a reachable functional area in 50 draws")
+            wanted = f"a reachable {self.target} area" if self.target else "a reachable area"
+            raise RuntimeError(f"no kitchen with {wanted} in {draws} draws")
         self._steps = 0
         self._tip_goal = self.data.site_xpos[self._tip_site].copy()
         return self._observation(), self._info()
@@ -174,6 +184,8 @@ class KitchenReachEnv(gym.Env):
         for lb in view.labels:
             point = self._area_centre(scene.areas[lb.instance_id - 1].geoms)
             candidates += [(lb, side) for side in ("left", "right") if self.reachable(point, side)]
+        if self.target is not None:
+            candidates = [c for c in candidates if c[0].category_id == self._target_id]
         if not candidates:
             return False
         lb, side = candidates[int(self.np_random.integers(len(candidates)))]

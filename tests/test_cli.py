@@ -81,3 +81,31 @@ def test_console_script_prints_no_traceback(tmp_path):
     )
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr and proc.stderr.count("\n") == 1
+
+
+def test_reach_eval_writes_results_and_a_video(tmp_path, capsys):
+    out, video = tmp_path / "reach.json", tmp_path / "reach.gif"
+    args = ["reach-eval", "--policy", "oracle", "--target", "turn_water", "--episodes", "2"]
+    args += ["--width", "96", "--height", "72", "--out", str(out), "--video", str(video)]
+    assert main(args) == 0
+    table = capsys.readouterr().out
+    assert "turn_water" in table and "oracle policy, 2 episodes" in table
+    results = json.loads(out.read_text())
+    assert results["summary"]["all"]["episodes"] == 2 and len(results["episodes"]) == 2
+    assert {e["target"] for e in results["episodes"]} == {"turn_water"}
+    gif = Image.open(video)
+    assert gif.n_frames > 1 and gif.size == (96, 72)
+
+
+@pytest.mark.parametrize(
+    "extra, message",
+    [
+        (["--policy", "oracle", "--checkpoint", "x.safetensors"], "--checkpoint goes with"),
+        (["--policy", "detector", "--threshold", "2"], "expected a number in [0, 1]"),
+        (["--policy", "oracle", "--target", "sink"], "invalid choice: 'sink'"),
+    ],
+)
+def test_bad_reach_eval_arguments(extra, message, capsys):
+    assert main(["reach-eval", *extra]) == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err and len(err.strip().splitlines()) == 1

@@ -104,8 +104,19 @@ def test_backprojection_through_the_head_camera_is_exact(env):
     assert np.abs(uv2[0] - [c + 0.5, r + 0.5]).max() < 1e-6 and z2[0] == pytest.approx(depth[r, c])
 
 
+def test_a_named_target_category_comes_up_in_every_episode():
+    env = KitchenReachEnv(image_size=(64, 48), image=False, target="turn_water")
+    for seed in (0, 1):
+        obs, info = env.reset(seed=seed)
+        assert info["target"] == "turn_water" and obs["target_category"] == 4
+        assert info["target_part"] in ("faucet", "faucet_handle")
+    env.close()
+
+
 def test_bad_arguments():
     with pytest.raises(ValueError, match="control"):
         KitchenReachEnv(control="torque")
     with pytest.raises(ValueError, match="render_mode"):
         KitchenReachEnv(render_mode="human")
+    with pytest.raises(ValueError, match="turn_water"):
+        KitchenReachEnv(target="sink")
