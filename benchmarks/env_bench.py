@@ -24,24 +24,22 @@ from kitchen_sim.env import KitchenReachEnv
 from kitchen_sim.policies import POLICIES, run_episode
 
 
-def steps_per_second(env: KitchenReachEnv, steps: int = 300, repeats: int = 5) -> float:
-    """Random-action steps per second, resets not counted (see `resets_per_second`): the
-    median of `repeats` runs of the same seeded steps (this shared machine's timings of one
-    run vary by up to a third)."""
-    rates = []
-    for _ in range(repeats):
-        env.reset(seed=0)
-        rng = np.random.default_rng(0)
-        spent = 0.0
-        for _ in range(steps):
-            start = time.perf_counter()
+def steps_per_second(env: KitchenReachEnv, episodes: int = 10) -> float:
+    """Random-action steps per second over `episodes` seeded episodes (kitchens differ in
+    cost by a third), resets not counted (see `resets_per_second`)."""
+    steps, spent = 0, 0.0
+    for seed in range(episodes):
+        env.reset(seed=seed)
+        rng = np.random.default_rng(seed)
+        done = False
+        while not done:
             action = rng.uniform(-1, 1, env.action_space.shape)
+            start = time.perf_counter()
             _, _, terminated, truncated, _ = env.step(action)
             spent += time.perf_counter() - start
-            if terminated or truncated:
-                env.reset(seed=int(rng.integers(1000)))
-        rates.append(steps / spent)
-    return float(np.median(rates))
+            steps += 1
+            done = terminated or truncated
+    return steps / spent
 
 
 def resets_per_second(env: KitchenReachEnv, n: int = 5) -> float:
