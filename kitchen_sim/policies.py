@@ -97,20 +97,20 @@ class DetectionPolicy:
         dets = obs["detections"]
         mine = dets[(dets[:, 4] == obs["target_category"]) & (dets[:, 5] >= 0)]
         _, depth, k, pose = env.head_view(self_filter=True)
-        best = -np.inf
-        for x0, y0, x1, y1, _, score in mine:
+        for x0, y0, x1, y1 in mine[np.argsort(-mine[:, 5], kind="stable"), :4]:
             cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
             w, h = max(1.0, (x1 - x0) / 3), max(1.0, (y1 - y0) / 3)
             rows = slice(int(max(0, cy - h / 2)), int(min(depth.shape[0], cy + h / 2 + 1)))
             cols = slice(int(max(0, cx - w / 2)), int(min(depth.shape[1], cx + w / 2 + 1)))
             patch = depth[rows, cols]
             patch = patch[np.isfinite(patch)]
-            if not len(patch) or score <= best:
+            if not len(patch):
                 continue
             z = np.percentile(patch, self.depth_percentile)
             point = backproject(np.array([[cx, cy]]), np.array([z]), pose, k)[0]
-            if env.reachable(point):
-                best, self.goal = score, point
+            if env.reachable(point):  # the best-scoring reachable detection
+                self.goal = point
+                break
 
     def act(self, obs: dict[str, Any]) -> np.ndarray:
         if self.goal is None:
