@@ -17,7 +17,7 @@ from gymnasium import spaces
 
 from kitchen_sim.camera import CameraPose, Intrinsics, camera_intrinsics, camera_pose
 from kitchen_sim.labels import AreaLabel, LabelParams, render_labelled
-from kitchen_sim.ontology import CATEGORIES, NUM_CLASSES
+from kitchen_sim.ontology import CATEGORIES, NUM_CLASSES, category
 from kitchen_sim.render import Renderer, RenderSettings
 from kitchen_sim.robot.baxter import ARM_JOINTS, READY_POSE, apply_home, baxter_spec
 from kitchen_sim.scene.build import build
@@ -111,11 +111,13 @@ class KitchenReachEnv(gym.Env):
             raise ValueError(f"render_mode must be one of {RENDER_MODES}, got {render_mode!r}")
         if control not in ("ee", "joint"):
             raise ValueError(f"control must be 'ee' or 'joint', got {control!r}")
-        names = [c.name for c in CATEGORIES]
-        if target is not None and target not in names:
-            raise ValueError(f"target must be a category name ({', '.join(names)}), got {target!r}")
         self.target = target
-        self._target_id = names.index(target) + 1 if target else 0
+        self._target_id = 0
+        if target is not None:
+            try:
+                self._target_id = category(target).id
+            except KeyError as exc:
+                raise ValueError(f"target: {exc.args[0]}") from None
         self.render_mode = render_mode
         self.width, self.height = image_size
         self.use_depth = depth
