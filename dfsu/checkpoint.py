@@ -1,5 +1,6 @@
-"""Checkpoints that are safe to load: weights in safetensors, with the architecture, crop size,
-classification mode, category names and version stored beside them in its metadata.
+"""Checkpoints that are safe to load: weights in safetensors, with what inference needs
+(architecture, crop size, classification mode, proposal and detector settings, category
+names) and the version stored beside them in its metadata.
 
 Loading never unpickles anything, so a foreign file cannot run code; a truncated, foreign or
 mismatched file gets a `CheckpointError` that says what is wrong.
@@ -15,11 +16,13 @@ from typing import Any
 import torch
 
 from dfsu import __version__
+from dfsu.detector import DetectorConfig
 from dfsu.models import BACKBONES, RegionClassifier, build_model
+from dfsu.proposals import ProposalParams
 from kitchen_sim.ontology import CATEGORIES
 
 FORMAT = "dfsu-region-classifier"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # 2: typed proposal and detector settings (1 kept them in extra.train)
 
 
 class CheckpointError(Exception):
@@ -35,16 +38,38 @@ class CheckpointMeta:
         crop_size: side of the square crops, pixels.
         mode: "crop" (per-crop, R-CNN) or "shared" (RoIAlign on shared features).
         categories: category names by id 1..11 (the contract).
+        proposals: the region proposals the classifier was trained on and runs over.
+        detector: the operating point (score threshold, NMS, batch, shared-trunk scale).
+        categories: category names by id 1..11 (the contract).
         round: hard-negative mining round that produced it (1-based).
-        extra: anything else worth keeping (training configuration, proposal settings).
+        extra: a record of how it was made (training configuration, sample counts); nothing
+            that inference reads.
     """
 
     backbone: str
     crop_size: int
     mode: str
+    proposals: ProposalParams = ProposalParams()
+    detector: DetectorConfig = DetectorConfig()
     categories: tuple[str, ...] = tuple(c.name for c in CATEGORIES)
     round: int = 1
     extra: dict[str, Any] = field(default_factory=dict)
+
+    @classmethod
+    def from_dict(cls, raw: dict[str, Any], format_version: int = FORMAT_VERSION) -> CheckpointMeta:
+        raw = dict(raw)
+        if format_version == 1:  # settings lived in the training configuration
+            train = raw.get("extra", {}).get("train", {})
+            raw["proposals"] = train.get("proposals", {})
+            raw["detector"] = train.get("detector", {})
+        return cls(
+            **{
+                **raw,
+                "proposals": ProposalParams(**raw.get("proposals", {})),
+                "detector": DetectorConfig(**raw.get("detector", {})),
+                "categories": tuple(raw["categories"]),
+            }
+        )
 
 
 def save_checkpoint(path: Path, model: RegionClassifier, meta: CheckpointMeta) -> None:
@@ -80,12 +105,13 @@ def read_meta(path: Path) -> CheckpointMeta:
         ) from None
     if header.get("format") != FORMAT:
         raise CheckpointError(f"{str(path)!r} is a safetensors file but not a dfsu checkpoint")
-    if int(header.get("format_version", "0")) > FORMAT_VERSION:
-        raise CheckpointError(
-            f"{str(path)!r} needs a newer dfsu (format {header['format_version']})"
-        )
-    raw = json.loads(header["meta"])
-    meta = CheckpointMeta(**{**raw, "categories": tuple(raw["categories"])})
+    version = int(header.get("format_version", "0"))
+    if version > FORMAT_VERSION:
+        raise CheckpointError(f"{str(path)!r} needs a newer dfsu (format {version})")
+    try:
+        meta = CheckpointMeta.from_dict(json.loads(header["meta"]), version)
+    except (KeyError, TypeError, ValueError) as exc:
+        raise CheckpointError(f"{str(path)!r} has damaged metadata: {exc}") from None
     expected = tuple(c.name for c in CATEGORIES)
     if meta.categories != expected:
         raise CheckpointError(f"{str(path)!r} was trained on other categories: {meta.categories}")

@@ -5,6 +5,7 @@
     dfsu detect --checkpoint CKPT IMAGE... --out DIR
     dfsu evaluate (--checkpoint CKPT | --detections RESULTS.json) --data DIR --out REPORT
     dfsu reproduce --out DIR [--preset quick|paper]
+    dfsu reach-eval --checkpoint CKPT [--episodes N] [--target NAME] [--video GIF]
     dfsu proposals-recall --data DIR [--mode quality|fast] [--num-images N]
     dfsu categories
 
@@ -22,7 +23,17 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from kitchen_sim.cli import CliError, Parser, positive_int, probability, run_commands
+from kitchen_sim.cli import (
+    CliError,
+    Parser,
+    add_reach_arguments,
+    positive_int,
+    probability,
+    reach_eval,
+    run_commands,
+)
+
+REACH_THRESHOLD = 0.1  # reach-eval's score threshold: the policy takes the best reachable one
 
 
 def get_parser() -> argparse.ArgumentParser:
@@ -90,6 +101,19 @@ def get_parser() -> argparse.ArgumentParser:
     rep.add_argument("--out", type=Path, required=True)
     rep.add_argument("--preset", choices=("quick", "paper"), default="quick")
     rep.add_argument("--quiet", action="store_true")
+
+    reach = sub.add_parser(
+        "reach-eval", help="detection-guided reaching in KitchenReach-v0 with a checkpoint"
+    )
+    reach.add_argument("--checkpoint", type=Path, required=True, help="a dfsu checkpoint")
+    reach.add_argument(
+        "--threshold",
+        type=probability,
+        default=REACH_THRESHOLD,
+        help=f"detector score threshold (default {REACH_THRESHOLD}: the policy takes the best "
+        "reachable detection, so weak ones are candidates, not actions)",
+    )
+    add_reach_arguments(reach, ("detector",))
 
     recall = sub.add_parser(
         "proposals-recall", help="recall of selective search per category at IoU 0.5 and 0.7"
@@ -162,22 +186,16 @@ def cmd_detect(args: argparse.Namespace) -> str:
     import numpy as np
     from PIL import Image
 
-    from dfsu.checkpoint import CheckpointError, load_checkpoint
+    from dfsu.checkpoint import CheckpointError
     from dfsu.detector import Detector
-    from dfsu.train import TrainConfig
     from kitchen_sim import dataset
     from kitchen_sim.visualize import draw_boxes
 
+    overrides = {} if args.threshold is None else {"score_threshold": args.threshold}
     try:
-        model, meta = load_checkpoint(args.checkpoint)
+        detector = Detector.from_checkpoint(args.checkpoint, **overrides)
     except CheckpointError as exc:
         raise CliError(str(exc)) from None
-    train = meta.extra.get("train")
-    config = TrainConfig.from_dict(train) if train else TrainConfig()
-    det_config = config.detector
-    if args.threshold is not None:
-        det_config = dataclasses.replace(det_config, score_threshold=args.threshold)
-    detector = Detector(model, meta.mode, config.proposals, det_config)
     results = []
     out = args.out
     out.mkdir(parents=True, exist_ok=True)
@@ -243,6 +261,17 @@ def cmd_reproduce(args: argparse.Namespace) -> str:
     return reproduce(args.out, PRESETS[args.preset], progress=not args.quiet)
 
 
+def cmd_reach_eval(args: argparse.Namespace) -> str:
+    from dfsu.checkpoint import CheckpointError
+    from dfsu.detector import Detector
+
+    try:
+        detector = Detector.from_checkpoint(args.checkpoint, score_threshold=args.threshold)
+    except CheckpointError as exc:
+        raise CliError(str(exc)) from None
+    return reach_eval(args, detector, f"{args.checkpoint} at threshold {args.threshold}")
+
+
 def cmd_recall(args: argparse.Namespace) -> str:
     from dfsu.proposals import proposal_recall, recall_table
 
@@ -273,6 +302,7 @@ COMMANDS = {
     "detect": cmd_detect,
     "evaluate": cmd_evaluate,
     "reproduce": cmd_reproduce,
+    "reach-eval": cmd_reach_eval,
     "proposals-recall": cmd_recall,
 }
 

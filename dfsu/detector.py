@@ -1,12 +1,18 @@
 """The two-stage detector: proposals -> region classifier -> per-class NMS -> detections.
 
-Detections follow ARCHITECTURE.md: per image `(xyxy, category_id, score)`; on disk, COCO
-results JSON (`image_id, category_id, bbox, score`).
+Detections are `kitchen_sim.detections.Detections` (boxes xyxy as ARCHITECTURE.md has
+them, category ids, scores), the type the environment, the policies and evaluation take.
+
+    detector = Detector.from_checkpoint("runs/quick/round3/model.safetensors")
+    env = KitchenReachEnv(detector=detector)
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
@@ -14,7 +20,7 @@ from torchvision.ops import batched_nms, roi_align
 
 from dfsu.models import RegionClassifier
 from dfsu.proposals import ProposalParams, cached_proposals
-from kitchen_sim.dataset import xyxy_to_xywh
+from kitchen_sim.detections import Detections
 
 
 @dataclass(frozen=True)
@@ -34,35 +40,6 @@ class DetectorConfig:
     max_detections: int = 100
     batch: int = 256
     shared_scale: float = 1.0
-
-
-@dataclass(frozen=True)
-class Detections:
-    """One image's detections: `boxes [K, 4]` xyxy, `labels [K]` int64, `scores [K]`."""
-
-    boxes: np.ndarray
-    labels: np.ndarray
-    scores: np.ndarray
-
-    def __len__(self) -> int:
-        return len(self.labels)
-
-    def as_list(self) -> list[tuple[tuple[float, float, float, float], int, float]]:
-        return [
-            (tuple(float(v) for v in b), int(c), float(s))  # type: ignore[misc]
-            for b, c, s in zip(self.boxes, self.labels, self.scores, strict=True)
-        ]
-
-    def coco_results(self, image_id: int) -> list[dict]:
-        return [
-            {
-                "image_id": image_id,
-                "category_id": int(c),
-                "bbox": xyxy_to_xywh(b),
-                "score": float(s),
-            }
-            for b, c, s in zip(self.boxes, self.labels, self.scores, strict=True)
-        ]
 
 
 def image_tensor(image: torch.Tensor | np.ndarray) -> torch.Tensor:
@@ -111,15 +88,12 @@ def postprocess(boxes: torch.Tensor, probs: torch.Tensor, config: DetectorConfig
     keep = scores >= config.score_threshold
     boxes, scores, labels = boxes[keep], scores[keep], labels[keep]
     kept = batched_nms(boxes.float(), scores, labels, config.nms_iou)[: config.max_detections]
-    return Detections(
-        boxes[kept].numpy().astype(np.float32),
-        labels[kept].numpy(),
-        scores[kept].numpy().astype(np.float32),
-    )
+    return Detections(boxes[kept].numpy(), labels[kept].numpy(), scores[kept].numpy())
 
 
 class Detector:
-    """A callable `rgb image -> Detections` (what `kitchen_sim.env` takes as a detector)."""
+    """A callable `rgb image [H, W, 3] uint8 -> Detections`, best first (what
+    `kitchen_sim.env.KitchenReachEnv` takes as its detector)."""
 
     def __init__(
         self,
@@ -132,6 +106,27 @@ class Detector:
         self.mode = mode
         self.proposals = proposals
         self.config = config
+
+    @classmethod
+    def from_checkpoint(
+        cls, path: str | Path, proposals: ProposalParams | None = None, **overrides: Any
+    ) -> Detector:
+        """The detector a checkpoint describes: its model, mode, proposals and operating
+        point. `proposals` replaces the proposal settings; `overrides` replace fields of
+        its `DetectorConfig` (for example `score_threshold=0.1`).
+
+        Raises `dfsu.checkpoint.CheckpointError` for a missing, damaged or foreign file,
+        and `TypeError` for an override that `DetectorConfig` has no field for.
+        """
+        from dfsu.checkpoint import load_checkpoint
+
+        fields = {f.name for f in dataclasses.fields(DetectorConfig)}
+        unknown = sorted(set(overrides) - fields)
+        if unknown:
+            raise TypeError(f"DetectorConfig has no field {unknown}; fields: {sorted(fields)}")
+        model, meta = load_checkpoint(Path(path))
+        config = dataclasses.replace(meta.detector, **overrides)
+        return cls(model, meta.mode, proposals or meta.proposals, config)
 
     def __call__(self, rgb: np.ndarray, proposals: np.ndarray | None = None) -> Detections:
         boxes = torch.from_numpy(

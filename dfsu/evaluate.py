@@ -27,8 +27,8 @@ import numpy as np
 import torch
 
 from dfsu import figures
-from dfsu.detector import Detections
 from dfsu.sampling import iou, match
+from kitchen_sim.detections import Detections
 from kitchen_sim.ontology import CATEGORIES, NUM_CLASSES
 
 
@@ -40,11 +40,6 @@ class ImageResult:
     gt_boxes: np.ndarray
     gt_labels: np.ndarray
     det: Detections
-
-
-def _sorted(det: Detections) -> Detections:
-    order = np.argsort(-det.scores, kind="stable")
-    return Detections(det.boxes[order], det.labels[order], det.scores[order])
 
 
 def _tp_flags(r: ImageResult) -> np.ndarray:
@@ -72,12 +67,7 @@ def precision_recall_f1(results: Sequence[ImageResult], threshold: float) -> dic
     ng = np.zeros(NUM_CLASSES, int)
     for r in results:
         keep = r.det.scores >= threshold
-        sub = ImageResult(
-            r.image_id,
-            r.gt_boxes,
-            r.gt_labels,
-            Detections(r.det.boxes[keep], r.det.labels[keep], r.det.scores[keep]),
-        )
+        sub = ImageResult(r.image_id, r.gt_boxes, r.gt_labels, r.det[keep])
         flags = _tp_flags(sub)
         np.add.at(tp, sub.det.labels[flags], 1)
         np.add.at(nd, sub.det.labels, 1)
@@ -238,7 +228,7 @@ def detect_dataset(detector: Any, data: Any, progress: Any = None) -> list[Image
     """Run `detector` (image -> Detections) over every image of a `DetectionData`."""
     out = []
     for i in range(len(data)):
-        det = _sorted(detector(data.rgb(i)))
+        det = detector(data.rgb(i)).sorted()
         out.append(ImageResult(data.image_ids[i], data.gt_boxes[i], data.gt_labels[i], det))
         if progress is not None:
             progress("detecting", i + 1, len(data))
@@ -247,22 +237,13 @@ def detect_dataset(detector: Any, data: Any, progress: Any = None) -> list[Image
 
 def results_from_coco(data: Any, detections: list[dict]) -> list[ImageResult]:
     """Pair a dataset with detections from a COCO results file (any detector's)."""
-    from kitchen_sim.dataset import xywh_to_xyxy
-
     by_image: dict[int, list[dict]] = {}
     for d in detections:
         by_image.setdefault(int(d["image_id"]), []).append(d)
     out = []
     for i in range(len(data)):
-        rows = by_image.get(data.image_ids[i], [])
-        det = Detections(
-            np.array([xywh_to_xyxy(d["bbox"]) for d in rows], np.float32).reshape(-1, 4),
-            np.array([d["category_id"] for d in rows], np.int64),
-            np.array([d["score"] for d in rows], np.float32),
-        )
-        out.append(
-            ImageResult(data.image_ids[i], data.gt_boxes[i], data.gt_labels[i], _sorted(det))
-        )
+        det = Detections.from_coco(by_image.get(data.image_ids[i], [])).sorted()
+        out.append(ImageResult(data.image_ids[i], data.gt_boxes[i], data.gt_labels[i], det))
     return out
 
 
@@ -297,11 +278,15 @@ def write_report(
     results: Sequence[ImageResult],
     threshold: float,
 ) -> None:
-    """`metrics.json`, `report.md` and figures (PR, ROC-style, confusion, samples)."""
+    """`metrics.json`, the raw detections as COCO results (`detections.json`, every score
+    the detector kept, for pycocotools or FiftyOne), `report.md` and figures (PR, ROC-style,
+    confusion, samples). `metrics.json` is written last: it marks the report complete."""
     from kitchen_sim.dataset import write_bytes, write_json
 
     out.mkdir(parents=True, exist_ok=True)
-    write_json(out / "metrics.json", metrics)
+    write_json(
+        out / "detections.json", [d for r in results for d in r.det.coco_results(r.image_id)]
+    )
     figures.pr_and_roc({name: metrics["curves"]}, out / "curves.png")
     figures.confusion(np.array(metrics["confusion"]), out / "confusion.png", name)
     figures.samples(data, results, threshold, out / "samples.png")
@@ -332,6 +317,9 @@ def write_report(
         f"COCO AP@[.5:.95] {coco['ap']:.3f}, AP@0.5 {coco['ap50']:.3f} "
         f"(pycocotools); ours AP@0.5 {coco['ours_ap50']:.3f}.",
         "",
+        "Raw detections (COCO results, image ids of the dataset): "
+        "[detections.json](detections.json).",
+        "",
         "![curves](curves.png)",
         "",
         "![confusion](confusion.png)",
@@ -340,3 +328,4 @@ def write_report(
         "",
     ]
     write_bytes(out / "report.md", "\n".join(lines).encode())
+    write_json(out / "metrics.json", metrics)

@@ -102,8 +102,7 @@ def train_rounds(
                 )
             else:
                 previous = RegionSamples.load(run / f"round{r - 1}" / "samples.npz")
-                prev_model, _ = load_checkpoint(run / f"round{r - 1}" / "model.safetensors")
-                detector = Detector(prev_model, config.mode, config.proposals, config.detector)
+                detector = Detector.from_checkpoint(run / f"round{r - 1}" / "model.safetensors")
                 samples = previous.concat(
                     hard_examples(detector, data, config.hard_negatives_per_image, progress)
                 )

@@ -20,11 +20,10 @@ from pathlib import Path
 from typing import Any
 
 from dfsu.progress import Progress
-from dfsu.proposals import ProposalParams
 from dfsu.train import PRESETS as TRAIN_PRESETS
 from dfsu.train import TrainConfig
 from kitchen_sim.dataset import write_bytes, write_json
-from kitchen_sim.render import RenderSettings
+from kitchen_sim.render import DATASET_RENDER, RenderSettings
 
 # The paper's Table (precision, recall, F1) on SUN kitchens and NYU rooms.
 PAPER_TABLE = {
@@ -52,32 +51,22 @@ class ReproducePreset:
     workers: int = 2
 
 
-QUICK_TRAIN = dataclasses.replace(
-    TRAIN_PRESETS["quick"],
-    crop_size=48,
-    epochs=6,
-    milestones=(4, 5),
-    backgrounds_per_image=40,
-    hard_negatives_per_image=40,
-    proposal_positives=True,
-    proposals=ProposalParams(mode="fast", max_proposals=1000),
-)
 PRESETS = {
     "quick": ReproducePreset(
         "quick",
         {"kitchen-train": 150, "kitchen-test": 40, "indoor-test": 40},
         320,
         240,
-        RenderSettings(1024, 0),
+        DATASET_RENDER,
         ("small",),
-        QUICK_TRAIN,
+        TRAIN_PRESETS["quick"],
     ),
     "paper": ReproducePreset(
         "paper",
         {"kitchen-train": 540, "kitchen-test": 60, "indoor-test": 100},
         640,
         480,
-        RenderSettings(1024, 0),
+        DATASET_RENDER,
         ("vgg_s", "vgg_f"),
         TRAIN_PRESETS["paper"],
     ),
@@ -107,7 +96,7 @@ def evaluate_checkpoint(
     checkpoint: Path, data_dir: Path, out: Path, progress: Progress | None = None
 ) -> dict[str, Any]:
     """Run a checkpoint over a dataset and write its report to `out` (reused if there)."""
-    from dfsu.checkpoint import load_checkpoint
+    from dfsu.checkpoint import read_meta
     from dfsu.data import load_detection_data
     from dfsu.detector import Detector
     from dfsu.evaluate import detect_dataset, evaluate_results, write_report
@@ -115,15 +104,14 @@ def evaluate_checkpoint(
     metrics_path = out / "metrics.json"
     if metrics_path.is_file():
         return json.loads(metrics_path.read_text())
-    model, meta = load_checkpoint(checkpoint)
-    train = TrainConfig.from_dict(meta.extra["train"]) if "train" in meta.extra else TrainConfig()
-    threshold = train.detector.score_threshold
+    meta = read_meta(checkpoint)
+    threshold = meta.detector.score_threshold
     # detect down to a low score for the curves; the table uses the operating threshold
-    low = dataclasses.replace(
-        train.detector, score_threshold=min(0.05, threshold), max_detections=300
+    detector = Detector.from_checkpoint(
+        checkpoint, score_threshold=min(0.05, threshold), max_detections=300
     )
     data = load_detection_data(data_dir)
-    results = detect_dataset(Detector(model, meta.mode, train.proposals, low), data, progress)
+    results = detect_dataset(detector, data, progress)
     h, w = data.images[0].shape[1:]
     metrics = evaluate_results(results, threshold, w, h)
     write_report(
@@ -259,7 +247,7 @@ def reproduce(out: Path, preset: ReproducePreset, progress: bool = True) -> str:
     write_json(out / "results.json", rows)
     best = max(rows, key=lambda r: r["kitchen-test"]["f1"])
     minutes = (time.perf_counter() - start) / 60
-    summary = _summary(preset, best, minutes)
+    summary = _summary(preset, best, minutes) + _raw_outputs(rows)
     write_bytes(out / "report.md", (summary + "\n" + text).encode())
     _say(f"done in {minutes:.1f} min: {out / 'report.md'}")
     return text
@@ -290,3 +278,20 @@ def _summary(preset: ReproducePreset, best: dict, minutes: float) -> str:
         "",
     ]
     return "\n".join(lines)
+
+
+def _raw_outputs(rows: list[dict[str, Any]]) -> str:
+    """Links to every evaluated round's raw detections (COCO results) and metrics."""
+    lines = ["## Raw detections (COCO results) and metrics", ""]
+    lines += [
+        "| network | " + " | ".join(TEST_SPLITS) + " |",
+        "|---" * (len(TEST_SPLITS) + 1) + "|",
+    ]
+    for r in rows:
+        folder = f"eval/{r['backbone']}/round{r['round']}"
+        cells = [
+            f"[detections]({folder}/{s}/detections.json), [metrics]({folder}/{s}/metrics.json)"
+            for s in TEST_SPLITS
+        ]
+        lines.append(f"| {r['network']} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n\n"

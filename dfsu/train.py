@@ -85,12 +85,18 @@ class TrainConfig:
 PRESETS: dict[str, TrainConfig] = {
     # the paper: VGG-S, 224-px crops, 70 epochs, quality proposals (a GPU's work)
     "paper": TrainConfig(backbone="vgg_s"),
-    # a 2-core CPU: the small network on 64-px crops, 8 epochs scheduled like the paper's 70
+    # a 2-core CPU (`dfsu train` and `dfsu reproduce` alike): the small network on 48-px
+    # crops, 6 epochs scheduled like the paper's 70, fewer background and hard-negative boxes
+    # per image, proposals among the positives, fast selective search
     "quick": TrainConfig(
         backbone="small",
-        epochs=8,
-        milestones=(5, 7),
+        crop_size=48,
+        epochs=6,
+        milestones=(4, 5),
         batch_size=64,
+        backgrounds_per_image=40,
+        hard_negatives_per_image=40,
+        proposal_positives=True,
         proposals=ProposalParams(mode="fast", max_proposals=1000),
     ),
 }
@@ -302,6 +308,8 @@ def finish_round(
         config.backbone,
         model.crop_size,
         config.mode,
+        proposals=config.proposals,
+        detector=config.detector,
         round=round_index,
         extra={"train": config.to_dict(), "samples": samples.counts()},
     )

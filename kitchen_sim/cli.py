@@ -5,7 +5,7 @@
                          [--width W --height H] [--backend local|ray] [--resume|--overwrite]
     kitchen-sim stats DIR [--out PNG]
     kitchen-sim regenerate DIR --image-id N --out DIR
-    kitchen-sim reach-eval --policy oracle|detector|random [--checkpoint CKPT] [--episodes N]
+    kitchen-sim reach-eval --policy oracle|detector|random [--episodes N] [--target NAME]
 
 Bad input ends with a one-line message on stderr and exit status 2; no traceback.
 """
@@ -13,7 +13,6 @@ Bad input ends with a one-line message on stderr and exit status 2; no traceback
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import io
 import sys
 import time
@@ -61,8 +60,6 @@ def probability(text: str) -> float:
     return value
 
 
-REACH_THRESHOLD = 0.1  # reach-eval's detector score threshold
-
 positive_int = _int_at_least(1, "a positive integer")
 _seed = _int_at_least(0, "an integer seed >= 0")
 _non_negative = _int_at_least(0, "an integer >= 0")
@@ -94,7 +91,7 @@ def _render_args(p: argparse.ArgumentParser, shadow: int, samples: int) -> None:
 
 def get_parser() -> argparse.ArgumentParser:
     from kitchen_sim.dataset import SPLITS
-    from kitchen_sim.generate import DATASET_RENDER
+    from kitchen_sim.render import DATASET_RENDER, PICTURE_RENDER
     from kitchen_sim.scene import ROOMS
 
     parser = Parser(
@@ -112,7 +109,7 @@ def get_parser() -> argparse.ArgumentParser:
         help=f"room family, one of: {', '.join(ROOMS)} (default: kitchen)",
     )
     _size_args(render)
-    _render_args(render, 1024, 4)
+    _render_args(render, PICTURE_RENDER.shadow_size, PICTURE_RENDER.multisamples)
     render.add_argument("--out", type=Path, required=True, help="output folder")
 
     gen = sub.add_parser("generate", help="generate a dataset split (COCO + manifest)")
@@ -147,33 +144,12 @@ def get_parser() -> argparse.ArgumentParser:
         "--out", type=Path, default=None, help="figure path (default: FOLDER/stats.png)"
     )
 
-    reach = sub.add_parser("reach-eval", help="success of a reaching policy in KitchenReach-v0")
-    reach.add_argument("--policy", choices=("oracle", "detector", "random"), required=True)
-    reach.add_argument(
-        "--checkpoint",
-        type=Path,
-        default=None,
-        help="dfsu checkpoint for --policy detector (default: true labels)",
+    reach = sub.add_parser(
+        "reach-eval",
+        help="success of a reaching policy in KitchenReach-v0 (true labels; a trained "
+        "detector's: dfsu reach-eval)",
     )
-    reach.add_argument(
-        "--threshold",
-        type=probability,
-        default=REACH_THRESHOLD,
-        help=f"detector score threshold (default {REACH_THRESHOLD}: the policy takes the best "
-        "reachable detection, so weak ones are candidates, not actions)",
-    )
-    reach.add_argument(
-        "--target",
-        choices=[c.name for c in CATEGORIES],
-        default=None,
-        help="the category every episode names (default: drawn per episode)",
-    )
-    reach.add_argument("--episodes", type=positive_int, default=20)
-    reach.add_argument("--seed", type=_seed, default=0)
-    _size_args(reach, 320, 240)
-    reach.add_argument("--video", type=Path, default=None, help="GIF of the first episode")
-    reach.add_argument("--out", type=Path, default=None, help="JSON results")
-
+    add_reach_arguments(reach, ("oracle", "detector", "random"))
     regen = sub.add_parser("regenerate", help="re-create one image of a dataset from its manifest")
     regen.add_argument("folder", type=Path)
     regen.add_argument("--image-id", type=positive_int, required=True)
@@ -204,30 +180,22 @@ def _npy(array: np.ndarray) -> bytes:
     return buf.getvalue()
 
 
-def _render_view(spec: Any, width: int, height: int, settings: Any, out: Path) -> str:
-    """Build, render, label and write the files of `kitchen-sim render` for one spec."""
-    from PIL import Image
-
+def _write_view(out: Path, scene: Any, view: Any, png: bytes, params: Any, settings: Any) -> str:
+    """Write the files of `kitchen-sim render` for one labelled view: `png` is its RGB
+    image, encoded."""
     from kitchen_sim import dataset
-    from kitchen_sim.labels import LabelParams, area_index, render_labelled
+    from kitchen_sim.labels import area_index
     from kitchen_sim.ontology import category
-    from kitchen_sim.render import Renderer
-    from kitchen_sim.scene.build import build
     from kitchen_sim.visualize import draw_boxes, segmentation_image
 
-    start = time.perf_counter()
-    scene = build(spec)
-    data = scene.make_data()
-    params = LabelParams()
-    with Renderer(scene.model, width, height, settings) as renderer:
-        view = render_labelled(scene, data, renderer, params)
-    frame, labels = view.frame, view.labels
+    spec, frame, labels = scene.spec, view.frame, view.labels
+    height, width = frame.rgb.shape[:2]
     index = area_index(scene)
     area_category = np.zeros(scene.model.ngeom + 1, dtype=np.int64)
     for k, area in enumerate(scene.areas):
         area_category[index.geom_ids[k]] = area.category_id
     overlay = draw_boxes(frame.rgb, [lb.bbox for lb in labels], [lb.category_id for lb in labels])
-    dataset.write_bytes(out / "rgb.png", _png(Image.fromarray(frame.rgb)))
+    dataset.write_bytes(out / "rgb.png", png)
     dataset.write_bytes(out / "depth.npy", _npy(frame.depth))
     dataset.write_bytes(out / "segmentation.npy", _npy(frame.segmentation))
     dataset.write_bytes(
@@ -251,21 +219,32 @@ def _render_view(spec: Any, width: int, height: int, settings: Any, out: Path) -
     cats = {category(lb.category_id).name for lb in labels}
     return (
         f"{spec.room} seed {spec.seed} ({spec.layout}): {len(labels)} labelled areas in "
-        f"{len(cats)} categories, {width}x{height} -> {out} "
-        f"({time.perf_counter() - start:.1f} s)"
+        f"{len(cats)} categories, {width}x{height} -> {out}"
     )
 
 
 def cmd_render(args: argparse.Namespace) -> str:
-    from kitchen_sim.render import RenderSettings
-    from kitchen_sim.scene import sample_scene
+    from PIL import Image
 
+    from kitchen_sim.labels import LabelParams, render_labelled
+    from kitchen_sim.render import Renderer, RenderSettings
+    from kitchen_sim.scene import sample_scene
+    from kitchen_sim.scene.build import build
+
+    start = time.perf_counter()
     try:
         spec = sample_scene(args.room, args.seed)
     except ValueError as exc:
         raise CliError(str(exc)) from None
+    out = _writable_dir(args.out)
     settings = RenderSettings(args.shadow_size, args.multisamples)
-    return _render_view(spec, args.width, args.height, settings, _writable_dir(args.out))
+    params = LabelParams()
+    scene = build(spec)
+    with Renderer(scene.model, args.width, args.height, settings) as renderer:
+        view = render_labelled(scene, scene.make_data(), renderer, params)
+    png = _png(Image.fromarray(view.frame.rgb))
+    summary = _write_view(out, scene, view, png, params, settings)
+    return f"{summary} ({time.perf_counter() - start:.1f} s)"
 
 
 def cmd_generate(args: argparse.Namespace) -> str:
@@ -317,8 +296,9 @@ def cmd_stats(args: argparse.Namespace) -> str:
 
 def cmd_regenerate(args: argparse.Namespace) -> str:
     from kitchen_sim import dataset
+    from kitchen_sim.generate import regenerate_item
+    from kitchen_sim.labels import LabelParams
     from kitchen_sim.render import RenderSettings
-    from kitchen_sim.scene.spec import SceneSpec
 
     try:
         rows = dataset.read_manifest(args.folder)
@@ -327,59 +307,49 @@ def cmd_regenerate(args: argparse.Namespace) -> str:
     row = next((r for r in rows if r["image_id"] == args.image_id), None)
     if row is None:
         raise CliError(f"{args.folder} has no image with id {args.image_id} (ids 1..{len(rows)})")
+    out = _writable_dir(args.out)
+    item, scene, view = regenerate_item(row)
     r = row["renderer"]
     settings = RenderSettings(r["shadow_size"], r["multisamples"])
-    spec = SceneSpec.from_dict(row["scene"])
-    return _render_view(spec, r["width"], r["height"], settings, _writable_dir(args.out))
+    params = LabelParams(**row["label_params"])
+    return _write_view(out, scene, view, item.png, params, settings)
 
 
-def cmd_reach_eval(args: argparse.Namespace) -> str:
-    from collections import defaultdict
+def add_reach_arguments(p: argparse.ArgumentParser, policies: Sequence[str]) -> None:
+    """The arguments of a reach evaluation (`kitchen-sim reach-eval`, `dfsu reach-eval`)."""
+    p.add_argument("--policy", choices=policies, required=len(policies) > 1, default=policies[0])
+    p.add_argument(
+        "--target",
+        choices=[c.name for c in CATEGORIES],
+        default=None,
+        help="the category every episode names (default: drawn per episode)",
+    )
+    p.add_argument("--episodes", type=positive_int, default=20)
+    p.add_argument("--seed", type=_seed, default=0)
+    _size_args(p, 320, 240)
+    p.add_argument("--video", type=Path, default=None, help="GIF of the first episode")
+    p.add_argument("--out", type=Path, default=None, help="JSON results")
 
+
+def reach_eval(args: argparse.Namespace, detector: Any = None, source: str = "true labels") -> str:
+    """Run `args.episodes` seeded episodes of `args.policy` (detections from `detector`,
+    default the true labels); print a table per target, write JSON and a GIF if asked."""
     from kitchen_sim import dataset
     from kitchen_sim.env import KitchenReachEnv
-    from kitchen_sim.policies import POLICIES, run_episode
+    from kitchen_sim.policies import POLICIES, evaluate_policy, summary_table
 
-    detector = None
-    if args.checkpoint is not None:
-        if args.policy != "detector":
-            raise CliError("--checkpoint goes with --policy detector")
-        detector = _dfsu_detector(args.checkpoint, args.threshold)
     env = KitchenReachEnv(
         image_size=(args.width, args.height), image=False, detector=detector, target=args.target
     )
-    policy: Any = POLICIES[args.policy]()
-    results: list[dict[str, Any]] = []
-    frames: list[np.ndarray] = []
+    frames: list[np.ndarray] | None = [] if args.video else None
     start = time.perf_counter()
-    for k in range(args.episodes):
-        results.append(
-            run_episode(env, policy, args.seed + k, frames if (k == 0 and args.video) else None)
-        )
-    env.close()
-    by_target: dict[str, list[dict]] = defaultdict(list)
-    for r in results:
-        by_target[r["target"]].append(r)
-    rows = [f"{'target':<24}{'episodes':>9}{'success':>9}{'distance':>10}{'steps':>7}"]
-    summary: dict[str, dict[str, Any]] = {}
-    for name, rs in [*sorted(by_target.items()), ("all", results)]:
-        ok = [r for r in rs if r["success"]]
-        summary[name] = {
-            "episodes": len(rs),
-            "success_rate": len(ok) / len(rs),
-            "final_distance": sum(r["distance"] for r in rs) / len(rs),
-            "steps_to_success": sum(r["steps"] for r in ok) / len(ok) if ok else None,
-        }
-        steps = summary[name]["steps_to_success"]
-        rows.append(
-            f"{name:<24}{len(rs):>9}{summary[name]['success_rate']:>9.0%}"
-            f"{summary[name]['final_distance']:>10.3f}{steps or float('nan'):>7.0f}"
-        )
+    try:
+        result = evaluate_policy(env, POLICIES[args.policy](), args.episodes, args.seed, frames)
+    finally:
+        env.close()
     if args.out:
-        dataset.write_json(
-            args.out, {"policy": args.policy, "summary": summary, "episodes": results}
-        )
-    if args.video and frames:
+        dataset.write_json(args.out, {"policy": args.policy, "detections": source, **result})
+    if frames:
         from PIL import Image
 
         images = [Image.fromarray(f) for f in frames[::2]]
@@ -388,30 +358,15 @@ def cmd_reach_eval(args: argparse.Namespace) -> str:
             buf, format="GIF", save_all=True, append_images=images[1:], duration=80, loop=0
         )
         dataset.write_bytes(args.video, buf.getvalue())
-    rows.append(
-        f"{args.policy} policy, {args.episodes} episodes from seed {args.seed} "
+    return (
+        summary_table(result["summary"])
+        + f"\n{args.policy} policy ({source}), {args.episodes} episodes from seed {args.seed} "
         f"({time.perf_counter() - start:.0f} s)"
     )
-    return "\n".join(rows)
 
 
-def _dfsu_detector(path: Path, threshold: float = REACH_THRESHOLD) -> Any:
-    """A dfsu checkpoint as a detector callable: image -> [(xyxy, category, score)], keeping
-    detections that score at least `threshold`."""
-    try:
-        from dfsu.checkpoint import CheckpointError, load_checkpoint
-        from dfsu.detector import Detector
-        from dfsu.train import TrainConfig
-    except ImportError:
-        raise CliError("--checkpoint needs the detector: pip install -e '.[detect]'") from None
-    try:
-        model, meta = load_checkpoint(path)
-    except CheckpointError as exc:
-        raise CliError(str(exc)) from None
-    train = TrainConfig.from_dict(meta.extra["train"]) if "train" in meta.extra else TrainConfig()
-    config = dataclasses.replace(train.detector, score_threshold=threshold)
-    detector = Detector(model, meta.mode, train.proposals, config)
-    return lambda rgb: detector(rgb).as_list()
+def cmd_reach_eval(args: argparse.Namespace) -> str:
+    return reach_eval(args)
 
 
 COMMANDS = {

@@ -6,8 +6,7 @@
 from __future__ import annotations
 
 import dataclasses
-import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from typing import Any
 
 import gymnasium as gym
@@ -16,36 +15,21 @@ import numpy as np
 from gymnasium import spaces
 
 from kitchen_sim.camera import CameraPose, Intrinsics, camera_intrinsics, camera_pose
-from kitchen_sim.labels import AreaLabel, LabelParams, render_labelled
+from kitchen_sim.detections import Detections, Detector
+from kitchen_sim.labels import LabelParams, render_labelled
 from kitchen_sim.ontology import CATEGORIES, NUM_CLASSES, category
-from kitchen_sim.render import Renderer, RenderSettings
+from kitchen_sim.render import FAST_RENDER, Frame, Renderer
 from kitchen_sim.robot.baxter import ARM_JOINTS, READY_POSE, apply_home, baxter_spec
 from kitchen_sim.scene.build import build
-from kitchen_sim.scene.builder import Scene
+from kitchen_sim.scene.builder import Scene, yaw_quat
 from kitchen_sim.scene.kitchen import sample_kitchen
 from kitchen_sim.scene.spec import CLOSE_VIEW, Randomization
-
-# A detector maps an RGB image to detections: (xyxy box, category id, score) triples.
-Detection = tuple[Sequence[float], int, float]
-Detector = Callable[[np.ndarray], Sequence[Detection]]
 
 # Baxter close to the counter, head tilted down, doors shut (an open door would hit it).
 REACH_RANDOMIZATION = dataclasses.replace(CLOSE_VIEW, open_probability=0.0)
 REACH = 1.0  # metres from the shoulder (s1) that targets may lie within (faucets sit ~0.95 m)
 MIN_HEIGHT = 0.7  # metres above the floor; the close views rarely label anything lower
-ENV_RENDER = RenderSettings(shadow_size=0, multisamples=0)
 RENDER_MODES = ("rgb_array", "depth_array")
-
-
-class GroundTruthDetector:
-    """The default detector: the scene's own labels (no torch needed). `env.labels` holds
-    the labels of the last head-camera frame."""
-
-    def __init__(self) -> None:
-        self.labels: list[AreaLabel] = []
-
-    def __call__(self, rgb: np.ndarray) -> list[Detection]:
-        return [(lb.bbox, lb.category_id, 1.0) for lb in self.labels]
 
 
 class KitchenReachEnv(gym.Env):
@@ -75,8 +59,11 @@ class KitchenReachEnv(gym.Env):
     | detections | Box((K, 6)) | top-K detections at reset: x0, y0, x1, y1, category, score |
 
     Detections come from the head camera's view at reset (the scene is static; rows of -1
-    pad). The detector is any callable image -> [(xyxy, category, score)]; by default the
-    scene's own labels, so the environment runs without torch.
+    pad; `env.detections` holds them as `kitchen_sim.detections.Detections`). The detector
+    is any callable image -> `Detections`, such as `dfsu.detector.Detector`; by default
+    (`detector=None`) the scene's own labels, so the environment runs without torch.
+
+    Actions must be finite: a NaN or infinite action raises `ValueError` and changes nothing.
 
     Reward: `-distance` to the target surface each step, plus `success_bonus` on success;
     `info` holds `distance`, `reward_distance`, `reward_success`, `is_success`, the target's
@@ -121,7 +108,7 @@ class KitchenReachEnv(gym.Env):
         self.render_mode = render_mode
         self.width, self.height = image_size
         self.use_depth = depth
-        self.detector: Detector = detector or GroundTruthDetector()
+        self.detector = detector
         self.top_k = top_k
         self.control = control
         self.max_steps = max_steps
@@ -148,6 +135,8 @@ class KitchenReachEnv(gym.Env):
         self.action_space = spaces.Box(-1.0, 1.0, (dim,), np.float32)
         self.scene: Scene | None = None
         self._renderer: Renderer | None = None
+        self._iks: dict[str, _ArmIK] = {}  # per side: Baxter alone, moved to each scene
+        self.detections = Detections.empty()
 
     # -- episode ------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -180,7 +169,7 @@ class KitchenReachEnv(gym.Env):
             act = self.model.actuator(f"baxter/{side}_gripper").id
             self.data.ctrl[act] = self.model.actuator_ctrlrange[act][1]
         mujoco.mj_forward(self.model, self.data)
-        self._renderer = Renderer(self.model, self.width, self.height, ENV_RENDER)
+        self._renderer = Renderer(self.model, self.width, self.height, FAST_RENDER)
         view = render_labelled(scene, self.data, self._renderer, LabelParams(min_pixels=12))
         candidates = []
         for lb in view.labels:
@@ -203,11 +192,17 @@ class KitchenReachEnv(gym.Env):
         self._act = np.array([self.model.actuator(j).id for j in self._arm_joints])
         self._tip_geom = self.model.geom(f"baxter/{side}_tip").id
         self._tip_site = self.model.site(f"baxter/{side}_tip").id
-        self._target_geoms = [
-            np.array([self.model.geom(g).id for g in scene.areas[t.instance_id - 1].geoms])
-            for t in self.targets
-        ]
-        self._ik = _ArmIK(scene, side)
+        self._target_geoms = np.array(
+            [
+                self.model.geom(g).id
+                for t in self.targets
+                for g in scene.areas[t.instance_id - 1].geoms
+            ]
+        )
+        if side not in self._iks:
+            self._iks[side] = _ArmIK(side)
+        self._ik = self._iks[side]
+        self._ik.place(scene)
         self._robot_geoms = np.array(
             [self.model.body(b).name.startswith("baxter/") for b in self.model.geom_bodyid]
         )
@@ -228,7 +223,14 @@ class KitchenReachEnv(gym.Env):
 
     # -- stepping -----------------------------------------------------------------------
     def step(self, action):
-        action = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
+        action = np.asarray(action, dtype=np.float64)
+        if action.shape != self.action_space.shape:
+            raise ValueError(
+                f"action must have shape {self.action_space.shape}, got {action.shape}"
+            )
+        if not np.isfinite(action).all():
+            raise ValueError(f"action must be finite (no NaN or inf), got {action.tolist()}")
+        action = np.clip(action, -1.0, 1.0)
         q = self.data.qpos[self._qadr].copy()
         dt = self.model.opt.timestep * self.frame_skip
         if self.control == "ee":
@@ -254,15 +256,23 @@ class KitchenReachEnv(gym.Env):
 
     def distance(self) -> float:
         """Distance from the gripper tip to the nearest target area's surface, metres."""
-        best = np.inf
+        return self.closest_target_point()[0]
+
+    def closest_target_point(self) -> tuple[float, np.ndarray]:
+        """The distance from the gripper tip to the nearest target area's surface (metres)
+        and that surface point (world frame)."""
+        best, point = np.inf, np.zeros(3)
         fromto = np.zeros(6)
-        for geoms in self._target_geoms:
-            for g in geoms:
-                d = mujoco.mj_geomDistance(
-                    self.model, self.data, self._tip_geom, int(g), 1.0, fromto
-                )
-                best = min(best, d + self.model.geom_size[self._tip_geom][0])
-        return float(max(best, 0.0))
+        for g in self._target_geoms:
+            d = mujoco.mj_geomDistance(self.model, self.data, self._tip_geom, int(g), 1.0, fromto)
+            if d < best:
+                best, point = d, fromto[3:].copy()
+        return float(max(best + self.model.geom_size[self._tip_geom][0], 0.0)), point
+
+    @property
+    def target_geoms(self) -> np.ndarray:
+        """Geom ids of every target area (every reachable instance of the category)."""
+        return self._target_geoms.copy()
 
     def _info(self, distance: float | None = None) -> dict[str, Any]:
         d = self.distance() if distance is None else distance
@@ -289,24 +299,41 @@ class KitchenReachEnv(gym.Env):
         With `self_filter`, the depth is `inf` where the camera sees Baxter itself, as a
         robot's self-filter removes its own body from what its sensors see.
         """
-        assert self._renderer is not None and self.scene is not None
-        frame = self._renderer.frame(self.data, self.scene.camera)
+        frame = self.head_frame()
         depth = frame.depth
         if self_filter:
-            seg = frame.segmentation
-            depth = np.where((seg >= 0) & self._robot_geoms[np.maximum(seg, 0)], np.inf, depth)
+            depth = np.where(self.robot_pixels(frame.segmentation), np.inf, depth)
         return frame.rgb, depth, frame.intrinsics, frame.pose
+
+    def head_frame(self) -> Frame:
+        """The head camera's RGB, depth, segmentation (geom id per pixel), intrinsics and
+        pose now."""
+        assert self._renderer is not None and self.scene is not None
+        return self._renderer.frame(self.data, self.scene.camera)
+
+    def robot_pixels(self, segmentation: np.ndarray) -> np.ndarray:
+        """Where a segmentation (geom id per pixel, -1 for none) shows Baxter itself."""
+        return (segmentation >= 0) & self._robot_geoms[np.maximum(segmentation, 0)]
+
+    @property
+    def tip_position(self) -> np.ndarray:
+        """The active arm's gripper tip now (world frame, metres)."""
+        return self.data.site_xpos[self._tip_site].copy()
 
     def _detect(self) -> None:
         """Run the detector on the head camera's view (at reset: the scene is static, so
         one look tells where things are)."""
-        assert self._renderer is not None and self.scene is not None
-        if isinstance(self.detector, GroundTruthDetector):
-            self.detector.labels = self._frame_labels
-        dets = sorted(self.detector(self._head.rgb), key=lambda d: -d[2])[: self.top_k]
-        self._detections = np.full((self.top_k, 6), -1.0, dtype=np.float32)
-        for i, (box, cat, score) in enumerate(dets):
-            self._detections[i] = [*box, cat, score]
+        if self.detector is None:
+            self.detections = Detections.from_labels(self._frame_labels)
+        else:
+            found = self.detector(self._head.rgb)
+            if not isinstance(found, Detections):
+                raise TypeError(
+                    "a detector must return kitchen_sim.detections.Detections, got "
+                    f"{type(found).__name__}"
+                )
+            self.detections = found.sorted()
+        self._detections = self.detections.to_array(self.top_k)
 
     def _observation(self) -> dict[str, Any]:
         assert self._renderer is not None and self.scene is not None
@@ -344,33 +371,35 @@ class KitchenReachEnv(gym.Env):
 
 
 class _ArmIK:
-    """Differential IK for one arm with mink, on a model of Baxter alone placed where the
-    scene has it (the kitchen's free objects are not the solver's business)."""
+    """Differential IK for one arm with mink, on a model of Baxter alone (the kitchen's
+    free objects are not the solver's business). The model is built once and moved to
+    where each scene places Baxter (`place`)."""
 
-    def __init__(self, scene: Scene, side: str) -> None:
+    def __init__(self, side: str) -> None:
         import mink
 
-        spec = baxter_spec(scene.spec.robot.camera)
-        root = spec.body("base")
-        yaw = scene.spec.robot.yaw
-        root.pos = [*scene.spec.robot.pos, root.pos[2]]
-        root.quat = [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]
-        self.model = spec.compile()
+        self.model = baxter_spec().compile()  # the head camera does not move the arm
+        self._root = self.model.body("base").id
         self.configuration = mink.Configuration(self.model)
         # soft orientation: fingers along the line from the shoulder to the goal, level
         # across, so the arm reaches out straight; with level fingers, low knobs and handles
         # folded the forearm back into the torso
         self.task = mink.FrameTask(f"{side}_tip", "site", position_cost=1.0, orientation_cost=0.03)
-        data = mujoco.MjData(self.model)
-        mujoco.mj_kinematics(self.model, data)
-        self.shoulder = data.xpos[self.model.body(f"{side}_lower_shoulder").id].copy()
         self.posture = mink.PostureTask(self.model, cost=1e-3)
         self.limits = [mink.ConfigurationLimit(self.model)]
         self.side = side
-        names = [self.model.joint(i).name for i in range(self.model.njnt)]
-        self.scene_adr = np.array([scene.model.joint(f"baxter/{n}").qposadr[0] for n in names])
-        self.arm = np.array([names.index(f"{side}_{j}") for j in ARM_JOINTS])
+        self.names = [self.model.joint(i).name for i in range(self.model.njnt)]
+        self.arm = np.array([self.names.index(f"{side}_{j}") for j in ARM_JOINTS])
         self._mink = mink
+
+    def place(self, scene: Scene) -> None:
+        """Stand the solver's Baxter where `scene` has it; forget the last episode."""
+        self.model.body_pos[self._root][:2] = scene.spec.robot.pos
+        self.model.body_quat[self._root] = yaw_quat(scene.spec.robot.yaw)
+        data = mujoco.MjData(self.model)
+        mujoco.mj_kinematics(self.model, data)
+        self.shoulder = data.xpos[self.model.body(f"{self.side}_lower_shoulder").id].copy()
+        self.scene_adr = np.array([scene.model.joint(f"baxter/{n}").qposadr[0] for n in self.names])
         self.posture_set = False
         self.command: np.ndarray | None = None
 

@@ -30,12 +30,13 @@ from pathlib import Path
 from typing import Any
 
 from kitchen_sim import dataset
-from kitchen_sim.labels import LabelParams, render_labelled
-from kitchen_sim.render import RenderSettings
+from kitchen_sim.labels import LabelledFrame, LabelParams, render_labelled
+from kitchen_sim.render import DATASET_RENDER, RenderSettings
+from kitchen_sim.scene.builder import Scene
+from kitchen_sim.scene.spec import SceneSpec
 
 PROGRESS = ".progress"
 # Dataset frames: shadows on, no multisampling (4x MSAA costs ~40% more on the CPU).
-DATASET_RENDER = RenderSettings(shadow_size=1024, multisamples=0)
 
 
 class GenerateError(Exception):
@@ -86,14 +87,41 @@ def file_name(index: int) -> str:
 
 def render_item(config: GenerateConfig, index: int) -> Item:
     """Sample, build, render and label image `index` of the configured split."""
+    t0 = time.perf_counter()
+    spec = dataset.split(config.split).sample(config.seed, index)
+    item, _, _ = item_from_spec(spec, config, index, time.perf_counter() - t0)
+    return item
+
+
+def regenerate_item(row: dict[str, Any]) -> tuple[Item, Scene, LabelledFrame]:
+    """Re-create one image of a dataset from its manifest row, through the same function
+    that generated it, with the row's own split, size, render settings and label
+    thresholds: the PNG bytes and labels come out identical. Also returns the scene and
+    the labelled frame (depth, segmentation) for writing the view's other files."""
+    from kitchen_sim.scene.spec import SceneSpec
+
+    r = row["renderer"]
+    config = GenerateConfig(
+        split=row["split"],
+        num_images=row["index"] + 1,
+        width=r["width"],
+        height=r["height"],
+        render=RenderSettings(r["shadow_size"], r["multisamples"]),
+        labels=LabelParams(**row["label_params"]),
+    )
+    return item_from_spec(SceneSpec.from_dict(row["scene"]), config, row["index"])
+
+
+def item_from_spec(
+    spec: SceneSpec, config: GenerateConfig, index: int, sample_seconds: float = 0.0
+) -> tuple[Item, Scene, LabelledFrame]:
+    """Build, render and label `spec` as image `index` of a dataset made with `config`."""
     from PIL import Image
 
     from kitchen_sim.camera import camera_pose
     from kitchen_sim.render import Renderer
     from kitchen_sim.scene.build import build
 
-    t0 = time.perf_counter()
-    spec = dataset.split(config.split).sample(config.seed, index)
     t1 = time.perf_counter()
     scene = build(spec)
     data = scene.make_data()
@@ -137,8 +165,13 @@ def render_item(config: GenerateConfig, index: int) -> Item:
         "scene": spec.to_dict(),
     }
     anns = [dataset.coco_annotation(0, index + 1, lb) for lb in view.labels]
-    seconds = {"sample": t1 - t0, "build": t2 - t1, "render_label": t3 - t2, "encode": t4 - t3}
-    return Item(index, buf.getvalue(), anns, manifest, seconds)
+    seconds = {
+        "sample": sample_seconds,
+        "build": t2 - t1,
+        "render_label": t3 - t2,
+        "encode": t4 - t3,
+    }
+    return Item(index, buf.getvalue(), anns, manifest, seconds), scene, view
 
 
 # -- the run ------------------------------------------------------------------------------

@@ -10,12 +10,14 @@ the start of an episode, then `act(obs) -> action` each step.
 
 from __future__ import annotations
 
+from collections import defaultdict
+from collections.abc import Callable, Sequence
 from typing import Any, Protocol
 
-import mujoco
 import numpy as np
 
 from kitchen_sim.camera import backproject
+from kitchen_sim.detections import Detections
 from kitchen_sim.env import KitchenReachEnv
 
 
@@ -64,15 +66,7 @@ class OraclePolicy:
         self.approach = _Approach(int(obs["target_category"]))
 
     def goal(self) -> np.ndarray:
-        env = self.env
-        best, point = np.inf, np.zeros(3)
-        fromto = np.zeros(6)
-        for geoms in env._target_geoms:
-            for g in geoms:
-                d = mujoco.mj_geomDistance(env.model, env.data, env._tip_geom, int(g), 1.0, fromto)
-                if d < best:
-                    best, point = d, fromto[3:].copy()
-        return point
+        return self.env.closest_target_point()[1]
 
     def act(self, obs: dict[str, Any]) -> np.ndarray:
         return self.approach.action(self.env, self.goal(), obs["gripper_pos"])
@@ -94,10 +88,9 @@ class DetectionPolicy:
         self.env = env
         self.approach = _Approach(int(obs["target_category"]))
         self.goal: np.ndarray | None = None
-        dets = obs["detections"]
-        mine = dets[(dets[:, 4] == obs["target_category"]) & (dets[:, 5] >= 0)]
+        mine = Detections.from_array(obs["detections"]).of_category(obs["target_category"])
         _, depth, k, pose = env.head_view(self_filter=True)
-        for x0, y0, x1, y1 in mine[np.argsort(-mine[:, 5], kind="stable"), :4]:
+        for x0, y0, x1, y1 in mine.sorted().boxes:
             cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
             w, h = max(1.0, (x1 - x0) / 3), max(1.0, (y1 - y0) / 3)
             rows = slice(int(max(0, cy - h / 2)), int(min(depth.shape[0], cy + h / 2 + 1)))
@@ -154,3 +147,53 @@ def run_episode(
         "target": info["target"],
         "part": info["target_part"],
     }
+
+
+def evaluate_policy(
+    env: KitchenReachEnv,
+    policy: Policy,
+    episodes: int,
+    seed: int = 0,
+    frames: list[np.ndarray] | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> dict[str, Any]:
+    """Episodes seeded `seed, seed + 1, ...`; `frames` collects the first one's head views.
+
+    Returns `{"summary": summarize(...), "episodes": [run_episode(...) per episode]}`.
+    """
+    results = []
+    for k in range(episodes):
+        results.append(run_episode(env, policy, seed + k, frames if k == 0 else None))
+        if progress is not None:
+            progress(k + 1, episodes)
+    return {"summary": summarize(results), "episodes": results}
+
+
+def summarize(results: Sequence[dict[str, Any]]) -> dict[str, dict[str, Any]]:
+    """Per target category and for `"all"`: episodes, success rate, mean final distance,
+    mean steps of the successful episodes (None without any)."""
+    by_target: dict[str, list[dict[str, Any]]] = defaultdict(list)
+    for r in results:
+        by_target[r["target"]].append(r)
+    summary: dict[str, dict[str, Any]] = {}
+    for name, rs in [*sorted(by_target.items()), ("all", list(results))]:
+        ok = [r for r in rs if r["success"]]
+        summary[name] = {
+            "episodes": len(rs),
+            "success_rate": len(ok) / len(rs) if rs else 0.0,
+            "final_distance": sum(r["distance"] for r in rs) / len(rs) if rs else None,
+            "steps_to_success": sum(r["steps"] for r in ok) / len(ok) if ok else None,
+        }
+    return summary
+
+
+def summary_table(summary: dict[str, dict[str, Any]]) -> str:
+    """`summarize`'s result as a text table, one row per target and one for all."""
+    rows = [f"{'target':<24}{'episodes':>9}{'success':>9}{'distance':>10}{'steps':>7}"]
+    for name, s in summary.items():
+        steps = s["steps_to_success"]
+        rows.append(
+            f"{name:<24}{s['episodes']:>9}{s['success_rate']:>9.0%}"
+            f"{s['final_distance'] or float('nan'):>10.3f}{steps or float('nan'):>7.0f}"
+        )
+    return "\n".join(rows)

@@ -39,6 +39,12 @@ class RenderSettings:
             raise ValueError("shadow_size and multisamples must be >= 0")
 
 
+# The project's render settings, one definition each:
+PICTURE_RENDER = RenderSettings(shadow_size=1024, multisamples=4)  # `kitchen-sim render`
+DATASET_RENDER = RenderSettings(shadow_size=1024, multisamples=0)  # dataset frames
+FAST_RENDER = RenderSettings(shadow_size=0, multisamples=0)  # env observations, tests
+
+
 @dataclass(frozen=True)
 class Frame:
     """One rendered view.
@@ -96,7 +102,7 @@ class Renderer:
         model: mujoco.MjModel,
         width: int = 640,
         height: int = 480,
-        settings: RenderSettings = RenderSettings(),
+        settings: RenderSettings = PICTURE_RENDER,
     ) -> None:
         if width <= 0 or height <= 0:
             raise ValueError(f"image size must be positive, got {width}x{height}")

@@ -11,12 +11,12 @@ import functools
 import pytest
 
 from kitchen_sim.labels import LabelledFrame, LabelParams, render_labelled
-from kitchen_sim.render import Renderer, RenderSettings
+from kitchen_sim.render import FAST_RENDER, Renderer
 from kitchen_sim.scene.build import build
 from kitchen_sim.scene.builder import Scene
 from kitchen_sim.scene.kitchen import sample_kitchen
 
-FAST = RenderSettings(shadow_size=0, multisamples=0)
+FAST = FAST_RENDER
 
 
 @functools.cache
@@ -50,7 +50,7 @@ def tiny_dataset(tmp_path_factory):
         seed=5,
         width=160,
         height=120,
-        render=RenderSettings(shadow_size=0, multisamples=0),
+        render=FAST_RENDER,
     )
     generate(out, config, progress=False)
     return out

@@ -59,3 +59,27 @@ def test_foreign_and_mismatched_files(tmp_path):
         load_checkpoint(path)
     with pytest.raises(CheckpointError, match="no checkpoint"):
         load_checkpoint(tmp_path / "missing.safetensors")
+
+
+def test_inference_settings_are_typed_metadata_and_format_1_still_loads(tmp_path):
+    import json
+
+    from safetensors.torch import load_file, save_file
+
+    from dfsu.checkpoint import read_meta
+    from dfsu.detector import DetectorConfig
+    from dfsu.proposals import ProposalParams
+
+    path = tmp_path / "m.safetensors"
+    proposals = ProposalParams(mode="fast", max_proposals=300)
+    meta = CheckpointMeta("small", 64, "crop", proposals, DetectorConfig(score_threshold=0.3))
+    save_checkpoint(path, build_model("small"), meta)
+    assert read_meta(path) == meta
+    # format 1 kept the settings in the training configuration
+    old = {k: v for k, v in json.loads(json.dumps(meta.__dict__, default=vars)).items()}
+    train = {"proposals": old.pop("proposals"), "detector": old.pop("detector")}
+    old["extra"] = {"train": train}
+    header = {"format": "dfsu-region-classifier", "format_version": "1", "meta": json.dumps(old)}
+    save_file(load_file(str(path)), str(path), metadata=header)
+    assert read_meta(path).proposals == proposals
+    assert read_meta(path).detector.score_threshold == 0.3

@@ -89,7 +89,7 @@ def test_reach_eval_writes_results_and_a_video(tmp_path, capsys):
     args += ["--width", "96", "--height", "72", "--out", str(out), "--video", str(video)]
     assert main(args) == 0
     table = capsys.readouterr().out
-    assert "turn_water" in table and "oracle policy, 2 episodes" in table
+    assert "turn_water" in table and "oracle policy (true labels), 2 episodes" in table
     results = json.loads(out.read_text())
     assert results["summary"]["all"]["episodes"] == 2 and len(results["episodes"]) == 2
     assert {e["target"] for e in results["episodes"]} == {"turn_water"}
@@ -100,8 +100,8 @@ def test_reach_eval_writes_results_and_a_video(tmp_path, capsys):
 @pytest.mark.parametrize(
     "extra, message",
     [
-        (["--policy", "oracle", "--checkpoint", "x.safetensors"], "--checkpoint goes with"),
-        (["--policy", "detector", "--threshold", "2"], "expected a number in [0, 1]"),
+        (["--policy", "oracle", "--checkpoint", "x.safetensors"], "unrecognized arguments"),
+        (["--policy", "oracle", "--episodes", "0"], "expected a positive integer"),
         (["--policy", "oracle", "--target", "sink"], "invalid choice: 'sink'"),
     ],
 )

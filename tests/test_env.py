@@ -70,8 +70,12 @@ def test_self_filter_masks_baxter_and_nothing_else(env):
     env.reset(seed=2)
     _, raw, _, _ = env.head_view()
     _, filtered, _, _ = env.head_view(self_filter=True)
-    seg = env._renderer.segmentation(env.data, env.scene.camera)
-    robot = (seg >= 0) & env._robot_geoms[np.maximum(seg, 0)]
+    seg = env.head_frame().segmentation
+    robot = env.robot_pixels(seg)
+    baxter = {
+        env.model.body(b).name.startswith("baxter/") for b in env.model.geom_bodyid[seg[robot]]
+    }
+    assert baxter == {True}
     assert robot.any() and (~robot).any()  # the ready arm shows at the bottom of the view
     assert np.isinf(filtered[robot]).all()
     assert np.array_equal(filtered[~robot], raw[~robot])
@@ -84,16 +88,16 @@ def test_resting_objects_sleep_and_the_arm_never_does(env):
     arm = env.model.body_treeid[env.model.body(f"baxter/{env.side}_wrist").id]
     assert env.data.tree_awake[arm]
     assert env.data.ntree_awake < env.model.ntree  # doors, drawers and objects at rest
-    tip = env.data.site_xpos[env._tip_site].copy()
+    tip = env.tip_position.copy()
     for _ in range(10):
         env.step(np.array([0.0, 0.0, -1.0]))
-    assert tip[2] - env.data.site_xpos[env._tip_site][2] > 0.05
+    assert tip[2] - env.tip_position[2] > 0.05
 
 
 def test_backprojection_through_the_head_camera_is_exact(env):
     env.reset(seed=2)
     _, depth, k, pose = env.head_view()
-    point = env.data.site_xpos[env._tip_site] + np.array([0.3, 0.4, -0.2])
+    point = env.tip_position + np.array([0.3, 0.4, -0.2])
     uv, z = project(point[None], pose, k)
     assert np.abs(backproject(uv, z, pose, k)[0] - point).max() < 1e-3
     # and a pixel's rendered depth lifts onto the surface it shows
@@ -120,3 +124,40 @@ def test_bad_arguments():
         KitchenReachEnv(render_mode="human")
     with pytest.raises(ValueError, match="turn_water"):
         KitchenReachEnv(target="sink")
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_a_non_finite_action_is_refused_and_changes_nothing(env, bad):
+    env.reset(seed=3)
+    env.step(np.array([0.5, 0.0, 0.0]))
+    qpos, time, steps = env.data.qpos.copy(), env.data.time, env._steps
+    with pytest.raises(ValueError, match="finite"):
+        env.step(np.array([0.0, bad, 0.0]))
+    assert np.array_equal(env.data.qpos, qpos) and env.data.time == time and env._steps == steps
+    with pytest.raises(ValueError, match="shape"):
+        env.step(np.zeros(4))
+    env.step(np.zeros(3))  # the episode goes on
+    assert env.data.time > time
+
+
+def test_any_callable_returning_detections_is_a_detector():
+    from kitchen_sim.detections import Detections
+
+    seen = []
+
+    def one_box(rgb):
+        seen.append(rgb.shape)
+        return Detections(np.array([[1.0, 2.0, 9.0, 8.0]]), np.array([3]), np.array([0.7]))
+
+    env = KitchenReachEnv(image_size=(64, 48), image=False, detector=one_box)
+    obs, _ = env.reset(seed=0)
+    assert seen == [(48, 64, 3)]
+    assert (
+        np.allclose(obs["detections"][0], [1, 2, 9, 8, 3, 0.7])
+        and (obs["detections"][1:] == -1).all()
+    )
+    assert len(env.detections) == 1
+    env.detector = lambda rgb: [((0, 0, 1, 1), 1, 1.0)]
+    with pytest.raises(TypeError, match="Detections"):
+        env.reset(seed=0)
+    env.close()

@@ -3,7 +3,6 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from dfsu.detector import Detections
 from dfsu.evaluate import (
     ImageResult,
     coco_ap50,
@@ -12,6 +11,7 @@ from dfsu.evaluate import (
     pycocotools_ap,
     score_curves,
 )
+from kitchen_sim.detections import Detections
 
 
 def _det(boxes, labels, scores):

@@ -6,7 +6,6 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
 import pytest
 from PIL import Image
 from pycocotools.coco import COCO
@@ -14,11 +13,15 @@ from pycocotools.coco import COCO
 from kitchen_sim import dataset
 from kitchen_sim.cli import main
 from kitchen_sim.generate import PROGRESS, GenerateConfig, GenerateError, generate
+from kitchen_sim.labels import LabelParams
 from kitchen_sim.render import RenderSettings
 from kitchen_sim.scene.spec import CLOSE_VIEW
 
 TINY = dict(width=96, height=72, render=RenderSettings(shadow_size=256, multisamples=0))
-CONFIG = GenerateConfig("kitchen-train", num_images=6, seed=3, **TINY)
+# label thresholds other than the defaults: regenerate must take the manifest's own
+CONFIG = GenerateConfig(
+    "kitchen-train", num_images=6, seed=3, labels=LabelParams(min_pixels=8), **TINY
+)
 
 
 def _files(folder: Path) -> dict[str, bytes]:
@@ -148,9 +151,12 @@ def test_bad_generate_arguments(args, message, tmp_path, capsys):
 
 def test_an_image_regenerates_from_its_manifest_line(reference, tmp_path):
     assert main(["regenerate", str(reference), "--image-id", "4", "--out", str(tmp_path)]) == 0
-    again = np.asarray(Image.open(tmp_path / "rgb.png"))
-    stored = np.asarray(Image.open(reference / "images/000003.png"))
-    assert np.array_equal(again, stored)
+    assert (tmp_path / "rgb.png").read_bytes() == (reference / "images/000003.png").read_bytes()
+    stored = json.loads((reference / "annotations.json").read_text())["annotations"]
+    again = json.loads((tmp_path / "annotations.json").read_text())["annotations"]
+    keys = ("bbox", "category_id", "visibility", "full_bbox", "part")
+    mine = [{k: a[k] for k in keys} for a in stored if a["image_id"] == 4]
+    assert mine and [{k: a[k] for k in keys} for a in again] == mine
 
 
 def test_stats_table_and_figure(reference, tmp_path, capsys):

@@ -2,7 +2,8 @@ import dataclasses
 import json
 
 from dfsu.proposals import ProposalParams
-from dfsu.reproduce import QUICK_TRAIN, ReproducePreset, reproduce
+from dfsu.reproduce import ReproducePreset, reproduce
+from dfsu.train import PRESETS
 from kitchen_sim.render import RenderSettings
 
 TINY = ReproducePreset(
@@ -13,7 +14,7 @@ TINY = ReproducePreset(
     RenderSettings(0, 0),
     ("small",),
     dataclasses.replace(
-        QUICK_TRAIN,
+        PRESETS["quick"],
         crop_size=32,
         epochs=2,
         milestones=(1,),
@@ -45,6 +46,21 @@ def test_a_tiny_reproduction_writes_the_table_and_figures(tmp_path, monkeypatch)
         report = out / "eval" / "small" / "round2" / split
         for name in ("metrics.json", "report.md", "curves.png", "confusion.png", "samples.png"):
             assert (report / name).is_file(), (split, name)
+    # every round's raw detections on every split, as COCO results that pycocotools reads
+    from pycocotools.coco import COCO
+
+    for rnd, split in (
+        (1, "kitchen-test"),
+        (1, "indoor-test"),
+        (2, "kitchen-test"),
+        (2, "indoor-test"),
+    ):
+        path = out / "eval" / "small" / f"round{rnd}" / split / "detections.json"
+        rows = json.loads(path.read_text())
+        assert rows and {"image_id", "category_id", "bbox", "score"} <= set(rows[0])
+        gt = COCO(str(out / "data" / split / "annotations.json"))
+        assert len(gt.loadRes(str(path)).getAnnIds()) == len(rows)
+        assert f"eval/small/round{rnd}/{split}/detections.json" in (out / "report.md").read_text()
         metrics = json.loads((report / "metrics.json").read_text())
         assert 0 <= metrics["operating_point"]["f1"] <= 1
         assert len(metrics["confusion"]) == 12

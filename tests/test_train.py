@@ -1,4 +1,5 @@
 import dataclasses
+import json
 from itertools import product
 
 import numpy as np
@@ -168,8 +169,6 @@ def test_cli_train_then_detect(tiny_dataset, tmp_path, capsys, monkeypatch):
         )
         == 0
     )
-    import json
-
     results = json.loads((out / "detections.json").read_text())
     assert results and {"image_id", "category_id", "bbox", "score"} <= set(results[0])
     assert (out / "000000_detections.png").is_file()
@@ -178,3 +177,27 @@ def test_cli_train_then_detect(tiny_dataset, tmp_path, capsys, monkeypatch):
     assert main(["detect", "--checkpoint", str(bad), str(image), "--out", str(out)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "not a readable safetensors" in err[0]
+
+
+def test_a_checkpoint_detector_goes_straight_into_the_env(one_round, tmp_path, capsys):
+    from dfsu.detector import Detector
+    from kitchen_sim.detections import Detections
+    from kitchen_sim.env import KitchenReachEnv
+
+    checkpoint = one_round[1][0].checkpoint
+    detector = Detector.from_checkpoint(checkpoint, score_threshold=0.0, max_detections=20)
+    assert detector.proposals == TINY.proposals and detector.config.max_detections == 20
+    env = KitchenReachEnv(image_size=(96, 72), image=False, detector=detector, max_steps=3)
+    obs, _ = env.reset(seed=0)
+    assert isinstance(env.detections, Detections) and 0 < len(env.detections) <= 20
+    assert np.allclose(obs["detections"][: len(env.detections), 5], env.detections.scores)
+    env.close()
+    with pytest.raises(TypeError, match="no field"):
+        Detector.from_checkpoint(checkpoint, threshold=0.2)
+    out = tmp_path / "reach.json"
+    args = ["reach-eval", "--checkpoint", str(checkpoint), "--episodes", "1", "--threshold", "0"]
+    assert main([*args, "--width", "96", "--height", "72", "--out", str(out)]) == 0
+    assert "detector policy" in capsys.readouterr().out
+    assert json.loads(out.read_text())["summary"]["all"]["episodes"] == 1
+    assert main(["reach-eval", "--checkpoint", str(tmp_path / "missing.safetensors")]) == 2
+    assert "no checkpoint at" in capsys.readouterr().err
