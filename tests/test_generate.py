@@ -1,3 +1,4 @@
+import dataclasses
 import json
 import os
 import signal
@@ -18,10 +19,7 @@ from kitchen_sim.render import RenderSettings
 from kitchen_sim.scene.spec import CLOSE_VIEW
 
 TINY = dict(width=96, height=72, render=RenderSettings(shadow_size=256, multisamples=0))
-# label thresholds other than the defaults: regenerate must take the manifest's own
-CONFIG = GenerateConfig(
-    "kitchen-train", num_images=6, seed=3, labels=LabelParams(min_pixels=8), **TINY
-)
+CONFIG = GenerateConfig("kitchen-train", num_images=6, seed=3, **TINY)
 
 
 def _files(folder: Path) -> dict[str, bytes]:
@@ -149,14 +147,20 @@ def test_bad_generate_arguments(args, message, tmp_path, capsys):
     assert len(err) == 1 and message in err[0]
 
 
-def test_an_image_regenerates_from_its_manifest_line(reference, tmp_path):
-    assert main(["regenerate", str(reference), "--image-id", "4", "--out", str(tmp_path)]) == 0
-    assert (tmp_path / "rgb.png").read_bytes() == (reference / "images/000003.png").read_bytes()
+def test_an_image_regenerates_byte_for_byte_from_its_manifest_line(tmp_path):
+    # thresholds other than the defaults: regenerate must take the manifest's own
+    config = dataclasses.replace(CONFIG, num_images=4, labels=LabelParams(min_pixels=8))
+    reference = tmp_path / "reference"
+    generate(reference, config, progress=False)
+    out = tmp_path / "again"
+    assert main(["regenerate", str(reference), "--image-id", "4", "--out", str(out)]) == 0
+    assert (out / "rgb.png").read_bytes() == (reference / "images/000003.png").read_bytes()
     stored = json.loads((reference / "annotations.json").read_text())["annotations"]
-    again = json.loads((tmp_path / "annotations.json").read_text())["annotations"]
+    again = json.loads((out / "annotations.json").read_text())
     keys = ("bbox", "category_id", "visibility", "full_bbox", "part")
     mine = [{k: a[k] for k in keys} for a in stored if a["image_id"] == 4]
-    assert mine and [{k: a[k] for k in keys} for a in again] == mine
+    assert mine and [{k: a[k] for k in keys} for a in again["annotations"]] == mine
+    assert again["info"]["label_params"]["min_pixels"] == 8
 
 
 def test_stats_table_and_figure(reference, tmp_path, capsys):
