@@ -5,7 +5,11 @@
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
+import ctypes.util
 import dataclasses
+import sys
 from collections.abc import Sequence
 from typing import Any
 
@@ -154,11 +158,9 @@ class KitchenReachEnv(gym.Env):
         return self._observation(), self._info()
 
     def _load(self, scene_seed: int) -> bool:
-        spec = sample_kitchen(scene_seed, rand=self.randomization)
-        scene = build(spec)
-        if self._renderer is not None:
-            self._renderer.close()
-        self.scene = scene
+        self.close()  # the last kitchen's GL context, before its model goes
+        self.scene = scene = build(sample_kitchen(scene_seed, rand=self.randomization))
+        _return_freed_memory()
         self.model = scene.model
         # resting objects and shut doors sleep (the arm's actuated trees never do, and a
         # touch wakes what it touches): a third of the physics cost per step
@@ -368,6 +370,21 @@ class KitchenReachEnv(gym.Env):
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
+
+
+def _return_freed_memory() -> None:
+    """Give the heap's free pages back to the system. Every reset frees a whole kitchen
+    (model, data, GL context: tens of MB in many blocks) and glibc's allocator keeps such
+    pages; without this, resident memory grew by a quarter over a hundred resets."""
+    if _LIBC is not None:
+        _LIBC.malloc_trim(0)
+
+
+_LIBC = None
+if sys.platform.startswith("linux"):
+    with contextlib.suppress(OSError, AttributeError):
+        _LIBC = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
+        _LIBC.malloc_trim  # noqa: B018  (musl has no malloc_trim)
 
 
 class _ArmIK:
