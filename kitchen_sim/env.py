@@ -155,7 +155,7 @@ class KitchenReachEnv(gym.Env):
             raise RuntimeError(f"no kitchen with {wanted} in {draws} draws")
         self._steps = 0
         self._tip_goal = self.data.site_xpos[self._tip_site].copy()
-        return self._observation(), self._info()
+        return self.observation(), self._info()
 
     def _load(self, scene_seed: int) -> bool:
         self.close()  # the last kitchen's GL context, before its model goes
@@ -225,6 +225,20 @@ class KitchenReachEnv(gym.Env):
 
     # -- stepping -----------------------------------------------------------------------
     def step(self, action):
+        self.apply_action(action)
+        for _ in range(self.frame_skip):
+            mujoco.mj_step(self.model, self.data)
+        self._steps += 1
+        distance = self.distance()
+        success = distance <= self.success_distance
+        truncated = self._steps >= self.max_steps and not success
+        obs, info = self.observation(), self._info(distance)
+        return obs, self.reward(distance), bool(success), bool(truncated), info
+
+    def apply_action(self, action: np.ndarray) -> None:
+        """Set the arm's position servos for one step of `action` (the physics is not
+        stepped: `step` does that, as does dm_control's `Environment` over the suite's
+        task). A NaN, infinite or misshapen action raises `ValueError`, changing nothing."""
         action = np.asarray(action, dtype=np.float64)
         if action.shape != self.action_space.shape:
             raise ValueError(
@@ -246,15 +260,12 @@ class KitchenReachEnv(gym.Env):
             q_goal = q + action * self.max_joint_speed * dt
         lo, hi = self.model.actuator_ctrlrange[self._act].T
         self.data.ctrl[self._act] = np.clip(q_goal, lo, hi)
-        for _ in range(self.frame_skip):
-            mujoco.mj_step(self.model, self.data)
-        self._steps += 1
-        distance = self.distance()
-        success = distance <= self.success_distance
-        reward = -distance + (self.success_bonus if success else 0.0)
-        info = self._info(distance)
-        truncated = self._steps >= self.max_steps and not success
-        return self._observation(), reward, bool(success), bool(truncated), info
+
+    def reward(self, distance: float | None = None) -> float:
+        """`-distance` to the target surface, plus `success_bonus` within
+        `success_distance`."""
+        d = self.distance() if distance is None else distance
+        return -d + (self.success_bonus if d <= self.success_distance else 0.0)
 
     def distance(self) -> float:
         """Distance from the gripper tip to the nearest target area's surface, metres."""
@@ -337,7 +348,8 @@ class KitchenReachEnv(gym.Env):
             self.detections = found.sorted()
         self._detections = self.detections.to_array(self.top_k)
 
-    def _observation(self) -> dict[str, Any]:
+    def observation(self) -> dict[str, Any]:
+        """The observation now (see the class docstring)."""
         assert self._renderer is not None and self.scene is not None
         obs: dict[str, Any] = {
             "joint_pos": self.data.qpos[self._qadr].copy(),

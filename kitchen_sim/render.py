@@ -64,6 +64,15 @@ class Frame:
     pose: CameraPose
 
 
+def before_gl() -> None:
+    """Call before anything (MuJoCo, dm_control) creates an OpenGL context: Triton
+    (shipped with CUDA builds of torch, imported by torchvision) segfaults when first
+    imported after a Mesa EGL context exists; importing it first is harmless."""
+    egl = os.environ.get("MUJOCO_GL", "egl").lower() == "egl"
+    if egl and importlib.util.find_spec("triton") is not None:
+        importlib.import_module("triton")
+
+
 @functools.lru_cache(maxsize=1)
 def _gl_context() -> mujoco.GLContext:
     """One OpenGL context per process, shared by every renderer.
@@ -73,10 +82,7 @@ def _gl_context() -> mujoco.GLContext:
     so the context's size does not matter.
     """
     backend = os.environ.get("MUJOCO_GL", "egl").lower()
-    if backend == "egl" and importlib.util.find_spec("triton") is not None:
-        # Triton (shipped with CUDA builds of torch, imported by torchvision) segfaults when
-        # first imported after a Mesa EGL context exists; importing it first is harmless.
-        importlib.import_module("triton")
+    before_gl()
     # Pick the backend module ourselves: `mujoco.GLContext` is fixed when mujoco is first
     # imported, which may have been before kitchen_sim set MUJOCO_GL.
     if backend == "egl":

@@ -1,0 +1,132 @@
+"""dm_control suite-style environments (`pip install -e '.[dm]'`).
+
+    from kitchen_sim import suite
+    env = suite.load("reach", task_kwargs={"random": 0})
+    timestep = env.reset()
+    pixels = env.physics.render(240, 320, camera_id=env.task.camera)
+    # dm_control.viewer.launch(env) for an interactive look, where a display exists
+
+`load` returns a real `dm_control.rl.control.Environment` over a `dm_control.mujoco.Physics`
+and a `Task`, so dm_control's wrappers (pixels, action noise...), its viewer and
+`physics.render` work as with the Control Suite. The task is `KitchenReachEnv`'s: each
+episode samples a kitchen (dm_control's one-model convention gives way here: the physics is
+reloaded with each episode's kitchen), names a target, and rewards `-distance` to it plus a
+bonus on success; observations and actions are the gymnasium environment's, as dm_env
+specs. Success ends an episode with discount 0; the step limit ends it with discount 1.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import mujoco
+import numpy as np
+from gymnasium import spaces
+
+from kitchen_sim.env import KitchenReachEnv
+from kitchen_sim.render import before_gl
+
+before_gl()  # dm_control may open a GL context as it loads
+from dm_control import mujoco as dm_mujoco  # noqa: E402
+from dm_control.mujoco import wrapper  # noqa: E402
+from dm_control.rl import control  # noqa: E402
+from dm_control.suite import base  # noqa: E402
+from dm_env import specs  # noqa: E402
+
+TASKS = ("reach",)
+
+
+class KitchenPhysics(dm_mujoco.Physics):
+    """A dm_control `Physics` that takes over a kitchen's `MjData` (the same memory the task
+    steps and observes)."""
+
+    @classmethod
+    def over(cls, data: mujoco.MjData) -> KitchenPhysics:
+        return cls(wrapper.MjData(data))
+
+    def take_over(self, data: mujoco.MjData) -> None:
+        """Switch to another kitchen's data (a new episode's model)."""
+        self._reload_from_data(wrapper.MjData(data))
+
+
+def _spec(space: spaces.Space, name: str) -> specs.Array:
+    if isinstance(space, spaces.Discrete):
+        return specs.DiscreteArray(int(space.n), dtype=np.int64, name=name)
+    if isinstance(space, spaces.Box):
+        return specs.BoundedArray(space.shape, space.dtype, space.low, space.high, name=name)
+    raise TypeError(f"no dm_env spec for {type(space).__name__} ({name})")
+
+
+class ReachTask(base.Task):
+    """Reach a functional area of the named (or drawn) category: `KitchenReachEnv`'s task
+    as a dm_control `Task`. `env_kwargs` are `KitchenReachEnv`'s arguments."""
+
+    def __init__(self, random: Any = None, **env_kwargs: Any) -> None:
+        super().__init__(random)
+        self.env = KitchenReachEnv(**env_kwargs)
+        assert isinstance(self.env.observation_space, spaces.Dict)
+        self._observation_spec = {
+            k: _spec(s, k) for k, s in self.env.observation_space.spaces.items()
+        }
+        self._action_spec = _spec(self.env.action_space, "action")
+
+    @property
+    def camera(self) -> str:
+        """The head camera's name in the physics (for `physics.render(camera_id=...)`)."""
+        assert self.env.scene is not None
+        return self.env.scene.camera
+
+    def initialize_episode(self, physics: KitchenPhysics) -> None:
+        self.env.reset(seed=int(self.random.randint(2**31)))
+        physics.take_over(self.env.data)
+        super().initialize_episode(physics)
+
+    def before_step(self, action: np.ndarray, physics: KitchenPhysics) -> None:
+        self.env.apply_action(action)
+
+    def get_observation(self, physics: KitchenPhysics) -> dict[str, np.ndarray]:
+        obs = self.env.observation()
+        return {k: np.asarray(v, dtype=self._observation_spec[k].dtype) for k, v in obs.items()}
+
+    def get_reward(self, physics: KitchenPhysics) -> float:
+        return self.env.reward()
+
+    def get_termination(self, physics: KitchenPhysics) -> float | None:
+        return 0.0 if self.env.distance() <= self.env.success_distance else None
+
+    def observation_spec(self, physics: KitchenPhysics) -> dict[str, specs.Array]:
+        return self._observation_spec
+
+    def action_spec(self, physics: KitchenPhysics) -> specs.BoundedArray:
+        return self._action_spec
+
+
+def load(
+    task_name: str = "reach",
+    task_kwargs: dict[str, Any] | None = None,
+    environment_kwargs: dict[str, Any] | None = None,
+) -> control.Environment:
+    """A dm_control `Environment` for `task_name` (see `TASKS`), as `suite.load` gives.
+
+    Args:
+        task_kwargs: `random` (seed or `RandomState`) and `KitchenReachEnv`'s arguments
+            (`image_size`, `image`, `depth`, `detector`, `target`, `max_steps`, ...).
+        environment_kwargs: passed to `control.Environment` (for example
+            `flat_observation=True`).
+    """
+    if task_name not in TASKS:
+        raise ValueError(f"unknown task {task_name!r}; expected one of: {', '.join(TASKS)}")
+    task = ReachTask(**(task_kwargs or {}))
+    env = task.env
+    env.reset(seed=int(task.random.randint(2**31)))  # a first kitchen to build the physics on
+    physics = KitchenPhysics.over(env.data)
+    step = env.model.opt.timestep * env.frame_skip
+    return control.Environment(
+        physics,
+        task,
+        # the limit counts steps as time / step, in floating point: half a step short of
+        # max_steps ends the episode at exactly max_steps
+        time_limit=(env.max_steps - 0.5) * step,
+        n_sub_steps=env.frame_skip,
+        **(environment_kwargs or {}),
+    )
