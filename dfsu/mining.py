@@ -80,7 +80,9 @@ def train_rounds(
     else:
         write_json(config_path, config.to_dict())
     results = []
-    model = build_model(config.backbone, config.crop_size, config.pretrained)
+    with torch.random.fork_rng():  # the new layers' initial weights follow config.seed
+        torch.manual_seed(config.seed)
+        model = build_model(config.backbone, config.crop_size, config.pretrained)
     for r in range(1, config.rounds + 1):
         folder = run / f"round{r}"
         folder.mkdir(exist_ok=True)
