@@ -12,7 +12,7 @@ from kitchen_sim.scene.build import build
 from kitchen_sim.scene.fixtures import module_surfaces
 from kitchen_sim.scene.kitchen import sample_kitchen
 from kitchen_sim.scene.sampling import to_world
-from kitchen_sim.scene.spec import ObjectSpec, RobotPlacement
+from kitchen_sim.scene.spec import ObjectSpec, RobotPlacement, door_openings
 
 
 def test_every_category_is_labelled_across_20_seeds(views):
@@ -73,12 +73,9 @@ def _cup_in_wall_cabinet(opening: float):
     )
     shelf = next(s for s in module_surfaces(module, run) if s.kind == "shelf")
     x, y = to_world(run.origin, run.yaw, *shelf.centre)
-    n_wall = module.doors
-    openings = tuple(module.openings[:-n_wall]) + (opening,) * n_wall
     modules = list(run.modules)
-    modules[k] = dataclasses.replace(
-        module, openings=tuple(0.0 for _ in openings[:-n_wall]) + openings[-n_wall:]
-    )
+    wall_doors = {name: opening for name in door_openings(module.doors, "wall_")}
+    modules[k] = dataclasses.replace(module, openings=wall_doors)  # base doors shut
     run = dataclasses.replace(run, modules=tuple(modules))
     robot = RobotPlacement((x, y - 2.2), np.pi / 2, 0.0, spec.robot.camera)
     cup = ObjectSpec("cup", (x, y, shelf.z), 0.0, 1.0, (0.2, 0.35, 0.7, 1.0))

@@ -73,7 +73,7 @@ def test_articulations_follow_the_spec():
         spec,
         runs=tuple(
             dataclasses.replace(
-                r, modules=tuple(dataclasses.replace(m, openings=(), knobs=()) for m in r.modules)
+                r, modules=tuple(dataclasses.replace(m, openings={}, knobs=()) for m in r.modules)
             )
             for r in spec.runs
         ),
@@ -90,3 +90,31 @@ def test_unknown_room_and_layout():
         sample_scene("moon", 0)
     with pytest.raises(ValueError, match="unknown layout"):
         sample_kitchen(0, layout="circular")
+
+
+def test_doors_and_drawers_open_by_name():
+    from kitchen_sim.scene.spec import ModuleSpec, module_openings
+
+    spec = sample_kitchen(0)
+    modules = [m for r in spec.runs for m in r.modules]
+    for m in modules:  # every door and drawer is named in the spec, in build order
+        assert tuple(m.openings) == module_openings(m.kind, m.doors, m.wall)
+    names = {n for m in modules for n in m.openings}
+    assert {"drawer_top", "oven_door", "wall_door_left"} & names
+    # one named door open: exactly its hinge moves, whichever position it has
+    cab = next(m for m in modules if m.kind == "cabinet" and m.wall == "cabinet")
+    wall_door = module_openings(cab.kind, cab.doors, cab.wall)[-1]
+    only = dataclasses.replace(cab, openings={wall_door: 1.0})
+    assert only.opening(wall_door) == 1.0 and only.opening("door") == 0.0
+    # a spec written before openings had names (a list in build order) still reads
+    old = ModuleSpec("drawers", 0.0, 0.6, 1, "cabinet", (0.0, 0.5, 0.0, 0.25))
+    assert old.openings == {
+        "drawer_top": 0.0,
+        "drawer_middle": 0.5,
+        "drawer_bottom": 0.0,
+        "wall_door": 0.25,
+    }
+    with pytest.raises(ValueError, match="no door or drawer named \\['lid'\\]"):
+        ModuleSpec("range", 0.0, 0.6, openings={"lid": 1.0})
+    with pytest.raises(ValueError, match="unknown module kind"):
+        ModuleSpec("oven", 0.0, 0.6)

@@ -11,6 +11,7 @@ from kitchen_sim.robot.baxter import HeadCamera, baxter_spec
 from kitchen_sim.scene.builder import OBJECT, PART, ROBOT, STRUCTURE, Scene, SceneBuilder, yaw_quat
 from kitchen_sim.scene.fixtures import FixtureFactory
 from kitchen_sim.scene.furniture import build_furniture
+from kitchen_sim.scene.modules import build_module
 from kitchen_sim.scene.objects import build_object
 from kitchen_sim.scene.spec import SceneSpec
 
@@ -75,7 +76,7 @@ def build(spec: SceneSpec) -> Scene:
     for i, run in enumerate(spec.runs):
         body = mj.worldbody.add_body(name=f"run{i}", pos=[*run.origin, 0.0], quat=yaw_quat(run.yaw))
         for j, module in enumerate(run.modules):
-            factory.module(body, run, module, f"run{i}/{module.kind}{j}")
+            build_module(factory, body, run, module, f"run{i}/{module.kind}{j}")
     for i, dev in enumerate(spec.devices):
         factory.device(mj.worldbody, dev, f"{dev.kind}{i}")
     for i, f in enumerate(spec.furniture):

@@ -1,6 +1,8 @@
-"""Fixture builders: cabinets, drawers, sink, range, dishwasher, fridge, wall units, outlets,
-switches and furniture. Each builds its own geoms into a parent body in the parent's local
-frame (x along the run, y out of the wall into the room, z up) and tags its functional parts.
+"""The parts fixtures are made of: materials, knobs and bar handles, hinged doors, drawers,
+carcasses, base units and counter slabs, and the wall devices (outlets, switches, frames).
+Each builds its own geoms into a parent body in the parent's local frame (x along the run,
+y out of the wall into the room, z up) and tags its functional parts. Counter modules are
+assembled from them in `modules.py`, furniture in `furniture.py`.
 
 Doors, drawers, oven and dishwasher doors, stove knobs, faucet levers and switch rockers are
 real joints, closed at 0.
@@ -8,10 +10,11 @@ real joints, closed at 0.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 from kitchen_sim.scene.builder import PART, Body, SceneBuilder, yaw_quat
-from kitchen_sim.scene.spec import DeviceSpec, ModuleSpec, RunSpec, Style
+from kitchen_sim.scene.spec import DeviceSpec, ModuleSpec, RunSpec, Style, door_openings
 
 PANEL = 0.018  # carcass panel thickness
 DOOR = 0.02  # door and drawer-front thickness
@@ -59,11 +62,11 @@ def module_surfaces(module: ModuleSpec, run: RunSpec) -> list[Surface]:
         half = (w / 2 - 0.05, WALL_DEPTH / 2 - 0.06)
         centre = (x0 + w / 2, WALL_DEPTH / 2 - 0.01)
         out.append(Surface(centre, half, WALL_BOTTOM + PANEL, "shelf"))
-        out.append(Surface(centre, half, _wall_shelf_z() + PANEL / 2, "shelf"))
+        out.append(Surface(centre, half, wall_shelf_z() + PANEL / 2, "shelf"))
     return out
 
 
-def _wall_shelf_z() -> float:
+def wall_shelf_z() -> float:
     return (WALL_BOTTOM + WALL_TOP) / 2
 
 
@@ -260,15 +263,7 @@ class FixtureFactory:
             run, (w / 2, 0.01, TOE / 2), (x0 + w / 2, depth - 0.07, TOE / 2), material=self.dark
         )  # toe kick
 
-    def base_unit(
-        self,
-        run: Body,
-        m: ModuleSpec,
-        depth: float,
-        openings: list[float],
-        fixture: str,
-        shelf: bool,
-    ) -> None:
+    def base_unit(self, run: Body, m: ModuleSpec, depth: float, fixture: str, shelf: bool) -> None:
         """A base cabinet with its doors (cabinets and sinks)."""
         self.base_box(run, m.x, m.width, depth, shelf=shelf)
         door_h = COUNTER_TOP - COUNTER - TOE - 0.02
@@ -280,7 +275,7 @@ class FixtureFactory:
             depth,
             TOE + 0.01,
             door_h,
-            openings,
+            m.openings,
             fixture,
             handle_z=door_h - 0.07,
         )
@@ -304,295 +299,27 @@ class FixtureFactory:
         front_y: float,
         z0: float,
         height: float,
-        openings: list[float],
+        openings: Mapping[str, float],
         fixture: str,
         handle_z: float,
+        prefix: str = "",
     ) -> None:
+        """One door or a pair, opened as `openings` names them (`door_openings(n, prefix)`)."""
         # 1 mm reveals between neighbouring doors: no peeking into a closed cabinet
         gap = 0.001
+        names = door_openings(n, prefix)
         if n == 1:
             side = "left" if (int(x0 * 100) % 2) else "right"
             hinge = x0 + gap / 2 if side == "left" else x0 + w - gap / 2
-            self.door(
-                run, hinge, front_y, z0, w - gap, height, side, openings.pop(0), fixture, handle_z
-            )
+            opening = openings.get(names[0], 0.0)
+            self.door(run, hinge, front_y, z0, w - gap, height, side, opening, fixture, handle_z)
             return
-        half = w / 2
-        self.door(
-            run,
-            x0 + gap / 2,
-            front_y,
-            z0,
-            half - gap,
-            height,
-            "left",
-            openings.pop(0),
-            fixture,
-            handle_z,
-        )
-        self.door(
-            run,
-            x0 + w - gap / 2,
-            front_y,
-            z0,
-            half - gap,
-            height,
-            "right",
-            openings.pop(0),
-            fixture,
-            handle_z,
-        )
-
-    # -- modules ----------------------------------------------------------------------
-    def module(self, run_body: Body, run: RunSpec, m: ModuleSpec, fixture: str) -> None:
-        """Build one module and its wall unit."""
-        openings = list(m.openings) + [0.0] * 8
-        d = run.depth
-        door_h = COUNTER_TOP - COUNTER - TOE - 0.02
-        if m.kind == "cabinet":
-            self.base_unit(run_body, m, d, openings, fixture, shelf=True)
-        elif m.kind == "drawers":
-            self.base_box(run_body, m.x, m.width, d, shelf=False)
-            z = COUNTER_TOP - COUNTER - 0.005
-            for h in (0.2, 0.24, door_h - 0.45):
-                self.drawer(run_body, m.x, m.width, z - h, h - 0.006, d, openings.pop(0), fixture)
-                z -= h
-        elif m.kind == "sink":
-            self.sink(run_body, run, m, openings, fixture)
-        elif m.kind == "range":
-            self.range(run_body, run, m, openings, fixture)
-        elif m.kind == "dishwasher":
-            self.dishwasher(run_body, run, m, openings, fixture)
-        elif m.kind == "fridge":
-            self.fridge(run_body, run, m, openings, fixture)
-        else:
-            raise ValueError(f"unknown module kind {m.kind!r}")
-        if m.kind not in ("sink", "range", "fridge"):
-            self.counter_slab(run_body, m.x, m.width, d)
-        if m.wall == "cabinet":
-            self.wall_cabinet(run_body, m, openings, fixture + "w")
-        elif m.wall == "hood":
-            self.hood(run_body, m)
-
-    def wall_cabinet(self, run: Body, m: ModuleSpec, openings: list[float], fixture: str) -> None:
-        self.carcass(
-            run,
-            m.x,
-            m.width,
-            WALL_BOTTOM,
-            WALL_TOP,
-            WALL_DEPTH,
-            self.cabinet,
-            shelf_z=_wall_shelf_z(),
-            top=True,
-        )
-        height = WALL_TOP - WALL_BOTTOM - 0.004
-        self.doors(
-            run,
-            m.x,
-            m.width,
-            m.doors,
-            WALL_DEPTH,
-            WALL_BOTTOM + 0.002,
-            height,
-            openings,
-            fixture,
-            handle_z=0.07,
-        )
-
-    def hood(self, run: Body, m: ModuleSpec) -> None:
-        b = self.b
-        cx = m.x + m.width / 2
-        b.box(run, (m.width / 2, 0.25, 0.06), (cx, 0.25, WALL_BOTTOM + 0.16), material=self.metal)
-        b.box(run, (0.15, 0.12, 0.4), (cx, 0.12, WALL_BOTTOM + 0.62), material=self.metal)
-
-    def sink(
-        self, run_body: Body, run: RunSpec, m: ModuleSpec, openings: list[float], fixture: str
-    ) -> None:
-        b = self.b
-        d, x0, w = run.depth, m.x, m.width
-        self.base_unit(run_body, m, d, openings, fixture, shelf=False)
-        # counter with an opening: back strip, front strip, two side strips
-        ow, y0, y1 = min(w - 0.16, 0.6), 0.16, d - 0.06
-        ox0 = x0 + (w - ow) / 2
-        zc = COUNTER_TOP - COUNTER / 2
-        overhang = 0.02
-        b.box(
-            run_body, (w / 2, y0 / 2, COUNTER / 2), (x0 + w / 2, y0 / 2, zc), material=self.counter
-        )
-        front = d + overhang - y1
-        b.box(
-            run_body,
-            (w / 2, front / 2, COUNTER / 2),
-            (x0 + w / 2, y1 + front / 2, zc),
-            material=self.counter,
-        )
-        side = (w - ow) / 2
-        for x in (x0 + side / 2, x0 + w - side / 2):
-            b.box(
-                run_body,
-                (side / 2, (y1 - y0) / 2, COUNTER / 2),
-                (x, (y0 + y1) / 2, zc),
-                material=self.counter,
-            )
-        # basin
-        zb = COUNTER_TOP - BASIN_DEPTH
-        cx, cy = ox0 + ow / 2, (y0 + y1) / 2
-        b.box(run_body, (ow / 2, (y1 - y0) / 2, 0.004), (cx, cy, zb), material=self.metal)
-        for s in (-1, 1):
-            b.box(
-                run_body,
-                (0.004, (y1 - y0) / 2, BASIN_DEPTH / 2),
-                (cx + s * ow / 2, cy, zb + BASIN_DEPTH / 2),
-                material=self.metal,
-            )
-            b.box(
-                run_body,
-                (ow / 2, 0.004, BASIN_DEPTH / 2),
-                (cx, cy + s * (y1 - y0) / 2, zb + BASIN_DEPTH / 2),
-                material=self.metal,
-            )
-        self.faucet(run_body, (cx, y0 / 2 + 0.01), fixture)
-
-    def faucet(self, run: Body, at: tuple[float, float], fixture: str) -> None:
-        b = self.b
-        x, y = at
-        z = COUNTER_TOP
-        if self.style.faucet == "lever":
-            b.begin_area()
-            b.cylinder(run, 0.024, 0.11, (x, y, z + 0.11), material=self.metal)
-            b.cylinder(run, 0.012, 0.1, (x, y + 0.1, z + 0.21), axis="y", material=self.metal)
-            b.cylinder(run, 0.013, 0.025, (x, y + 0.19, z + 0.185), material=self.metal)
-            lever = run.add_body(pos=[x, y, z + 0.225])
-            b.joint(lever, "hinge", (1, 0, 0), 0.5, 0.0)
-            b.capsule(
-                lever, 0.007, 0.04, (0, -0.04, 0.01), axis="y", material=self.metal, collision=PART
-            )
-            b.end_area("turn_water", fixture, "faucet")
-            return
-        b.cylinder(run, 0.02, 0.13, (x, y, z + 0.13), material=self.metal)
-        b.cylinder(run, 0.011, 0.1, (x, y + 0.1, z + 0.25), axis="y", material=self.metal)
-        for s in (-1, 1):
-            handle = run.add_body(pos=[x + s * 0.12, y, z])
-            b.joint(handle, "hinge", (0, 0, 1), s * 1.5, 0.0)
-            b.begin_area()
-            b.cylinder(handle, 0.016, 0.03, (0, 0, 0.03), material=self.metal, collision=PART)
-            b.capsule(
-                handle, 0.006, 0.035, (0, 0, 0.065), axis="x", material=self.metal, collision=PART
-            )
-            b.end_area("turn_water", fixture, "faucet_handle")
-
-    def range(
-        self, run_body: Body, run: RunSpec, m: ModuleSpec, openings: list[float], fixture: str
-    ) -> None:
-        b = self.b
-        d, x0, w = run.depth, m.x, m.width
-        top = COUNTER_TOP - COUNTER
-        self.carcass(run_body, x0, w, 0.02, top, d, self.appliance)
-        b.box(
-            run_body,
-            (w / 2, (d + 0.02) / 2, COUNTER / 2),
-            (x0 + w / 2, (d + 0.02) / 2, COUNTER_TOP - COUNTER / 2),
-            material=self.dark,
-        )
-        for i, (fx, fy) in enumerate(((0.27, 0.3), (0.73, 0.3), (0.27, 0.7), (0.73, 0.7))):
-            b.cylinder(
-                run_body,
-                0.07 if i % 3 else 0.09,
-                BURNER / 2,
-                (x0 + fx * w, fy * d, COUNTER_TOP + BURNER / 2),
-                material=self.metal,
-            )
-        # oven door, hinged at the bottom
-        door_h = 0.58
-        oven = run_body.add_body(pos=[x0 + w / 2, d - DOOR / 2, 0.12])
-        b.joint(oven, "hinge", (1, 0, 0), FLAP_OPEN, openings.pop(0))
-        b.box(
-            oven,
-            (w / 2 - 0.004, DOOR / 2, door_h / 2),
-            (0, 0, door_h / 2),
-            material=self.appliance,
-            collision=PART,
-        )
-        b.box(
-            oven,
-            (w / 2 - 0.08, 0.002, door_h / 2 - 0.12),
-            (0, DOOR / 2, door_h / 2 - 0.03),
-            material=self.dark,
-            collision=PART,
-        )
-        self.bar(oven, (0, DOOR / 2, door_h - 0.05), w - 0.12, "x", fixture, "oven_handle")
-        # control panel with knobs
-        panel_z = 0.12 + door_h + (top - 0.12 - door_h) / 2
-        ph = (top - 0.12 - door_h) / 2
-        b.box(run_body, (w / 2, 0.01, ph), (x0 + w / 2, d - 0.01, panel_z), material=self.appliance)
-        knobs = list(m.knobs) + [0.0] * 4
-        for i in range(4):
-            kx = x0 + w * (0.15 + 0.7 * i / 3)
-            knob = run_body.add_body(pos=[kx, d, panel_z])
-            b.joint(knob, "hinge", (0, 1, 0), KNOB_TURN, knobs[i] / KNOB_TURN)
-            b.begin_area()
-            b.cylinder(
-                knob, 0.02, 0.012, (0, 0.012, 0), axis="y", material=self.handle_mat, collision=PART
-            )
-            b.box(
-                knob,
-                (0.004, 0.006, 0.014),
-                (0, 0.028, 0.004),
-                material=self.handle_mat,
-                collision=PART,
-            )
-            b.end_area("turn_fire", fixture, "stove_knob")
-
-    def dishwasher(
-        self, run_body: Body, run: RunSpec, m: ModuleSpec, openings: list[float], fixture: str
-    ) -> None:
-        b = self.b
-        d, x0, w = run.depth, m.x, m.width
-        top = COUNTER_TOP - COUNTER
-        self.carcass(run_body, x0, w, 0.02, top, d, self.appliance)
-        h = top - TOE - 0.01
-        flap = run_body.add_body(pos=[x0 + w / 2, d - DOOR / 2, TOE])
-        b.joint(flap, "hinge", (1, 0, 0), FLAP_OPEN, openings.pop(0))
-        b.box(
-            flap,
-            (w / 2 - 0.004, DOOR / 2, h / 2),
-            (0, 0, h / 2),
-            material=self.appliance,
-            collision=PART,
-        )
-        self.bar(flap, (0, DOOR / 2, h - 0.06), w - 0.16, "x", fixture, "dishwasher_handle")
-        b.box(run_body, (w / 2, 0.01, TOE / 2), (x0 + w / 2, d - 0.07, TOE / 2), material=self.dark)
-
-    def fridge(
-        self, run_body: Body, run: RunSpec, m: ModuleSpec, openings: list[float], fixture: str
-    ) -> None:
-        b = self.b
-        d, x0, w = run.depth + 0.08, m.x, m.width
-        self.carcass(run_body, x0, w, 0.02, FRIDGE_HEIGHT, d, self.appliance, top=True, shelf_z=1.0)
-        split = 1.22
-        for z0, z1, handle_z in (
-            (0.03, split, split - 0.35),
-            (split + 0.01, FRIDGE_HEIGHT, split + 0.2),
+        for name, hinge, side in zip(
+            names, (x0 + gap / 2, x0 + w - gap / 2), ("left", "right"), strict=True
         ):
-            height = z1 - z0
-            body = run_body.add_body(pos=[x0 + w - 0.002, d - DOOR / 2, z0 + height / 2])
-            b.joint(body, "hinge", (0, 0, 1), -DOOR_OPEN, openings.pop(0))
-            b.box(
-                body,
-                ((w - 0.004) / 2, DOOR / 2, height / 2 - 0.002),
-                (-(w - 0.004) / 2, 0, 0),
-                material=self.appliance,
-                collision=PART,
-            )
-            length = 0.45 if height > 0.8 else 0.3
-            self.bar(
-                body,
-                (-(w - 0.06), DOOR / 2, handle_z - z0 - height / 2),
-                length,
-                "z",
-                fixture,
-                "fridge_handle",
+            opening = openings.get(name, 0.0)
+            self.door(
+                run, hinge, front_y, z0, w / 2 - gap, height, side, opening, fixture, handle_z
             )
 
     # -- wall devices -----------------------------------------------------------------

@@ -17,7 +17,7 @@ import mujoco
 from kitchen_sim.scene import meshes
 from kitchen_sim.scene.builder import PART, Body, yaw_quat
 from kitchen_sim.scene.fixtures import DOOR, FixtureFactory, Surface
-from kitchen_sim.scene.spec import FurnitureSpec
+from kitchen_sim.scene.spec import FURNITURE_OPENINGS, FurnitureSpec
 
 FABRICS: dict[str, tuple[float, float, float, float]] = {
     "grey": (0.45, 0.46, 0.48, 1.0),
@@ -198,10 +198,9 @@ def desk(fx: FixtureFactory, body: Body, f: FurnitureSpec, fixture: str) -> None
     corner = _corner(body, f)
     x0 = w - pw
     fx.carcass(corner, x0, pw, 0.02, h - 0.04, d, fx.cabinet)
-    openings = [*f.openings, 0.0, 0.0, 0.0]
     z = h - 0.045
-    for i, dh in enumerate((0.16, 0.2, h - 0.45)):
-        fx.drawer(corner, x0, pw, z - dh, dh - 0.005, d, openings[i], fixture)
+    for name, dh in zip(FURNITURE_OPENINGS["desk"], (0.16, 0.2, h - 0.45), strict=True):
+        fx.drawer(corner, x0, pw, z - dh, dh - 0.005, d, f.opening(name), fixture)
         z -= dh
 
 
@@ -209,16 +208,15 @@ def nightstand(fx: FixtureFactory, body: Body, f: FurnitureSpec, fixture: str) -
     w, d, h = f.size
     corner = _corner(body, f)
     fx.carcass(corner, 0.0, w, 0.03, h, d, fx.cabinet, top=True)
-    openings = [*f.openings, 0.0, 0.0]
-    fx.drawer(corner, 0.0, w, h - 0.2, 0.18, d, openings[0], fixture)
-    fx.drawer(corner, 0.0, w, 0.05, h - 0.27, d, openings[1], fixture)
+    fx.drawer(corner, 0.0, w, h - 0.2, 0.18, d, f.opening("drawer_top"), fixture)
+    fx.drawer(corner, 0.0, w, 0.05, h - 0.27, d, f.opening("drawer_bottom"), fixture)
 
 
 def wardrobe(fx: FixtureFactory, body: Body, f: FurnitureSpec, fixture: str) -> None:
     w, d, h = f.size
     corner = _corner(body, f)
     fx.carcass(corner, 0.0, w, 0.05, h, d, fx.cabinet, shelf_z=1.6, top=True)
-    fx.doors(corner, 0.0, w, 2, d, 0.06, h - 0.07, [*f.openings, 0.0, 0.0], fixture, handle_z=1.05)
+    fx.doors(corner, 0.0, w, 2, d, 0.06, h - 0.07, f.openings, fixture, handle_z=1.05)
 
 
 def bookshelf(fx: FixtureFactory, body: Body, f: FurnitureSpec, fixture: str) -> None:
@@ -253,7 +251,7 @@ def room_door(fx: FixtureFactory, body: Body, f: FurnitureSpec, fixture: str) ->
         )
     b.box(body, (w / 2 + 0.07, 0.02, 0.035), (0, 0.02, h + 0.035), material=fx.interior)
     leaf = body.add_body(pos=[-w / 2, 0.025, 0.0])
-    b.joint(leaf, "hinge", (0, 0, 1), 1.3, (f.openings or (0.0,))[0])
+    b.joint(leaf, "hinge", (0, 0, 1), 1.3, f.opening("leaf"))
     b.box(
         leaf,
         (w / 2 - 0.003, 0.02, h / 2 - 0.003),

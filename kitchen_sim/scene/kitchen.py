@@ -38,6 +38,7 @@ from kitchen_sim.scene.spec import (
     RobotPlacement,
     RunSpec,
     SceneSpec,
+    module_openings,
 )
 from kitchen_sim.scene.styles import PALETTES
 
@@ -86,14 +87,8 @@ def sample_modules(
         )
         if not wall_units:
             wall = "none"
-        n_open = {"cabinet": 1, "drawers": 3, "sink": 1, "range": 1, "dishwasher": 1, "fridge": 2}[
-            kind
-        ]
         doors = 2 if w > 0.6 else 1
-        n_open = n_open * (doors if kind in ("cabinet", "sink") else 1)
-        if wall == "cabinet":
-            n_open += doors
-        ajar = openings(rng, rand, n_open)
+        ajar = openings(rng, rand, module_openings(kind, doors, wall))
         knobs = (
             tuple(float(rng.uniform(0.8, 3.0)) if rng.random() < 0.2 else 0.0 for _ in range(4))
             if kind == "range"

@@ -28,6 +28,7 @@ from kitchen_sim.scene.sampling import (
     walls,
 )
 from kitchen_sim.scene.spec import (
+    FURNITURE_OPENINGS,
     DeviceSpec,
     FurnitureSpec,
     Palette,
@@ -63,12 +64,12 @@ class _Room:
         x: float,
         kind: str,
         size: tuple[float, float, float],
-        ajar: tuple[float, ...] = (),
+        ajar: dict[str, float] | None = None,
         variant: str = "",
     ) -> FurnitureSpec:
         """A piece with its back against `wall`, centred at wall-local x."""
         w = self.walls[wall]
-        piece = FurnitureSpec(kind, w.point(x, size[1] / 2), w.yaw, size, ajar, variant)
+        piece = FurnitureSpec(kind, w.point(x, size[1] / 2), w.yaw, size, ajar or {}, variant)
         self.furniture.append(piece)
         return piece
 
@@ -84,7 +85,7 @@ class _Room:
                 w.point(x),
                 w.yaw,
                 (0.85, 0.05, 2.0),
-                openings(self.rng, self.rand, 1),
+                openings(self.rng, self.rand, FURNITURE_OPENINGS["door"]),
                 variant,
             )
         )
@@ -155,7 +156,7 @@ def sample_office(
     r = _Room(rng, rand, uniform(rng, (3.4, 4.6)), uniform(rng, (3.6, 4.6)))
     dw, dd = uniform(rng, (1.2, 1.6)), uniform(rng, (0.6, 0.72))
     x = uniform(rng, (0.4 * r.width, 0.6 * r.width))
-    r.against("back", x, "desk", (dw, dd, 0.74), openings(rng, rand, 3))
+    r.against("back", x, "desk", (dw, dd, 0.74), openings(rng, rand, FURNITURE_OPENINGS["desk"]))
     chair_at = r.walls["back"].point(x + uniform(rng, (-0.35, 0.35)), dd + 0.35)
     r.furniture.append(
         FurnitureSpec(
@@ -168,7 +169,13 @@ def sample_office(
     )
     if rng.random() < 0.6:  # a drawer unit beside the desk
         side = x - dw / 2 - 0.3 if rng.random() < 0.5 else x + dw / 2 + 0.3
-        r.against("back", side, "nightstand", (0.45, 0.55, 0.68), openings(rng, rand, 2))
+        r.against(
+            "back",
+            side,
+            "nightstand",
+            (0.45, 0.55, 0.68),
+            openings(rng, rand, FURNITURE_OPENINGS["nightstand"]),
+        )
     shelf_wall = "left" if rng.random() < 0.5 else "right"
     sw = r.walls[shelf_wall]
     shelf_x = 0.7 if shelf_wall == "left" else sw.length - 0.7
@@ -238,7 +245,7 @@ def sample_bedroom(
                 x + sx * (bw / 2 + 0.3),
                 "nightstand",
                 (0.45, 0.4, 0.55),
-                openings(rng, rand, 2),
+                openings(rng, rand, FURNITURE_OPENINGS["nightstand"]),
             )
     side = "left" if rng.random() < 0.5 else "right"
     wall = r.walls[side]
@@ -248,7 +255,7 @@ def sample_bedroom(
         0.9 + ww / 2 if side == "left" else wall.length - 0.9 - ww / 2,
         "wardrobe",
         (ww, 0.58, 2.0),
-        openings(rng, rand, 2),
+        openings(rng, rand, FURNITURE_OPENINGS["wardrobe"]),
     )
     other = "right" if side == "left" else "left"
     r.door(other, 2.6 if other == "left" else r.walls[other].length - 2.6)

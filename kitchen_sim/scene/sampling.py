@@ -76,12 +76,15 @@ def uniform(rng: np.random.Generator, bounds: Sequence[float]) -> float:
     return float(rng.uniform(bounds[0], bounds[1]))
 
 
-def openings(rng: np.random.Generator, rand: Randomization, n: int) -> tuple[float, ...]:
-    """Opening fractions of `n` doors or drawers: most closed, some ajar."""
-    return tuple(
-        uniform(rng, rand.opening) if rng.random() < rand.open_probability else 0.0
-        for _ in range(n)
-    )
+def openings(
+    rng: np.random.Generator, rand: Randomization, names: Sequence[str]
+) -> dict[str, float]:
+    """Opening fractions of the named doors or drawers, drawn in order: most closed, some
+    ajar."""
+    return {
+        name: uniform(rng, rand.opening) if rng.random() < rand.open_probability else 0.0
+        for name in names
+    }
 
 
 def sample_style(rng: np.random.Generator, palettes: Sequence[Palette]) -> Style:

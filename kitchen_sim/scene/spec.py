@@ -62,6 +62,52 @@ class LightSpec:
     castshadow: bool
 
 
+# -- doors and drawers by name -------------------------------------------------------------
+DRAWER_OPENINGS = ("drawer_top", "drawer_middle", "drawer_bottom")
+
+
+def door_openings(doors: int, prefix: str = "") -> tuple[str, ...]:
+    """Names of a unit's doors: one `door`, or `door_left` and `door_right`."""
+    return (f"{prefix}door",) if doors == 1 else (f"{prefix}door_left", f"{prefix}door_right")
+
+
+def module_openings(kind: str, doors: int, wall: str) -> tuple[str, ...]:
+    """Names of a counter module's doors and drawers, base unit first, then its wall unit's
+    (`wall_door`...). The sampler draws them in this order."""
+    base = {
+        "cabinet": door_openings(doors),
+        "sink": door_openings(doors),
+        "drawers": DRAWER_OPENINGS,
+        "range": ("oven_door",),
+        "dishwasher": ("door",),
+        "fridge": ("fridge_door", "freezer_door"),
+    }
+    if kind not in base:
+        raise ValueError(f"unknown module kind {kind!r}; expected one of: {', '.join(base)}")
+    return base[kind] + (door_openings(doors, "wall_") if wall == "cabinet" else ())
+
+
+FURNITURE_OPENINGS: dict[str, tuple[str, ...]] = {
+    "desk": DRAWER_OPENINGS,
+    "nightstand": ("drawer_top", "drawer_bottom"),
+    "wardrobe": door_openings(2),
+    "door": ("leaf",),
+}
+
+
+def _named(openings: Any, names: tuple[str, ...], kind: str) -> dict[str, float]:
+    """Openings by name, checked against `names`; a sequence (specs written before openings
+    had names) is read in build order."""
+    if not isinstance(openings, dict):
+        openings = dict(zip(names, openings, strict=False))
+    unknown = sorted(set(openings) - set(names))
+    if unknown:
+        raise ValueError(
+            f"{kind} has no door or drawer named {unknown}; its names: {', '.join(names)}"
+        )
+    return {k: float(v) for k, v in openings.items()}
+
+
 @dataclass(frozen=True)
 class ModuleSpec:
     """One unit of a counter run.
@@ -72,8 +118,9 @@ class ModuleSpec:
         width: metres along the run.
         doors: 1 or 2 doors (cabinet, sink, wall cabinet).
         wall: what hangs above: "cabinet", "hood", "none".
-        openings: opening of each door and drawer in build order (base unit first, then the
-            wall unit), as a fraction of its range: 0 closed, 1 fully open.
+        openings: how far each door and drawer is open, by its name in
+            `module_openings(kind, doors, wall)`, as a fraction of its range: 0 closed (also
+            for names left out), 1 fully open.
         knobs: angle of each stove knob, radians (range only).
     """
 
@@ -82,8 +129,15 @@ class ModuleSpec:
     width: float
     doors: int = 1
     wall: str = "none"
-    openings: tuple[float, ...] = ()
+    openings: dict[str, float] = field(default_factory=dict)
     knobs: tuple[float, ...] = ()
+
+    def __post_init__(self) -> None:
+        names = module_openings(self.kind, self.doors, self.wall)
+        object.__setattr__(self, "openings", _named(self.openings, names, self.kind))
+
+    def opening(self, name: str) -> float:
+        return self.openings.get(name, 0.0)
 
 
 @dataclass(frozen=True)
@@ -111,7 +165,8 @@ class FurnitureSpec:
 
     Attributes:
         size: width, depth and height (of the top, seat or carcass), metres.
-        openings: opening of each door or drawer, 0..1, in build order.
+        openings: how far each door or drawer is open, 0..1, by its name in
+            `FURNITURE_OPENINGS[kind]` (pieces without any have none).
         variant: a kind-specific style choice, e.g. a door's "knob" or "lever".
     """
 
@@ -119,8 +174,15 @@ class FurnitureSpec:
     pos: Vec2
     yaw: float
     size: Vec3
-    openings: tuple[float, ...] = ()
+    openings: dict[str, float] = field(default_factory=dict)
     variant: str = ""
+
+    def __post_init__(self) -> None:
+        names = FURNITURE_OPENINGS.get(self.kind, ())
+        object.__setattr__(self, "openings", _named(self.openings, names, self.kind))
+
+    def opening(self, name: str) -> float:
+        return self.openings.get(name, 0.0)
 
 
 @dataclass(frozen=True)
