@@ -183,15 +183,7 @@ def range_(fx: FixtureFactory, run_body: Body, run: RunSpec, m: ModuleSpec, fixt
         )
     # oven door, hinged at the bottom
     door_h = 0.58
-    oven = run_body.add_body(pos=[x0 + w / 2, d - DOOR / 2, 0.12])
-    b.joint(oven, "hinge", (1, 0, 0), FLAP_OPEN, m.opening("oven_door"))
-    b.box(
-        oven,
-        (w / 2 - 0.004, DOOR / 2, door_h / 2),
-        (0, 0, door_h / 2),
-        material=fx.appliance,
-        collision=PART,
-    )
+    oven = _flap(fx, run_body, m, d, 0.12, door_h, "oven_door")
     b.box(
         oven,
         (w / 2 - 0.08, 0.002, door_h / 2 - 0.12),
@@ -223,6 +215,22 @@ def range_(fx: FixtureFactory, run_body: Body, run: RunSpec, m: ModuleSpec, fixt
         b.end_area("turn_fire", fixture, "stove_knob")
 
 
+def _flap(
+    fx: FixtureFactory, run_body: Body, m: ModuleSpec, d: float, z0: float, h: float, name: str
+) -> Body:
+    """A door hinged along its bottom edge (oven, dishwasher), open as `m` names it."""
+    body = run_body.add_body(pos=[m.x + m.width / 2, d - DOOR / 2, z0])
+    fx.b.joint(body, "hinge", (1, 0, 0), FLAP_OPEN, m.opening(name))
+    fx.b.box(
+        body,
+        (m.width / 2 - 0.004, DOOR / 2, h / 2),
+        (0, 0, h / 2),
+        material=fx.appliance,
+        collision=PART,
+    )
+    return body
+
+
 def dishwasher(
     fx: FixtureFactory, run_body: Body, run: RunSpec, m: ModuleSpec, fixture: str
 ) -> None:
@@ -231,15 +239,7 @@ def dishwasher(
     top = COUNTER_TOP - COUNTER
     fx.carcass(run_body, x0, w, 0.02, top, d, fx.appliance)
     h = top - TOE - 0.01
-    flap = run_body.add_body(pos=[x0 + w / 2, d - DOOR / 2, TOE])
-    b.joint(flap, "hinge", (1, 0, 0), FLAP_OPEN, m.opening("door"))
-    b.box(
-        flap,
-        (w / 2 - 0.004, DOOR / 2, h / 2),
-        (0, 0, h / 2),
-        material=fx.appliance,
-        collision=PART,
-    )
+    flap = _flap(fx, run_body, m, d, TOE, h, "door")
     fx.bar(flap, (0, DOOR / 2, h - 0.06), w - 0.16, "x", fixture, "dishwasher_handle")
     b.box(run_body, (w / 2, 0.01, TOE / 2), (x0 + w / 2, d - 0.07, TOE / 2), material=fx.dark)
 
