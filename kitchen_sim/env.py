@@ -5,11 +5,8 @@
 
 from __future__ import annotations
 
-import contextlib
 import ctypes
-import ctypes.util
 import dataclasses
-import sys
 from collections.abc import Sequence
 from typing import Any
 
@@ -282,11 +279,6 @@ class KitchenReachEnv(gym.Env):
                 best, point = d, fromto[3:].copy()
         return float(max(best + self.model.geom_size[self._tip_geom][0], 0.0)), point
 
-    @property
-    def target_geoms(self) -> np.ndarray:
-        """Geom ids of every target area (every reachable instance of the category)."""
-        return self._target_geoms.copy()
-
     def _info(self, distance: float | None = None) -> dict[str, Any]:
         d = self.distance() if distance is None else distance
         success = d <= self.success_distance
@@ -388,15 +380,15 @@ def _return_freed_memory() -> None:
     """Give the heap's free pages back to the system. Every reset frees a whole kitchen
     (model, data, GL context: tens of MB in many blocks) and glibc's allocator keeps such
     pages; without this, resident memory grew by a quarter over a hundred resets."""
-    if _LIBC is not None:
-        _LIBC.malloc_trim(0)
+    if _malloc_trim is not None:
+        _malloc_trim(0)
 
 
-_LIBC = None
-if sys.platform.startswith("linux"):
-    with contextlib.suppress(OSError, AttributeError):
-        _LIBC = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
-        _LIBC.malloc_trim  # noqa: B018  (musl has no malloc_trim)
+_malloc_trim: Any
+try:
+    _malloc_trim = ctypes.CDLL("libc.so.6").malloc_trim
+except (OSError, AttributeError):  # not glibc: nothing to do
+    _malloc_trim = None
 
 
 class _ArmIK:

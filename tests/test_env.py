@@ -130,10 +130,11 @@ def test_bad_arguments():
 def test_a_non_finite_action_is_refused_and_changes_nothing(env, bad):
     env.reset(seed=3)
     env.step(np.array([0.5, 0.0, 0.0]))
-    qpos, time, steps = env.data.qpos.copy(), env.data.time, env._steps
+    qpos, ctrl, time = env.data.qpos.copy(), env.data.ctrl.copy(), env.data.time
     with pytest.raises(ValueError, match="finite"):
         env.step(np.array([0.0, bad, 0.0]))
-    assert np.array_equal(env.data.qpos, qpos) and env.data.time == time and env._steps == steps
+    assert np.array_equal(env.data.qpos, qpos) and np.array_equal(env.data.ctrl, ctrl)
+    assert env.data.time == time
     with pytest.raises(ValueError, match="shape"):
         env.step(np.zeros(4))
     env.step(np.zeros(3))  # the episode goes on
