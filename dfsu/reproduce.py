@@ -282,7 +282,7 @@ def _summary(preset: ReproducePreset, best: dict, minutes: float) -> str:
 
 def _raw_outputs(rows: list[dict[str, Any]]) -> str:
     """Links to every evaluated round's raw detections (COCO results) and metrics."""
-    lines = ["## Raw detections (COCO results) and metrics", ""]
+    lines = ["", "## Raw detections (COCO results) and metrics", ""]
     lines += [
         "| network | " + " | ".join(TEST_SPLITS) + " |",
         "|---" * (len(TEST_SPLITS) + 1) + "|",
