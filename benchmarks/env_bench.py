@@ -16,6 +16,7 @@ import argparse
 import json
 import os
 import platform
+import tempfile
 import time
 from pathlib import Path
 
@@ -90,7 +91,12 @@ def main() -> None:
         from dfsu.cli import REACH_THRESHOLD
         from dfsu.detector import Detector
 
-        detector = Detector.from_checkpoint(args.checkpoint, score_threshold=REACH_THRESHOLD)
+        # a fresh proposal cache: every reset pays for its selective search, as a new
+        # kitchen would (the user cache would serve these seeds' images from disk)
+        cache = Path(tempfile.mkdtemp())
+        detector = Detector.from_checkpoint(
+            args.checkpoint, proposal_cache=cache, score_threshold=REACH_THRESHOLD
+        )
         with_det = KitchenReachEnv(image_size=(320, 240), image=False, detector=detector)
         results["resets_per_s_with_detector"] = resets_per_second(with_det, 3)
     print(json.dumps(results, indent=1))

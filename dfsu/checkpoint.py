@@ -8,6 +8,7 @@ mismatched file gets a `CheckpointError` that says what is wrong.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -17,8 +18,9 @@ import torch
 
 from dfsu import __version__
 from dfsu.detector import DetectorConfig
-from dfsu.models import BACKBONES, RegionClassifier, build_model
+from dfsu.models import BACKBONES, build_model
 from dfsu.proposals import ProposalParams
+from dfsu.rcnn import RcnnParams, build_rcnn
 from kitchen_sim.ontology import CATEGORIES
 
 FORMAT = "dfsu-region-classifier"
@@ -36,10 +38,11 @@ class CheckpointMeta:
     Attributes:
         backbone: one of `dfsu.models.BACKBONES`.
         crop_size: side of the square crops, pixels.
-        mode: "crop" (per-crop, R-CNN) or "shared" (RoIAlign on shared features).
-        categories: category names by id 1..11 (the contract).
+        mode: "crop" (per-crop, R-CNN) or "shared" (RoIAlign on shared features) for the
+            paper's pipeline; "rcnn" for the learned one (`dfsu.rcnn`).
         proposals: the region proposals the classifier was trained on and runs over.
         detector: the operating point (score threshold, NMS, batch, shared-trunk scale).
+        rcnn: the learned pipeline's architecture and scale (mode "rcnn" only).
         categories: category names by id 1..11 (the contract).
         round: hard-negative mining round that produced it (1-based).
         extra: a record of how it was made (training configuration, sample counts); nothing
@@ -51,6 +54,7 @@ class CheckpointMeta:
     mode: str
     proposals: ProposalParams = ProposalParams()
     detector: DetectorConfig = DetectorConfig()
+    rcnn: RcnnParams | None = None
     categories: tuple[str, ...] = tuple(c.name for c in CATEGORIES)
     round: int = 1
     extra: dict[str, Any] = field(default_factory=dict)
@@ -67,12 +71,13 @@ class CheckpointMeta:
                 **raw,
                 "proposals": ProposalParams(**raw.get("proposals", {})),
                 "detector": DetectorConfig(**raw.get("detector", {})),
+                "rcnn": RcnnParams.from_dict(raw["rcnn"]) if raw.get("rcnn") else None,
                 "categories": tuple(raw["categories"]),
             }
         )
 
 
-def save_checkpoint(path: Path, model: RegionClassifier, meta: CheckpointMeta) -> None:
+def save_checkpoint(path: Path, model: torch.nn.Module, meta: CheckpointMeta) -> None:
     """Write weights and metadata atomically."""
     from safetensors.torch import save
 
@@ -115,15 +120,18 @@ def read_meta(path: Path) -> CheckpointMeta:
     expected = tuple(c.name for c in CATEGORIES)
     if meta.categories != expected:
         raise CheckpointError(f"{str(path)!r} was trained on other categories: {meta.categories}")
-    if meta.backbone not in BACKBONES or meta.mode not in ("crop", "shared"):
+    if meta.mode == "rcnn" and meta.rcnn is None:
+        raise CheckpointError(f"{str(path)!r} is a learned detector without its architecture")
+    if meta.backbone not in BACKBONES or meta.mode not in ("crop", "shared", "rcnn"):
         raise CheckpointError(
             f"{str(path)!r} names an unknown backbone or mode: {meta.backbone!r}, {meta.mode!r}"
         )
     return meta
 
 
-def load_checkpoint(path: Path) -> tuple[RegionClassifier, CheckpointMeta]:
-    """The model (in eval mode) and its metadata."""
+def load_checkpoint(path: Path) -> tuple[Any, CheckpointMeta]:
+    """The model (in eval mode: a `RegionClassifier`, or torchvision's `FasterRCNN` for mode
+    "rcnn") and its metadata."""
     from safetensors.torch import load_file
 
     meta = read_meta(path)
@@ -131,7 +139,11 @@ def load_checkpoint(path: Path) -> tuple[RegionClassifier, CheckpointMeta]:
         tensors = load_file(str(path))
     except Exception as exc:
         raise CheckpointError(f"{str(path)!r}: its tensors cannot be read: {exc}") from None
-    model = build_model(meta.backbone, meta.crop_size, pretrained=False)
+    model: Any
+    if meta.rcnn is not None:  # the weights come from the file, not the package
+        model = build_rcnn(dataclasses.replace(meta.rcnn, pretrained=False))
+    else:
+        model = build_model(meta.backbone, meta.crop_size, pretrained=False)
     try:
         model.load_state_dict(tensors, strict=True)
     except RuntimeError as exc:

@@ -2,6 +2,7 @@
 
     dfsu train --data DIR --out RUN [--backbone B] [--mode crop|shared] [--rounds 3]
                [--preset quick|paper] [--epochs N]
+    dfsu train --arch rcnn --data DIR --out RUN [--preset quick|paper] [--epochs N]
     dfsu detect --checkpoint CKPT IMAGE... --out DIR
     dfsu evaluate (--checkpoint CKPT | --detections RESULTS.json) --data DIR --out REPORT
     dfsu reproduce --out DIR [--preset quick|paper]
@@ -49,6 +50,14 @@ def get_parser() -> argparse.ArgumentParser:
     train.add_argument("--data", type=Path, required=True, help="a kitchen-train dataset folder")
     train.add_argument("--out", type=Path, required=True, help="run folder (resumable)")
     train.add_argument("--preset", choices=("quick", "paper"), default="quick")
+    train.add_argument(
+        "--arch",
+        choices=("regions", "rcnn"),
+        default="regions",
+        help="regions: the paper's selective search + region classifier, hard-negative "
+        "rounds; rcnn: proposals and classes learned together (Faster R-CNN on "
+        "ImageNet-pretrained EfficientNet-Lite0 with a feature pyramid)",
+    )
     train.add_argument(
         "--backbone", choices=BACKBONES, default=None, help="override the preset's backbone"
     )
@@ -164,8 +173,10 @@ def cmd_train(args: argparse.Namespace) -> str:
 
     torch.set_num_threads(max(1, torch.get_num_threads()))
     try:
-        config = _train_config(args)
         data = load_detection_data(args.data, args.num_images)
+        if args.arch == "rcnn":
+            return _train_rcnn(args, data)
+        config = _train_config(args)
     except (ValueError, FileNotFoundError) as exc:
         raise CliError(str(exc)) from None
     start = time.perf_counter()
@@ -179,6 +190,32 @@ def cmd_train(args: argparse.Namespace) -> str:
         f"{args.out}: {config.rounds} rounds of {config.backbone} ({config.mode}) on "
         f"{len(data)} images; training-set sizes {sizes}; last checkpoint "
         f"{results[-1].checkpoint} ({time.perf_counter() - start:.0f} s)"
+    )
+
+
+def _train_rcnn(args: argparse.Namespace, data: Any) -> str:
+    from dfsu.mining import RunMismatch
+    from dfsu.rcnn import RCNN_PRESETS, train_rcnn
+
+    ignored = [
+        f"--{name.replace('_', '-')}"
+        for name in ("backbone", "mode", "rounds", "crop_size", "proposal_positives")
+        if getattr(args, name)
+    ]
+    if ignored:
+        raise CliError(f"{', '.join(ignored)} belong to --arch regions, not --arch rcnn")
+    config = RCNN_PRESETS[args.preset]
+    if args.epochs:
+        config = dataclasses.replace(config, epochs=args.epochs)
+    start = time.perf_counter()
+    try:
+        checkpoint = train_rcnn(data, args.out, config, _progress(args.quiet))
+    except RunMismatch as exc:
+        raise CliError(str(exc)) from None
+    return (
+        f"{args.out}: learned detector (Faster R-CNN, EfficientNet-Lite0 + FPN), "
+        f"{config.epochs} epochs on {len(data)} images; checkpoint {checkpoint} "
+        f"({time.perf_counter() - start:.0f} s)"
     )
 
 

@@ -93,27 +93,43 @@ def postprocess(boxes: torch.Tensor, probs: torch.Tensor, config: DetectorConfig
 
 class Detector:
     """A callable `rgb image [H, W, 3] uint8 -> Detections`, best first (what
-    `kitchen_sim.env.KitchenReachEnv` takes as its detector)."""
+    `kitchen_sim.env.KitchenReachEnv` takes as its detector).
+
+    Either pipeline: the paper's (mode "crop" or "shared": selective-search `proposals`, a
+    `RegionClassifier`, per-class NMS) or the learned one (mode "rcnn": `dfsu.rcnn`'s
+    Faster R-CNN proposes and classifies; `proposals` is unused).
+    """
 
     def __init__(
         self,
-        model: RegionClassifier,
+        model: torch.nn.Module,
         mode: str = "crop",
         proposals: ProposalParams = ProposalParams(),
         config: DetectorConfig = DetectorConfig(),
+        proposal_cache: Path | None = None,
     ) -> None:
         self.model = model.eval()
         self.mode = mode
         self.proposals = proposals
         self.config = config
+        self.proposal_cache = proposal_cache  # folder; default: the user cache
+        if mode == "rcnn":
+            from dfsu.rcnn import configure_inference
+
+            configure_inference(model, config)
 
     @classmethod
     def from_checkpoint(
-        cls, path: str | Path, proposals: ProposalParams | None = None, **overrides: Any
+        cls,
+        path: str | Path,
+        proposals: ProposalParams | None = None,
+        proposal_cache: Path | None = None,
+        **overrides: Any,
     ) -> Detector:
         """The detector a checkpoint describes: its model, mode, proposals and operating
-        point. `proposals` replaces the proposal settings; `overrides` replace fields of
-        its `DetectorConfig` (for example `score_threshold=0.1`).
+        point. `proposals` replaces the proposal settings and `proposal_cache` the folder
+        that caches them; `overrides` replace fields of its `DetectorConfig` (for example
+        `score_threshold=0.1`).
 
         Raises `dfsu.checkpoint.CheckpointError` for a missing, damaged or foreign file,
         and `TypeError` for an override that `DetectorConfig` has no field for.
@@ -126,11 +142,16 @@ class Detector:
             raise TypeError(f"DetectorConfig has no field {unknown}; fields: {sorted(fields)}")
         model, meta = load_checkpoint(Path(path))
         config = dataclasses.replace(meta.detector, **overrides)
-        return cls(model, meta.mode, proposals or meta.proposals, config)
+        return cls(model, meta.mode, proposals or meta.proposals, config, proposal_cache)
 
+    @torch.no_grad()
     def __call__(self, rgb: np.ndarray, proposals: np.ndarray | None = None) -> Detections:
+        if self.mode == "rcnn":
+            out = self.model([image_tensor(rgb)])[0]
+            return Detections(out["boxes"].numpy(), out["labels"].numpy(), out["scores"].numpy())
+        assert isinstance(self.model, RegionClassifier)
         boxes = torch.from_numpy(
-            cached_proposals(rgb, self.proposals)
+            cached_proposals(rgb, self.proposals, self.proposal_cache)
             if proposals is None
             else np.asarray(proposals, np.float32)
         )

@@ -115,3 +115,16 @@ def samples(data: Any, results: Any, threshold: float, path: Path, count: int = 
     buf = io.BytesIO()
     sheet.save(buf, format="PNG")
     write_bytes(path, buf.getvalue())
+
+
+def loss_curves(rows: list[dict[str, float]], path: Path, title: str) -> None:
+    """Each loss term and their sum against the epoch (the learned detector's training)."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6.5, 4))
+    epochs = [r["epoch"] for r in rows]
+    for key in [k for k in rows[0] if k.startswith("loss_")] + ["train_loss"]:
+        ax.plot(epochs, [r[key] for r in rows], lw=2.5 if key == "train_loss" else 1.2, label=key)
+    ax.set(xlabel="epoch", ylabel="loss", title=title, yscale="log")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    _save(fig, path)

@@ -14,12 +14,14 @@ import csv
 import dataclasses
 import io
 import json
+import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from dfsu.progress import Progress
+from dfsu.rcnn import RCNN_PRESETS, RcnnTrainConfig
 from dfsu.train import PRESETS as TRAIN_PRESETS
 from dfsu.train import TrainConfig
 from kitchen_sim.dataset import write_bytes, write_json
@@ -48,6 +50,7 @@ class ReproducePreset:
     render: RenderSettings
     backbones: tuple[str, ...]
     train: TrainConfig
+    rcnn: RcnnTrainConfig | None = None  # the learned detector beside the paper's
     workers: int = 2
 
 
@@ -60,6 +63,7 @@ PRESETS = {
         DATASET_RENDER,
         ("small",),
         TRAIN_PRESETS["quick"],
+        RCNN_PRESETS["quick"],
     ),
     "paper": ReproducePreset(
         "paper",
@@ -69,6 +73,7 @@ PRESETS = {
         DATASET_RENDER,
         ("vgg_s", "vgg_f"),
         TRAIN_PRESETS["paper"],
+        RCNN_PRESETS["paper"],
     ),
 }
 
@@ -106,17 +111,23 @@ def evaluate_checkpoint(
         return json.loads(metrics_path.read_text())
     meta = read_meta(checkpoint)
     threshold = meta.detector.score_threshold
-    # detect down to a low score for the curves; the table uses the operating threshold
-    detector = Detector.from_checkpoint(
-        checkpoint, score_threshold=min(0.05, threshold), max_detections=300
-    )
     data = load_detection_data(data_dir)
-    results = detect_dataset(detector, data, progress)
+    with tempfile.TemporaryDirectory() as cache:  # time whole detections, proposals too
+        # detect down to a low score for the curves; the table uses the operating threshold
+        detector = Detector.from_checkpoint(
+            checkpoint,
+            proposal_cache=Path(cache),
+            score_threshold=min(0.05, threshold),
+            max_detections=300,
+        )
+        start = time.perf_counter()
+        results = detect_dataset(detector, data, progress)
+        seconds = (time.perf_counter() - start) / max(len(data), 1)
     h, w = data.images[0].shape[1:]
-    metrics = evaluate_results(results, threshold, w, h)
+    metrics = {**evaluate_results(results, threshold, w, h), "seconds_per_image": seconds}
     write_report(
         out,
-        f"{meta.backbone} round {meta.round} on {data_dir.name}",
+        f"{meta.backbone} {meta.mode} round {meta.round} on {data_dir.name}",
         metrics,
         data,
         results,
@@ -131,6 +142,7 @@ def _label(backbone: str) -> str:
         "vgg_f": "VGG-F",
         "efficientnet_lite0": "EfficientNet-Lite0",
         "small": "Small CNN",
+        "rcnn": "Learned proposals (Faster R-CNN, Lite0 FPN)",
     }.get(backbone, backbone)
 
 
@@ -140,14 +152,22 @@ def write_table(out: Path, rows: list[dict[str, Any]]) -> str:
         "| network | P kitchen (SUN) | R kitchen | F1 kitchen | P indoor (NYU) | "
         "R indoor | F1 indoor |"
     )
-    lines = ["## This reproduction", "", header, "|---|---|---|---|---|---|---|"]
+    ours = header + " AP@0.5 kitchen | AP@0.5 indoor | s / image |"
+    lines = ["## This reproduction", "", ours, "|---" * 10 + "|"]
     for r in rows:
         k, n = r["kitchen-test"], r["indoor-test"]
         lines.append(
             f"| {r['network']} | {k['precision']:.2%} | {k['recall']:.2%} | "
             f"{k['f1']:.4f} | {n['precision']:.2%} | {n['recall']:.2%} | "
-            f"{n['f1']:.4f} |"
+            f"{n['f1']:.4f} | {r['kitchen-test_coco']['ap50']:.3f} | "
+            f"{r['indoor-test_coco']['ap50']:.3f} | "
+            f"{r['kitchen-test_seconds_per_image']:.2f} |"
         )
+    lines += [
+        "",
+        "AP@0.5 by pycocotools; seconds per image: the whole detection (proposals included) "
+        "on kitchen-test, on this machine.",
+    ]
     lines += [
         "",
         "## The paper (real SUN and NYU photos)",
@@ -176,6 +196,9 @@ def write_table(out: Path, rows: list[dict[str, Any]]) -> str:
             "precision_indoor",
             "recall_indoor",
             "f1_indoor",
+            "ap50_kitchen",
+            "ap50_indoor",
+            "seconds_per_image",
         ]
     )
     for r in rows:
@@ -191,10 +214,13 @@ def write_table(out: Path, rows: list[dict[str, Any]]) -> str:
                 n["precision"],
                 n["recall"],
                 n["f1"],
+                r["kitchen-test_coco"]["ap50"],
+                r["indoor-test_coco"]["ap50"],
+                r["kitchen-test_seconds_per_image"],
             ]
         )
     for (net, rnd), (sun, nyu) in PAPER_TABLE.items():
-        writer.writerow(["paper", net, rnd, *sun, *nyu])
+        writer.writerow(["paper", net, rnd, *sun, *nyu, "", "", ""])
     write_bytes(out / "table.csv", buf.getvalue().encode())
     return text
 
@@ -205,6 +231,7 @@ def reproduce(out: Path, preset: ReproducePreset, progress: bool = True) -> str:
     from dfsu.figures import pr_and_roc
     from dfsu.mining import train_rounds
     from dfsu.progress import progress_bar
+    from dfsu.rcnn import train_rcnn
     from dfsu.train import plot_training_curves
 
     start = time.perf_counter()
@@ -215,32 +242,41 @@ def reproduce(out: Path, preset: ReproducePreset, progress: bool = True) -> str:
     rows: list[dict[str, Any]] = []
     curves: dict[str, dict[str, Any]] = {s: {} for s in TEST_SPLITS}
     data = load_detection_data(folders["kitchen-train"])  # once for every backbone
+    # name, round, label, checkpoint, what else the row records
+    trained: list[tuple[str, int, str, Path, dict[str, Any]]] = []
     for backbone in preset.backbones:
         config = dataclasses.replace(preset.train, backbone=backbone)
         run = out / "runs" / backbone
         _say(f"train {backbone}: {config.rounds} rounds of {config.epochs} epochs")
         results = train_rounds(data, run, config, bar)
         plot_training_curves(run, config.rounds, run / "training_curves.png")
-        for res in results:
-            row: dict[str, Any] = {
-                "backbone": backbone,
-                "round": res.round,
-                "network": f"{_label(backbone)} round {res.round}",
-                "training_set_size": res.training_set_size,
-            }
-            for split in TEST_SPLITS:
-                _say(f"evaluate {backbone} round {res.round} on {split}")
-                metrics = evaluate_checkpoint(
-                    res.checkpoint,
-                    folders[split],
-                    out / "eval" / backbone / f"round{res.round}" / split,
-                    bar,
-                )
-                row[split] = metrics["operating_point"]
-                row[f"{split}_best_f1"] = metrics["best_f1"]
-                row[f"{split}_coco"] = metrics["coco"]
-                curves[split][row["network"]] = metrics["curves"]
-            rows.append(row)
+        trained += [
+            (
+                backbone,
+                r.round,
+                f"{_label(backbone)} round {r.round}",
+                r.checkpoint,
+                {"training_set_size": r.training_set_size},
+            )
+            for r in results
+        ]
+    if preset.rcnn is not None:
+        _say(f"train the learned detector: {preset.rcnn.epochs} epochs")
+        checkpoint = train_rcnn(data, out / "runs" / "rcnn", preset.rcnn, bar)
+        trained.append(("rcnn", 1, _label("rcnn"), checkpoint, {}))
+    for name, rnd, label, checkpoint, extra in trained:
+        row: dict[str, Any] = {"backbone": name, "round": rnd, "network": label, **extra}
+        for split in TEST_SPLITS:
+            _say(f"evaluate {label} on {split}")
+            metrics = evaluate_checkpoint(
+                checkpoint, folders[split], out / "eval" / name / f"round{rnd}" / split, bar
+            )
+            row[split] = metrics["operating_point"]
+            row[f"{split}_best_f1"] = metrics["best_f1"]
+            row[f"{split}_coco"] = metrics["coco"]
+            row[f"{split}_seconds_per_image"] = metrics["seconds_per_image"]
+            curves[split][label] = metrics["curves"]
+        rows.append(row)
     for split in TEST_SPLITS:
         pr_and_roc(curves[split], out / f"roc_{split}.png", f"{split}: every model and round")
     text = write_table(out, rows)

@@ -2,6 +2,7 @@ import dataclasses
 import json
 
 from dfsu.proposals import ProposalParams
+from dfsu.rcnn import RcnnParams, RcnnTrainConfig
 from dfsu.reproduce import ReproducePreset, reproduce
 from dfsu.train import PRESETS
 from kitchen_sim.render import RenderSettings
@@ -23,6 +24,10 @@ TINY = ReproducePreset(
         hard_negatives_per_image=10,
         proposals=ProposalParams(mode="fast", max_proposals=200),
     ),
+    RcnnTrainConfig(
+        epochs=1,
+        params=RcnnParams(fpn_channels=16, min_size=120, max_size=160, train_sizes=(120,)),
+    ),
     workers=1,
 )
 
@@ -32,6 +37,7 @@ def test_a_tiny_reproduction_writes_the_table_and_figures(tmp_path, monkeypatch)
     out = tmp_path / "repro"
     table = reproduce(out, TINY, progress=False)
     assert "Small CNN round 2" in table and "VGG-S Three rounds" in table
+    assert "Learned proposals" in table and "s / image" in table
     for name in (
         "table.md",
         "table.csv",
@@ -65,7 +71,8 @@ def test_a_tiny_reproduction_writes_the_table_and_figures(tmp_path, monkeypatch)
         assert 0 <= metrics["operating_point"]["f1"] <= 1
         assert len(metrics["confusion"]) == 12
     rows = json.loads((out / "results.json").read_text())
-    assert [r["round"] for r in rows] == [1, 2]
+    assert [(r["backbone"], r["round"]) for r in rows] == [("small", 1), ("small", 2), ("rcnn", 1)]
+    assert all(r["kitchen-test_seconds_per_image"] > 0 for r in rows)
     assert rows[1]["training_set_size"] >= rows[0]["training_set_size"]
     # a second run reuses every finished step
     before = (out / "eval/small/round1/kitchen-test/metrics.json").stat().st_mtime_ns
