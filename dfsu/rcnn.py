@@ -242,7 +242,7 @@ def train_rcnn(
         t0 = time.perf_counter()
         sums: dict[str, float] = {}
         order = rng.permutation(len(data))
-        for step, first in enumerate(range(0, len(order), config.batch_size)):
+        for first in range(0, len(order), config.batch_size):
             batch = [
                 _augmented(data, int(i), rng, config.colour)
                 for i in order[first:][: config.batch_size]
@@ -258,7 +258,8 @@ def train_rcnn(
             for k, v in losses.items():
                 sums[k] = sums.get(k, 0.0) + float(v.detach())
             if progress is not None:
-                progress(f"rcnn epoch {epoch + 1}/{config.epochs}", step + 1, steps_per_epoch)
+                done = min(first + config.batch_size, len(order))  # images, as the bar counts
+                progress(f"rcnn epoch {epoch + 1}/{config.epochs}", done, len(order))
         transform.min_size = (config.params.min_size,)
         seconds = time.perf_counter() - t0
         row: dict[str, float] = {"epoch": epoch + 1}
