@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
@@ -65,20 +66,24 @@ def hard_examples(
     return out
 
 
+def claim_run(run: Path, config: dict[str, Any]) -> None:
+    """Make `run` the folder of a run of `config` (`RUN/config.json`); a folder that holds a
+    run of another configuration raises `RunMismatch`."""
+    run.mkdir(parents=True, exist_ok=True)
+    config_path = run / "config.json"
+    if not config_path.is_file():
+        write_json(config_path, config)
+    elif json.loads(config_path.read_text()) != json.loads(json.dumps(config)):
+        raise RunMismatch(
+            f"{str(run)!r} holds a run of another configuration; use a new --out folder"
+        )
+
+
 def train_rounds(
     data: DetectionData, run: Path, config: TrainConfig, progress: Progress | None = None
 ) -> list[RoundResult]:
     """Train `config.rounds` rounds in `run`, resuming whatever was left unfinished."""
-    run.mkdir(parents=True, exist_ok=True)
-    config_path = run / "config.json"
-    if config_path.is_file():
-        existing = json.loads(config_path.read_text())
-        if existing != json.loads(json.dumps(config.to_dict())):
-            raise RunMismatch(
-                f"{str(run)!r} holds a run of another configuration; use a new --out folder"
-            )
-    else:
-        write_json(config_path, config.to_dict())
+    claim_run(run, config.to_dict())
     results = []
     with torch.random.fork_rng():  # the new layers' initial weights follow config.seed
         torch.manual_seed(config.seed)

@@ -18,8 +18,6 @@ jitter. Run folder::
 
 from __future__ import annotations
 
-import csv
-import io
 import math
 import time
 from collections import OrderedDict
@@ -34,7 +32,6 @@ from torch import nn
 
 from dfsu.data import DetectionData
 from dfsu.detector import DetectorConfig
-from kitchen_sim.dataset import write_bytes, write_json
 from kitchen_sim.ontology import NUM_CLASSES
 
 
@@ -142,7 +139,7 @@ class RcnnTrainConfig:
         lr: AdamW's peak learning rate (one cycle, 10% warm-up).
         batch_size: images per step.
         clip: gradient norm clip.
-        colour: brightness and contrast jitter, +- this fraction.
+        colour: brightness, contrast and saturation jitter, +- this fraction.
     """
 
     epochs: int = 8
@@ -157,16 +154,6 @@ class RcnnTrainConfig:
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
-
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> RcnnTrainConfig:
-        return cls(
-            **{
-                **d,
-                "params": RcnnParams.from_dict(d["params"]),
-                "detector": DetectorConfig(**d["detector"]),
-            }
-        )
 
 
 RCNN_PRESETS = {
@@ -200,20 +187,13 @@ def train_rcnn(
 ) -> Path:
     """Train the learned detector in `run`, resuming from its last finished epoch; returns
     the checkpoint (`RUN/model.safetensors`, written when training is done)."""
-    from dfsu.checkpoint import CheckpointMeta, save_checkpoint, torch_load_safe
+    from dfsu.checkpoint import CheckpointMeta, save_checkpoint
     from dfsu.figures import loss_curves
-    from dfsu.mining import RunMismatch
+    from dfsu.mining import claim_run
+    from dfsu.train import load_epoch_state, save_epoch_state, write_log
 
-    run.mkdir(parents=True, exist_ok=True)
+    claim_run(run, config.to_dict())
     checkpoint = run / "model.safetensors"
-    config_path = run / "config.json"
-    if config_path.is_file():
-        import json
-
-        if json.loads(config_path.read_text()) != json.loads(json.dumps(config.to_dict())):
-            raise RunMismatch(f"{run} was started with another configuration")
-    else:
-        write_json(config_path, config.to_dict())
     if checkpoint.is_file():
         return checkpoint
     with torch.random.fork_rng():
@@ -229,11 +209,7 @@ def train_rcnn(
     start = 0
     state_path = run / "state.pt"
     if state_path.is_file():
-        state = torch_load_safe(state_path)
-        model.load_state_dict(state["model"])
-        opt.load_state_dict(state["optimizer"])
-        sched.load_state_dict(state["scheduler"])
-        start, history = int(state["epoch"]), list(state["history"])
+        start, history = load_epoch_state(state_path, model, opt, sched)
     transform: Any = model.transform
     for epoch in range(start, config.epochs):
         rng = np.random.default_rng([config.seed, epoch])
@@ -268,19 +244,8 @@ def train_rcnn(
         row["lr"] = float(sched.get_last_lr()[0])
         row["seconds"] = seconds
         history.append(row)
-        _write_log(run / "log.csv", history)
-        buf = io.BytesIO()
-        torch.save(
-            {
-                "model": model.state_dict(),
-                "optimizer": opt.state_dict(),
-                "scheduler": sched.state_dict(),
-                "epoch": epoch + 1,
-                "history": history,
-            },
-            buf,
-        )
-        write_bytes(state_path, buf.getvalue())
+        write_log(run / "log.csv", history)
+        save_epoch_state(state_path, epoch + 1, history, model, opt, sched)
     meta = CheckpointMeta(
         "efficientnet_lite0",
         0,
@@ -293,11 +258,3 @@ def train_rcnn(
     state_path.unlink(missing_ok=True)
     loss_curves(history, run / "training_curves.png", "learned detector (Faster R-CNN, Lite0)")
     return checkpoint
-
-
-def _write_log(path: Path, history: list[dict[str, float]]) -> None:
-    buf = io.StringIO()
-    writer = csv.DictWriter(buf, fieldnames=list(history[0]))
-    writer.writeheader()
-    writer.writerows(history)
-    write_bytes(path, buf.getvalue().encode())

@@ -16,7 +16,6 @@ Run folder::
 from __future__ import annotations
 
 import csv
-import dataclasses
 import io
 import time
 from collections.abc import Callable
@@ -220,12 +219,8 @@ def train_round(
     start_epoch = 0
     state_path = folder / "state.pt"
     if state_path.is_file():
-        state = torch_load_safe(state_path)
-        model.load_state_dict(state["model"])
-        opt.load_state_dict(state["optimizer"])
-        sched.load_state_dict(state["scheduler"])
-        start_epoch = int(state["epoch"])
-        history = [EpochLog(**row) for row in state["history"]]
+        start_epoch, rows = load_epoch_state(state_path, model, opt, sched)
+        history = [EpochLog(**row) for row in rows]
     loss_fn = nn.CrossEntropyLoss()
     for epoch in range(start_epoch, config.epochs):
         rng = np.random.default_rng([config.seed, round_index, epoch])
@@ -270,28 +265,49 @@ def train_round(
                 epoch + 1, total / max(seen, 1), top1, top5, lrs[0], lrs[1], seen / seconds, seconds
             )
         )
-        _write_log(folder / "log.csv", history)
-        buf = io.BytesIO()
-        torch.save(
-            {
-                "model": model.state_dict(),
-                "optimizer": opt.state_dict(),
-                "scheduler": sched.state_dict(),
-                "epoch": epoch + 1,
-                "history": [asdict(h) for h in history],
-            },
-            buf,
-        )
-        write_bytes(state_path, buf.getvalue())
+        rows = [asdict(h) for h in history]
+        write_log(folder / "log.csv", rows)
+        save_epoch_state(state_path, epoch + 1, rows, model, opt, sched)
     return history
 
 
-def _write_log(path: Path, history: list[EpochLog]) -> None:
+# -- per-epoch resume state and logs, shared with dfsu.rcnn ----------------------------------
+def save_epoch_state(
+    path: Path, epoch: int, history: list[dict[str, Any]], model: nn.Module, opt: Any, sched: Any
+) -> None:
+    """Write, atomically, what resuming after `epoch` finished epochs needs."""
+    buf = io.BytesIO()
+    torch.save(
+        {
+            "model": model.state_dict(),
+            "optimizer": opt.state_dict(),
+            "scheduler": sched.state_dict(),
+            "epoch": epoch,
+            "history": history,
+        },
+        buf,
+    )
+    write_bytes(path, buf.getvalue())
+
+
+def load_epoch_state(
+    path: Path, model: nn.Module, opt: Any, sched: Any
+) -> tuple[int, list[dict[str, Any]]]:
+    """Restore `save_epoch_state`'s model, optimiser and schedule; the finished epochs and
+    their log rows."""
+    state = torch_load_safe(path)
+    model.load_state_dict(state["model"])
+    opt.load_state_dict(state["optimizer"])
+    sched.load_state_dict(state["scheduler"])
+    return int(state["epoch"]), list(state["history"])
+
+
+def write_log(path: Path, rows: list[dict[str, Any]]) -> None:
+    """Per-epoch rows as CSV, the first row's keys as the header."""
     buf = io.StringIO()
-    writer = csv.DictWriter(buf, fieldnames=[f.name for f in dataclasses.fields(EpochLog)])
+    writer = csv.DictWriter(buf, fieldnames=list(rows[0]))
     writer.writeheader()
-    for h in history:
-        writer.writerow(asdict(h))
+    writer.writerows(rows)
     write_bytes(path, buf.getvalue().encode())
 
 
@@ -318,7 +334,7 @@ def finish_round(
     return path
 
 
-def read_log(path: Path) -> list[dict[str, float]]:
+def read_log(path: Path) -> list[dict[str, Any]]:
     with open(path) as f:
         return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f)]
 
