@@ -296,9 +296,8 @@ def cmd_stats(args: argparse.Namespace) -> str:
 
 def cmd_regenerate(args: argparse.Namespace) -> str:
     from kitchen_sim import dataset
-    from kitchen_sim.generate import regenerate_item
-    from kitchen_sim.labels import LabelParams
-    from kitchen_sim.render import RenderSettings
+    from kitchen_sim.generate import item_from_spec, row_config
+    from kitchen_sim.scene.spec import SceneSpec
 
     try:
         rows = dataset.read_manifest(args.folder)
@@ -308,11 +307,9 @@ def cmd_regenerate(args: argparse.Namespace) -> str:
     if row is None:
         raise CliError(f"{args.folder} has no image with id {args.image_id} (ids 1..{len(rows)})")
     out = _writable_dir(args.out)
-    item, scene, view = regenerate_item(row)
-    r = row["renderer"]
-    settings = RenderSettings(r["shadow_size"], r["multisamples"])
-    params = LabelParams(**row["label_params"])
-    return _write_view(out, scene, view, item.png, params, settings)
+    config = row_config(row)
+    item, scene, view = item_from_spec(SceneSpec.from_dict(row["scene"]), config, row["index"])
+    return _write_view(out, scene, view, item.png, config.labels, config.render)
 
 
 def add_reach_arguments(p: argparse.ArgumentParser, policies: Sequence[str]) -> None:

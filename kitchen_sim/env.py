@@ -258,11 +258,10 @@ class KitchenReachEnv(gym.Env):
         lo, hi = self.model.actuator_ctrlrange[self._act].T
         self.data.ctrl[self._act] = np.clip(q_goal, lo, hi)
 
-    def reward(self, distance: float | None = None) -> float:
-        """`-distance` to the target surface, plus `success_bonus` within
-        `success_distance`."""
-        d = self.distance() if distance is None else distance
-        return -d + (self.success_bonus if d <= self.success_distance else 0.0)
+    def reward(self, distance: float) -> float:
+        """The reward at `distance` (metres, `distance()`) from the target surface: minus the
+        distance, plus `success_bonus` within `success_distance`."""
+        return -distance + (self.success_bonus if distance <= self.success_distance else 0.0)
 
     def distance(self) -> float:
         """Distance from the gripper tip to the nearest target area's surface, metres."""

@@ -93,15 +93,12 @@ def render_item(config: GenerateConfig, index: int) -> Item:
     return item
 
 
-def regenerate_item(row: dict[str, Any]) -> tuple[Item, Scene, LabelledFrame]:
-    """Re-create one image of a dataset from its manifest row, through the same function
-    that generated it, with the row's own split, size, render settings and label
-    thresholds: the PNG bytes and labels come out identical. Also returns the scene and
-    the labelled frame (depth, segmentation) for writing the view's other files."""
-    from kitchen_sim.scene.spec import SceneSpec
-
+def row_config(row: dict[str, Any]) -> GenerateConfig:
+    """The configuration a manifest row's image was generated with (its split, size,
+    render settings and label thresholds): `item_from_spec` with it and the row's scene
+    re-creates the image's PNG bytes and labels exactly."""
     r = row["renderer"]
-    config = GenerateConfig(
+    return GenerateConfig(
         split=row["split"],
         num_images=row["index"] + 1,
         width=r["width"],
@@ -109,13 +106,14 @@ def regenerate_item(row: dict[str, Any]) -> tuple[Item, Scene, LabelledFrame]:
         render=RenderSettings(r["shadow_size"], r["multisamples"]),
         labels=LabelParams(**row["label_params"]),
     )
-    return item_from_spec(SceneSpec.from_dict(row["scene"]), config, row["index"])
 
 
 def item_from_spec(
     spec: SceneSpec, config: GenerateConfig, index: int, sample_seconds: float = 0.0
 ) -> tuple[Item, Scene, LabelledFrame]:
-    """Build, render and label `spec` as image `index` of a dataset made with `config`."""
+    """Build, render and label `spec` as image `index` of a dataset made with `config`
+    (what `generate` writes, and `kitchen-sim regenerate` re-creates). Also returns the
+    scene and the labelled frame (depth, segmentation)."""
     from PIL import Image
 
     from kitchen_sim.camera import camera_pose

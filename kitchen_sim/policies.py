@@ -11,7 +11,7 @@ the start of an episode, then `act(obs) -> action` each step.
 from __future__ import annotations
 
 from collections import defaultdict
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from typing import Any, Protocol
 
 import numpy as np
@@ -155,17 +155,14 @@ def evaluate_policy(
     episodes: int,
     seed: int = 0,
     frames: list[np.ndarray] | None = None,
-    progress: Callable[[int, int], None] | None = None,
 ) -> dict[str, Any]:
     """Episodes seeded `seed, seed + 1, ...`; `frames` collects the first one's head views.
 
     Returns `{"summary": summarize(...), "episodes": [run_episode(...) per episode]}`.
     """
-    results = []
-    for k in range(episodes):
-        results.append(run_episode(env, policy, seed + k, frames if k == 0 else None))
-        if progress is not None:
-            progress(k + 1, episodes)
+    results = [
+        run_episode(env, policy, seed + k, frames if k == 0 else None) for k in range(episodes)
+    ]
     return {"summary": summarize(results), "episodes": results}
 
 

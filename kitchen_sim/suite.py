@@ -88,11 +88,16 @@ class ReachTask(base.Task):
         obs = self.env.observation()
         return {k: np.asarray(v, dtype=self._observation_spec[k].dtype) for k, v in obs.items()}
 
+    def after_step(self, physics: KitchenPhysics) -> None:
+        # the distance to the target, once per step, for the reward and the termination
+        self._distance = self.env.distance()
+        super().after_step(physics)
+
     def get_reward(self, physics: KitchenPhysics) -> float:
-        return self.env.reward()
+        return self.env.reward(self._distance)
 
     def get_termination(self, physics: KitchenPhysics) -> float | None:
-        return 0.0 if self.env.distance() <= self.env.success_distance else None
+        return 0.0 if self._distance <= self.env.success_distance else None
 
     def observation_spec(self, physics: KitchenPhysics) -> dict[str, specs.Array]:
         return self._observation_spec
