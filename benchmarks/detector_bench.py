@@ -1,12 +1,18 @@
-"""Detector benchmark: per image at 640x480 and 320x240, selective-search time and count
-(quality vs fast), and classification time per crop vs with shared features on the same
-proposals; training samples per second per backbone.
+"""Detector benchmark: each trained detector's whole per-image detection time (proposals
+included, from an empty proposal cache) at 320x240 and 640x480 on the same images, with its
+F1 and COCO AP@0.5 on the dataset beside it, and its speed-up over the first checkpoint
+named; selective search alone (fast and quality) for reference.
 
-    python benchmarks/detector_bench.py --data data/kitchen-test [--images 3]
-        [--out benchmarks/results/detector.json]
+    python benchmarks/detector_bench.py --data out/reproduce-quick/data/kitchen-test \\
+        --checkpoint small=out/reproduce-quick/runs/small/round3/model.safetensors \\
+        --checkpoint rcnn=out/reproduce-quick/runs/rcnn/model.safetensors \\
+        [--images 10] [--out benchmarks/results/detector.json]
 
-Target: shared features at least 20x faster than per-crop classification on the same
-proposals (at no worse F1: that comparison needs trained models, see `dfsu evaluate`).
+At 640x480 the images are the dataset's, upscaled (bicubic); the learned detector runs at
+that resolution too (its transform's sizes set to the image's), so every detector sees the
+same pixels. Targets (issue "Learned proposals"): the learned detector <= 0.15 s per
+320x240 image and <= 0.5 s per 640x480 image on 2 cores, >= 3x faster than fast selective
+search + classification.
 """
 
 from __future__ import annotations
@@ -15,6 +21,7 @@ import argparse
 import json
 import os
 import platform
+import tempfile
 import time
 from pathlib import Path
 
@@ -22,98 +29,95 @@ import numpy as np
 import torch
 from PIL import Image
 
-from dfsu.detector import classify, image_tensor
-from dfsu.models import BACKBONES, build_model
+from dfsu.data import load_detection_data
+from dfsu.detector import Detector
+from dfsu.evaluate import detect_dataset, evaluate_results
 from dfsu.proposals import ProposalParams, selective_search
 
+SIZES = ((320, 240), (640, 480))
 
-def _time(fn, repeat: int = 1) -> float:
+
+def seconds_per_image(detector: Detector, images: list[np.ndarray]) -> float:
+    detector(images[0])  # warm-up (allocations, one-time set-up), not counted
     start = time.perf_counter()
-    for _ in range(repeat):
-        fn()
-    return (time.perf_counter() - start) / repeat
+    for image in images[1:]:
+        detector(image)
+    return (time.perf_counter() - start) / max(len(images) - 1, 1)
 
 
-def proposals_and_classification(images: list[np.ndarray], backbones: list[str]) -> dict:
-    out: dict = {}
-    for size in ((640, 480), (320, 240)):
-        key = f"{size[0]}x{size[1]}"
-        resized = [np.asarray(Image.fromarray(im).resize(size)) for im in images]
-        entry: dict = {"proposals": {}, "classification": {}}
-        boxes = None
-        for mode in ("quality", "fast"):
-            params = ProposalParams(mode=mode, max_proposals=0)
-            times, counts = [], []
-            for im in resized:
-                t = time.perf_counter()
-                b = selective_search(im, params)
-                times.append(time.perf_counter() - t)
-                counts.append(len(b))
-                if mode == "quality" and boxes is None:
-                    boxes = torch.from_numpy(b[:2000])
-            entry["proposals"][mode] = {
-                "seconds": float(np.mean(times)),
-                "count": float(np.mean(counts)),
-            }
-        image = image_tensor(resized[0])
-        for name in backbones:
-            model = build_model(name, pretrained=False).eval()
-            crop = _time(lambda m=model, i=image, b=boxes: classify(m, "crop", i, b, 256))
-            shared = _time(lambda m=model, i=image, b=boxes: classify(m, "shared", i, b), 3)
-            entry["classification"][name] = {
-                "proposals": len(boxes),
-                "crop_seconds": crop,
-                "shared_seconds": shared,
-                "shared_speedup": crop / shared,
-            }
-            print(
-                f"{key} {name}: {len(boxes)} proposals, per-crop {crop:.2f} s, shared "
-                f"{shared:.3f} s, {crop / shared:.0f}x"
-            )
-        out[key] = entry
-    return out
-
-
-def training_rates(backbones: list[str], batch: int = 16) -> dict:
-    rates = {}
-    for name in backbones:
-        model = build_model(name, pretrained=False).train()
-        opt = torch.optim.SGD(model.parameters(), lr=1e-3, momentum=0.9)
-        x = torch.rand(batch, 3, model.crop_size, model.crop_size)
-        y = torch.randint(0, 12, (batch,))
-
-        def step(m=model, o=opt, x=x, y=y) -> None:
-            loss = torch.nn.functional.cross_entropy(m(x), y)
-            o.zero_grad()
-            loss.backward()
-            o.step()
-
-        step()
-        seconds = _time(step, repeat=3)
-        rates[name] = {"crop_size": model.crop_size, "samples_per_s": batch / seconds}
-        print(f"train {name} ({model.crop_size} px): {batch / seconds:.0f} samples/s")
-    return rates
+def at_size(detector: Detector, width: int, height: int) -> Detector:
+    """The learned detector's transform set to run at `width` x `height` itself."""
+    if detector.mode == "rcnn":
+        transform = detector.model.transform
+        transform.min_size, transform.max_size = (min(width, height),), max(width, height)
+    return detector
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--data", type=Path, required=True)
-    parser.add_argument("--images", type=int, default=3)
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--data", type=Path, required=True, help="a test dataset folder")
+    parser.add_argument(
+        "--checkpoint", action="append", required=True, metavar="NAME=CKPT", help="repeatable"
+    )
+    parser.add_argument("--images", type=int, default=10, help="images timed per size")
     parser.add_argument("--out", type=Path, default=Path("benchmarks/results/detector.json"))
     args = parser.parse_args()
-    files = sorted((args.data / "images").glob("*.png"))[: args.images]
-    images = [np.asarray(Image.open(f).convert("RGB")) for f in files]
-    backbones = [b for b in BACKBONES if b != "vgg_s"] + ["vgg_s"]
-    results = {
+    named = dict(c.split("=", 1) for c in args.checkpoint)
+    data = load_detection_data(args.data)
+    base = [data.rgb(i) for i in range(min(args.images + 1, len(data)))]
+    images = {
+        f"{w}x{h}": [np.asarray(Image.fromarray(im).resize((w, h), Image.BICUBIC)) for im in base]
+        for w, h in SIZES
+    }
+    results: dict = {
         "machine": {
             "platform": platform.platform(),
             "cpus": os.cpu_count(),
             "torch_threads": torch.get_num_threads(),
         },
-        "images": len(images),
-        "per_image": proposals_and_classification(images, ["small", "efficientnet_lite0", "vgg_f"]),
-        "training": training_rates(backbones),
+        "data": str(args.data),
+        "timed_images": len(base) - 1,
+        "selective_search": {},
+        "detectors": {},
     }
+    for size, ims in images.items():
+        results["selective_search"][size] = {
+            mode: seconds_per_image(
+                lambda im, p=ProposalParams(mode=mode, max_proposals=0): selective_search(im, p),
+                ims,
+            )
+            for mode in ("fast", "quality")
+        }
+        print(f"selective search {size}: {results['selective_search'][size]}")
+    first = None
+    for name, path in named.items():
+        with tempfile.TemporaryDirectory() as cache:
+            detector = Detector.from_checkpoint(path, proposal_cache=Path(cache))
+            h, w = data.images[0].shape[1:]
+            metrics = evaluate_results(
+                detect_dataset(detector, data), detector.config.score_threshold, w, h
+            )
+            entry = {
+                "checkpoint": path,
+                "mode": detector.mode,
+                "f1": metrics["operating_point"]["f1"],
+                "ap50": metrics["coco"]["ap50"],
+                "threshold": detector.config.score_threshold,
+            }
+        for (width, height), (size, ims) in zip(SIZES, images.items(), strict=True):
+            with tempfile.TemporaryDirectory() as cache:
+                detector = Detector.from_checkpoint(path, proposal_cache=Path(cache))
+                entry[f"seconds_{size}"] = seconds_per_image(at_size(detector, width, height), ims)
+        first = first or entry
+        for size in images:
+            entry[f"speedup_{size}"] = first[f"seconds_{size}"] / entry[f"seconds_{size}"]
+        results["detectors"][name] = entry
+        print(
+            f"{name}: F1 {entry['f1']:.3f} AP@0.5 {entry['ap50']:.3f}; "
+            + ", ".join(
+                f"{s} {entry[f'seconds_{s}']:.3f} s ({entry[f'speedup_{s}']:.1f}x)" for s in images
+            )
+        )
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(results, indent=2))
     print(f"wrote {args.out}")

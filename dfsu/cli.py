@@ -5,6 +5,7 @@
     dfsu train --arch rcnn --data DIR --out RUN [--preset quick|paper] [--epochs N]
     dfsu detect --checkpoint CKPT IMAGE... --out DIR
     dfsu evaluate (--checkpoint CKPT | --detections RESULTS.json) --data DIR --out REPORT
+    dfsu evaluate --checkpoint CKPT --data PHOTOS --category-map NAME=CATEGORY --out REPORT
     dfsu reproduce --out DIR [--preset quick|paper]
     dfsu reach-eval --checkpoint CKPT [--episodes N] [--target NAME] [--video GIF]
     dfsu proposals-recall --data DIR [--mode quality|fast] [--num-images N]
@@ -100,6 +101,14 @@ def get_parser() -> argparse.ArgumentParser:
     ev.add_argument("--data", type=Path, required=True, help="a test dataset folder")
     ev.add_argument("--out", type=Path, required=True, help="report folder")
     ev.add_argument(
+        "--category-map",
+        action="append",
+        metavar="NAME=CATEGORY",
+        help="evaluate a COCO dataset of other categories (real photos): its NAME counts as "
+        "an ontology category, several (comma-separated) or a node of the hierarchy "
+        "('handle=to open'); repeatable, or a JSON file {NAME: CATEGORY}",
+    )
+    ev.add_argument(
         "--threshold",
         type=probability,
         default=0.5,
@@ -182,7 +191,7 @@ def cmd_train(args: argparse.Namespace) -> str:
     start = time.perf_counter()
     try:
         results = train_rounds(data, args.out, config, _progress(args.quiet))
-    except RunMismatch as exc:
+    except (RunMismatch, FloatingPointError) as exc:
         raise CliError(str(exc)) from None
     plot_training_curves(args.out, config.rounds, args.out / "training_curves.png")
     sizes = ", ".join(f"round {r.round}: {r.training_set_size}" for r in results)
@@ -210,7 +219,7 @@ def _train_rcnn(args: argparse.Namespace, data: Any) -> str:
     start = time.perf_counter()
     try:
         checkpoint = train_rcnn(data, args.out, config, _progress(args.quiet))
-    except RunMismatch as exc:
+    except (RunMismatch, FloatingPointError) as exc:
         raise CliError(str(exc)) from None
     return (
         f"{args.out}: learned detector (Faster R-CNN, EfficientNet-Lite0 + FPN), "
@@ -262,6 +271,8 @@ def cmd_evaluate(args: argparse.Namespace) -> str:
     from dfsu.evaluate import evaluate_results, results_from_coco, write_report
     from dfsu.reproduce import evaluate_checkpoint
 
+    if args.category_map:
+        return _evaluate_photos(args)
     try:
         if args.checkpoint:
             metrics = evaluate_checkpoint(args.checkpoint, args.data, args.out, _progress(False))
@@ -290,6 +301,32 @@ def cmd_evaluate(args: argparse.Namespace) -> str:
         f"at threshold {op['threshold']:.2f}; COCO AP@0.5 {metrics['coco']['ap50']:.3f}; "
         f"report {args.out / 'report.md'}"
     )
+
+
+def _evaluate_photos(args: argparse.Namespace) -> str:
+    from dfsu.checkpoint import CheckpointError
+    from dfsu.photos import CategoryMap, CategoryMapError, dataset_categories, evaluate_photos
+
+    if not args.checkpoint:
+        raise CliError("--category-map needs --checkpoint (detections name our categories)")
+    try:
+        cmap = CategoryMap.parse(args.category_map, dataset_categories(args.data))
+        metrics = evaluate_photos(args.checkpoint, args.data, cmap, args.out, _progress(False))
+    except (CategoryMapError, CheckpointError, FileNotFoundError) as exc:
+        raise CliError(str(exc)) from None
+    op, coco = metrics["operating_point"], metrics["coco"]
+    lines = [
+        f"{name} ({', '.join(cmap.describe()[name])}): precision {row['precision']:.3f}, "
+        f"recall {row['recall']:.3f}, F1 {row['f1']:.3f}, AP@0.5 {row['ap50']:.3f} "
+        f"({row['labels']} boxes)"
+        for name, row in op["per_category"].items()
+    ]
+    lines.append(
+        f"all: precision {op['precision']:.3f}, recall {op['recall']:.3f}, F1 {op['f1']:.3f} "
+        f"at threshold {op['threshold']:.2f}; COCO AP@0.5 {coco['ap50']:.3f} (mean over "
+        f"classes); {metrics['images']} photos; report {args.out / 'report.md'}"
+    )
+    return "\n".join(lines)
 
 
 def cmd_reproduce(args: argparse.Namespace) -> str:

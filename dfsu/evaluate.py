@@ -29,7 +29,11 @@ import torch
 from dfsu import figures
 from dfsu.sampling import iou, match
 from kitchen_sim.detections import Detections
-from kitchen_sim.ontology import CATEGORIES, NUM_CLASSES
+from kitchen_sim.ontology import CATEGORIES
+
+# The classes evaluated, id = position + 1: by default the ontology's end categories; a
+# dataset of foreign categories brings its own (`dfsu.photos`).
+ONTOLOGY = tuple(c.name for c in CATEGORIES)
 
 
 @dataclass
@@ -60,11 +64,13 @@ def prf(tp: int, n_det: int, n_gt: int) -> dict[str, float]:
     return {"precision": p, "recall": r, "f1": f1, "tp": tp, "detections": n_det, "labels": n_gt}
 
 
-def precision_recall_f1(results: Sequence[ImageResult], threshold: float) -> dict[str, Any]:
+def precision_recall_f1(
+    results: Sequence[ImageResult], threshold: float, names: Sequence[str] = ONTOLOGY
+) -> dict[str, Any]:
     """Micro P/R/F1 and per-category P/R/F1 of the detections scoring >= `threshold`."""
-    tp = np.zeros(NUM_CLASSES, int)
-    nd = np.zeros(NUM_CLASSES, int)
-    ng = np.zeros(NUM_CLASSES, int)
+    tp = np.zeros(len(names) + 1, int)
+    nd = np.zeros(len(names) + 1, int)
+    ng = np.zeros(len(names) + 1, int)
     for r in results:
         keep = r.det.scores >= threshold
         sub = ImageResult(r.image_id, r.gt_boxes, r.gt_labels, r.det[keep])
@@ -75,7 +81,7 @@ def precision_recall_f1(results: Sequence[ImageResult], threshold: float) -> dic
     out: dict[str, Any] = prf(int(tp.sum()), int(nd.sum()), int(ng.sum()))
     out["threshold"] = threshold
     out["per_category"] = {
-        c.name: prf(int(tp[c.id]), int(nd[c.id]), int(ng[c.id])) for c in CATEGORIES
+        name: prf(int(tp[i]), int(nd[i]), int(ng[i])) for i, name in enumerate(names, 1)
     }
     return out
 
@@ -109,9 +115,24 @@ def score_curves(results: Sequence[ImageResult]) -> dict[str, list[float]]:
     }
 
 
-def confusion_matrix(results: Sequence[ImageResult], threshold: float) -> np.ndarray:
-    """`[12, 12]` counts, rows = truth (0 background), columns = prediction (see module doc)."""
-    cm = np.zeros((NUM_CLASSES, NUM_CLASSES), dtype=np.int64)
+def best_f1(
+    results: Sequence[ImageResult], curves: dict[str, list[float]] | None = None
+) -> dict[str, float] | None:
+    """The score threshold of best F1, with its F1, precision and recall (None without
+    detections)."""
+    curves = curves or score_curves(results)
+    if not curves["f1"]:
+        return None
+    best = int(np.argmax(curves["f1"]))
+    return {k: curves[k][best] for k in ("threshold", "f1", "precision", "recall")}
+
+
+def confusion_matrix(
+    results: Sequence[ImageResult], threshold: float, classes: int = len(ONTOLOGY)
+) -> np.ndarray:
+    """`[classes + 1] x [classes + 1]` counts, rows = truth (0 background), columns =
+    prediction (see module doc)."""
+    cm = np.zeros((classes + 1, classes + 1), dtype=np.int64)
     for r in results:
         keep = r.det.scores >= threshold
         boxes, labels = r.det.boxes[keep], r.det.labels[keep]
@@ -128,18 +149,20 @@ def confusion_matrix(results: Sequence[ImageResult], threshold: float) -> np.nda
 
 
 # -- COCO ---------------------------------------------------------------------------------
-def coco_ap50(results: Sequence[ImageResult], max_dets: int = 100) -> float:
+def coco_ap50(
+    results: Sequence[ImageResult], max_dets: int = 100, classes: int = len(ONTOLOGY)
+) -> float:
     """AP at IoU 0.5 under COCO's rules (area range "all", `max_dets` per image and class,
     101-point interpolated precision, mean over categories that have labels)."""
     rec_thrs = np.linspace(0.0, 1.0, 101)
     aps = []
-    for c in CATEGORIES:
+    for c in range(1, classes + 1):
         scores, tps = [], []
         n_gt = 0
         for r in results:
-            gt = r.gt_boxes[r.gt_labels == c.id]
+            gt = r.gt_boxes[r.gt_labels == c]
             n_gt += len(gt)
-            sel = np.nonzero(r.det.labels == c.id)[0]
+            sel = np.nonzero(r.det.labels == c)[0]
             sel = sel[np.argsort(-r.det.scores[sel], kind="mergesort")][:max_dets]
             if not len(sel):
                 continue
@@ -175,10 +198,12 @@ def _coco_iou(det: np.ndarray, gt: np.ndarray) -> np.ndarray:
     return iou(det, gt).numpy().astype(np.float64)
 
 
-def coco_documents(results: Sequence[ImageResult], width: int, height: int) -> tuple[dict, list]:
-    """Ground truth and detections as COCO documents (for pycocotools)."""
+def coco_documents(
+    results: Sequence[ImageResult], width: int, height: int, names: Sequence[str] = ONTOLOGY
+) -> tuple[dict, list]:
+    """Ground truth and detections as COCO documents (for pycocotools; image sizes do not
+    enter box evaluation)."""
     from kitchen_sim.dataset import xyxy_to_xywh
-    from kitchen_sim.ontology import coco_categories
 
     images: list[dict] = []
     anns: list[dict] = []
@@ -198,17 +223,20 @@ def coco_documents(results: Sequence[ImageResult], width: int, height: int) -> t
                 }
             )
         dets += r.det.coco_results(r.image_id)
-    return {"images": images, "annotations": anns, "categories": coco_categories()}, dets
+    categories = [{"id": i, "name": n} for i, n in enumerate(names, 1)]
+    return {"images": images, "annotations": anns, "categories": categories}, dets
 
 
-def pycocotools_ap(results: Sequence[ImageResult], width: int, height: int) -> dict[str, float]:
+def pycocotools_ap(
+    results: Sequence[ImageResult], width: int, height: int, names: Sequence[str] = ONTOLOGY
+) -> dict[str, float]:
     """COCO AP@[.5:.95] and AP@0.5 by pycocotools."""
     import contextlib
 
     from pycocotools.coco import COCO
     from pycocotools.cocoeval import COCOeval
 
-    gt_doc, dets = coco_documents(results, width, height)
+    gt_doc, dets = coco_documents(results, width, height, names)
     if not dets or not gt_doc["annotations"]:
         return {"ap": 0.0, "ap50": 0.0}
     with contextlib.redirect_stdout(io.StringIO()):
@@ -248,24 +276,24 @@ def results_from_coco(data: Any, detections: list[dict]) -> list[ImageResult]:
 
 
 def evaluate_results(
-    results: Sequence[ImageResult], threshold: float, width: int, height: int
+    results: Sequence[ImageResult],
+    threshold: float,
+    width: int,
+    height: int,
+    names: Sequence[str] = ONTOLOGY,
 ) -> dict[str, Any]:
-    """Every number of the report."""
+    """Every number of the report, over the classes `names` (ids 1..len(names))."""
     curves = score_curves(results)
-    best = int(np.argmax(curves["f1"])) if curves["f1"] else -1
     return {
         "images": len(results),
-        "operating_point": precision_recall_f1(results, threshold),
-        "best_f1": {
-            "threshold": curves["threshold"][best],
-            "f1": curves["f1"][best],
-            "precision": curves["precision"][best],
-            "recall": curves["recall"][best],
-        }
-        if best >= 0
-        else None,
-        "coco": {**pycocotools_ap(results, width, height), "ours_ap50": coco_ap50(results)},
-        "confusion": confusion_matrix(results, threshold).tolist(),
+        "classes": list(names),
+        "operating_point": precision_recall_f1(results, threshold, names),
+        "best_f1": best_f1(results, curves),
+        "coco": {
+            **pycocotools_ap(results, width, height, names),
+            "ours_ap50": coco_ap50(results, classes=len(names)),
+        },
+        "confusion": confusion_matrix(results, threshold, len(names)).tolist(),
         "curves": curves,
     }
 
@@ -277,10 +305,12 @@ def write_report(
     data: Any,
     results: Sequence[ImageResult],
     threshold: float,
+    colours: Sequence[tuple[int, int, int]] | None = None,
 ) -> None:
     """`metrics.json`, the raw detections as COCO results (`detections.json`, every score
     the detector kept, for pycocotools or FiftyOne), `report.md` and figures (PR, ROC-style,
-    confusion, samples). `metrics.json` is written last: it marks the report complete."""
+    confusion, samples). `metrics.json` is written last: it marks the report complete.
+    Classes other than the ontology's (`metrics["classes"]`) are drawn in `colours`."""
     from kitchen_sim.dataset import write_bytes, write_json
 
     out.mkdir(parents=True, exist_ok=True)
@@ -288,8 +318,9 @@ def write_report(
         out / "detections.json", [d for r in results for d in r.det.coco_results(r.image_id)]
     )
     figures.pr_and_roc({name: metrics["curves"]}, out / "curves.png")
-    figures.confusion(np.array(metrics["confusion"]), out / "confusion.png", name)
-    figures.samples(data, results, threshold, out / "samples.png")
+    classes = metrics.get("classes")
+    figures.confusion(np.array(metrics["confusion"]), out / "confusion.png", name, classes)
+    figures.samples(data, results, threshold, out / "samples.png", colours=colours)
     op = metrics["operating_point"]
     lines = [
         f"# {name}",

@@ -4,6 +4,7 @@ sample detections beside the ground truth."""
 from __future__ import annotations
 
 import io
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -61,10 +62,11 @@ def pr_and_roc(curves: dict[str, dict[str, list[float]]], path: Path, title: str
     _save(fig, path)
 
 
-def confusion(cm: np.ndarray, path: Path, title: str) -> None:
-    """Row-normalised confusion matrix (truth rows, prediction columns, background first)."""
+def confusion(cm: np.ndarray, path: Path, title: str, classes: Sequence[str] | None = None) -> None:
+    """Row-normalised confusion matrix (truth rows, prediction columns, background first)
+    over the ontology's categories, or `classes`."""
     plt = _plt()
-    names = ["background", *(c.name for c in CATEGORIES)]
+    names = ["background", *(classes or [c.name for c in CATEGORIES])]
     rows = cm / np.maximum(cm.sum(axis=1, keepdims=True), 1)
     fig, ax = plt.subplots(figsize=(8.5, 7.5))
     im = ax.imshow(rows, cmap="Blues", vmin=0, vmax=1)
@@ -88,8 +90,16 @@ def confusion(cm: np.ndarray, path: Path, title: str) -> None:
     _save(fig, path)
 
 
-def samples(data: Any, results: Any, threshold: float, path: Path, count: int = 4) -> None:
-    """A few images: ground truth (left) beside detections (right), colour-coded."""
+def samples(
+    data: Any,
+    results: Any,
+    threshold: float,
+    path: Path,
+    count: int = 4,
+    colours: Sequence[tuple[int, int, int]] | None = None,
+) -> None:
+    """A few images: ground truth (left) beside detections (right), colour-coded (by the
+    ontology, or one colour per id of `colours`)."""
     from PIL import Image
 
     from kitchen_sim.visualize import draw_boxes
@@ -99,8 +109,10 @@ def samples(data: Any, results: Any, threshold: float, path: Path, count: int = 
         r = results[k]
         rgb = data.rgb(k)
         keep = r.det.scores >= threshold
-        truth = draw_boxes(rgb, r.gt_boxes, r.gt_labels, legend=False)
-        found = draw_boxes(rgb, r.det.boxes[keep], r.det.labels[keep], r.det.scores[keep])
+        truth = draw_boxes(rgb, r.gt_boxes, r.gt_labels, legend=False, colours=colours)
+        found = draw_boxes(
+            rgb, r.det.boxes[keep], r.det.labels[keep], r.det.scores[keep], colours=colours
+        )
         row = Image.new("RGB", (truth.width + found.width, found.height), (255, 255, 255))
         row.paste(truth, (0, 0))
         row.paste(found, (truth.width, 0))

@@ -67,13 +67,15 @@ class RegionClassifier(nn.Module):
         self.stride, self.roi_size, self.crop_size = stride, roi_size, crop_size
         self.register_buffer("mean", torch.tensor(norm.mean).view(1, 3, 1, 1), persistent=False)
         self.register_buffer("std", torch.tensor(norm.std).view(1, 3, 1, 1), persistent=False)
+        # oneDNN's convolutions run 1.2-2x faster on CPU in NHWC (inputs and weights alike)
+        self.to(memory_format=torch.channels_last)
 
     mean: torch.Tensor
     std: torch.Tensor
 
     def normalise(self, images: torch.Tensor) -> torch.Tensor:
-        """`[B, 3, H, W]` floats in [0, 1] -> the trunk's input."""
-        return (images - self.mean) / self.std
+        """`[B, 3, H, W]` floats in [0, 1] -> the trunk's input (channels-last)."""
+        return ((images - self.mean) / self.std).contiguous(memory_format=torch.channels_last)
 
     def forward(self, crops: torch.Tensor) -> torch.Tensor:
         """Per-crop classification: `[N, 3, S, S]` in [0, 1] -> logits `[N, NUM_CLASSES]`."""
@@ -278,32 +280,31 @@ def efficientnet_lite0_imagenet() -> Any:
     return model.eval()
 
 
-class _Lite0Trunk(nn.Module):
-    def __init__(self, model: Any) -> None:
-        super().__init__()
-        self.model = model
-
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return self.model.forward_features(x)
-
-
 def efficientnet_lite0(crop_size: int = 224, pretrained: bool = True) -> RegionClassifier:
-    """EfficientNet-Lite0, ImageNet-pretrained (the paper's pre-train-then-fine-tune idea):
-    its 1280-d pooled feature feeds a new 12-way layer."""
+    """EfficientNet-Lite0, ImageNet-pretrained (the paper's pre-train-then-fine-tune idea),
+    cut after its stride-16 stage (112 channels) so that RoIAlign still resolves 4-10 px
+    parts in shared mode (the stride-32 head saw a knob as a fifth of one cell), its batch
+    norms frozen (one image per shared-mode step cannot estimate them), under a Fast R-CNN
+    head: 7x7 pooled features, one hidden layer of 256, the 12-way layer."""
     import timm
+    from timm.layers import freeze_batch_norm_2d
 
     base: Any = (
         efficientnet_lite0_imagenet()
         if pretrained
         else timm.create_model("tf_efficientnet_lite0", pretrained=False)
     )
-    base.reset_classifier(0)
+    trunk = freeze_batch_norm_2d(nn.Sequential(base.conv_stem, base.bn1, *base.blocks[:5]))
     head = nn.Sequential(
-        nn.AdaptiveAvgPool2d(1), nn.Flatten(), nn.Dropout(0.2), nn.Linear(1280, NUM_CLASSES)
+        nn.Flatten(),
+        nn.Linear(112 * 7 * 7, 256),
+        nn.ReLU(inplace=True),
+        nn.Dropout(0.3),
+        nn.Linear(256, NUM_CLASSES),
     )
     norm = Normalization((0.5, 0.5, 0.5), (0.5, 0.5, 0.5))  # TF EfficientNet-Lite inputs
     return RegionClassifier(
-        "efficientnet_lite0", _Lite0Trunk(base), nn.Identity(), head, 32, 2, crop_size, norm
+        "efficientnet_lite0", trunk, _FixedGrid(nn.Identity(), 7), head, 16, 7, crop_size, norm
     )
 
 

@@ -50,8 +50,28 @@ class ReproducePreset:
     render: RenderSettings
     backbones: tuple[str, ...]
     train: TrainConfig
+    shared: TrainConfig | None = None  # a pretrained backbone over the same proposals
     rcnn: RcnnTrainConfig | None = None  # the learned detector beside the paper's
     workers: int = 2
+
+
+def _pretrained_shared(train: TrainConfig) -> TrainConfig:
+    """The paper's pipeline (selective search, a region classifier) on ImageNet-pretrained
+    EfficientNet-Lite0 with shared RoI features: one round of 4 epochs (it levels off after
+    3 on the quick preset) at a fifth of the small network's learning rates (at theirs SGD
+    diverges within a dozen images: stride-16 features reach 30 over the head's 5,488
+    inputs)."""
+    return dataclasses.replace(
+        train,
+        backbone="efficientnet_lite0",
+        mode="shared",
+        crop_size=None,
+        rounds=1,
+        epochs=4,
+        milestones=(2, 3),
+        lr_body=train.lr_body / 5,
+        lr_last=train.lr_last / 5,
+    )
 
 
 PRESETS = {
@@ -63,6 +83,7 @@ PRESETS = {
         DATASET_RENDER,
         ("small",),
         TRAIN_PRESETS["quick"],
+        _pretrained_shared(TRAIN_PRESETS["quick"]),
         RCNN_PRESETS["quick"],
     ),
     "paper": ReproducePreset(
@@ -73,6 +94,7 @@ PRESETS = {
         DATASET_RENDER,
         ("vgg_s", "vgg_f"),
         TRAIN_PRESETS["paper"],
+        _pretrained_shared(TRAIN_PRESETS["paper"]),
         RCNN_PRESETS["paper"],
     ),
 }
@@ -97,10 +119,38 @@ def generate_splits(out: Path, preset: ReproducePreset, progress: bool = True) -
     return folders
 
 
+class SplitProposals:
+    """Selective search over each test split once for every evaluation of a reproduction,
+    into one cache, timed when computed: an evaluation's seconds per image are then that
+    split's proposal time plus its own classification time (both measured, neither from
+    a cache that an earlier run left)."""
+
+    def __init__(self, cache: Path) -> None:
+        self.cache = cache
+        self._seconds: dict[tuple[str, str], float] = {}
+
+    def seconds_per_image(self, data: Any, params: Any) -> float:
+        from dfsu.proposals import cached_proposals
+
+        key = (json.dumps(data.file_names), json.dumps(dataclasses.asdict(params)))
+        if key not in self._seconds:
+            start = time.perf_counter()
+            for i in range(len(data)):
+                cached_proposals(data.rgb(i), params, self.cache)
+            self._seconds[key] = (time.perf_counter() - start) / max(len(data), 1)
+        return self._seconds[key]
+
+
 def evaluate_checkpoint(
-    checkpoint: Path, data_dir: Path, out: Path, progress: Progress | None = None
+    checkpoint: Path,
+    data_dir: Path,
+    out: Path,
+    progress: Progress | None = None,
+    proposals: SplitProposals | None = None,
 ) -> dict[str, Any]:
-    """Run a checkpoint over a dataset and write its report to `out` (reused if there)."""
+    """Run a checkpoint over a dataset and write its report to `out` (reused if there).
+    Without `proposals`, selective search runs inside the timed detection, from an empty
+    cache."""
     from dfsu.checkpoint import read_meta
     from dfsu.data import load_detection_data
     from dfsu.detector import Detector
@@ -112,17 +162,20 @@ def evaluate_checkpoint(
     meta = read_meta(checkpoint)
     threshold = meta.detector.score_threshold
     data = load_detection_data(data_dir)
-    with tempfile.TemporaryDirectory() as cache:  # time whole detections, proposals too
+    with tempfile.TemporaryDirectory() as empty:
         # detect down to a low score for the curves; the table uses the operating threshold
         detector = Detector.from_checkpoint(
             checkpoint,
-            proposal_cache=Path(cache),
+            proposal_cache=proposals.cache if proposals else Path(empty),
             score_threshold=min(0.05, threshold),
             max_detections=300,
         )
+        seconds = 0.0
+        if proposals is not None and meta.mode != "rcnn":
+            seconds = proposals.seconds_per_image(data, detector.proposals)
         start = time.perf_counter()
         results = detect_dataset(detector, data, progress)
-        seconds = (time.perf_counter() - start) / max(len(data), 1)
+        seconds += (time.perf_counter() - start) / max(len(data), 1)
     h, w = data.images[0].shape[1:]
     metrics = {**evaluate_results(results, threshold, w, h), "seconds_per_image": seconds}
     write_report(
@@ -141,6 +194,7 @@ def _label(backbone: str) -> str:
         "vgg_s": "VGG-S",
         "vgg_f": "VGG-F",
         "efficientnet_lite0": "EfficientNet-Lite0",
+        "efficientnet_lite0-shared": "Lite0 (ImageNet) over selective search, shared features",
         "small": "Small CNN",
         "rcnn": "Learned proposals (Faster R-CNN, Lite0 FPN)",
     }.get(backbone, backbone)
@@ -244,17 +298,19 @@ def reproduce(out: Path, preset: ReproducePreset, progress: bool = True) -> str:
     data = load_detection_data(folders["kitchen-train"])  # once for every backbone
     # name, round, label, checkpoint, what else the row records
     trained: list[tuple[str, int, str, Path, dict[str, Any]]] = []
-    for backbone in preset.backbones:
-        config = dataclasses.replace(preset.train, backbone=backbone)
-        run = out / "runs" / backbone
-        _say(f"train {backbone}: {config.rounds} rounds of {config.epochs} epochs")
+    region_runs = [(b, dataclasses.replace(preset.train, backbone=b)) for b in preset.backbones]
+    if preset.shared is not None:
+        region_runs.append((f"{preset.shared.backbone}-shared", preset.shared))
+    for name, config in region_runs:
+        run = out / "runs" / name
+        _say(f"train {name}: {config.rounds} rounds of {config.epochs} epochs")
         results = train_rounds(data, run, config, bar)
         plot_training_curves(run, config.rounds, run / "training_curves.png")
         trained += [
             (
-                backbone,
+                name,
                 r.round,
-                f"{_label(backbone)} round {r.round}",
+                f"{_label(name)} round {r.round}",
                 r.checkpoint,
                 {"training_set_size": r.training_set_size},
             )
@@ -264,19 +320,20 @@ def reproduce(out: Path, preset: ReproducePreset, progress: bool = True) -> str:
         _say(f"train the learned detector: {preset.rcnn.epochs} epochs")
         checkpoint = train_rcnn(data, out / "runs" / "rcnn", preset.rcnn, bar)
         trained.append(("rcnn", 1, _label("rcnn"), checkpoint, {}))
-    for name, rnd, label, checkpoint, extra in trained:
-        row: dict[str, Any] = {"backbone": name, "round": rnd, "network": label, **extra}
-        for split in TEST_SPLITS:
-            _say(f"evaluate {label} on {split}")
-            metrics = evaluate_checkpoint(
-                checkpoint, folders[split], out / "eval" / name / f"round{rnd}" / split, bar
-            )
-            row[split] = metrics["operating_point"]
-            row[f"{split}_best_f1"] = metrics["best_f1"]
-            row[f"{split}_coco"] = metrics["coco"]
-            row[f"{split}_seconds_per_image"] = metrics["seconds_per_image"]
-            curves[split][label] = metrics["curves"]
-        rows.append(row)
+    with tempfile.TemporaryDirectory() as cache:
+        proposals = SplitProposals(Path(cache))
+        for name, rnd, label, checkpoint, extra in trained:
+            row: dict[str, Any] = {"backbone": name, "round": rnd, "network": label, **extra}
+            for split in TEST_SPLITS:
+                _say(f"evaluate {label} on {split}")
+                folder = out / "eval" / name / f"round{rnd}" / split
+                metrics = evaluate_checkpoint(checkpoint, folders[split], folder, bar, proposals)
+                row[split] = metrics["operating_point"]
+                row[f"{split}_best_f1"] = metrics["best_f1"]
+                row[f"{split}_coco"] = metrics["coco"]
+                row[f"{split}_seconds_per_image"] = metrics["seconds_per_image"]
+                curves[split][label] = metrics["curves"]
+            rows.append(row)
     for split in TEST_SPLITS:
         pr_and_roc(curves[split], out / f"roc_{split}.png", f"{split}: every model and round")
     text = write_table(out, rows)

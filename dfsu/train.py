@@ -85,18 +85,19 @@ PRESETS: dict[str, TrainConfig] = {
     # the paper: VGG-S, 224-px crops, 70 epochs, quality proposals (a GPU's work)
     "paper": TrainConfig(backbone="vgg_s"),
     # a 2-core CPU (`dfsu train` and `dfsu reproduce` alike): the small network on 48-px
-    # crops, 6 epochs scheduled like the paper's 70, fewer background and hard-negative boxes
-    # per image, proposals among the positives, fast selective search
+    # crops, 5 epochs scheduled like the paper's 70, fewer background and hard-negative boxes
+    # per image, proposals among the positives, fast selective search's first 600 proposals
+    # (recall at IoU 0.5 on kitchen-test 0.85; 0.87 with all ~1150, at twice the cost)
     "quick": TrainConfig(
         backbone="small",
         crop_size=48,
-        epochs=6,
-        milestones=(4, 5),
+        epochs=5,
+        milestones=(3, 4),
         batch_size=64,
         backgrounds_per_image=40,
         hard_negatives_per_image=40,
         proposal_positives=True,
-        proposals=ProposalParams(mode="fast", max_proposals=1000),
+        proposals=ProposalParams(mode="fast", max_proposals=600),
     ),
 }
 
@@ -250,6 +251,7 @@ def train_round(
             )
         for logits, labels in batches:
             loss = loss_fn(logits, labels)
+            check_finite(loss, f"round {round_index} epoch {epoch + 1}", "lr_body and lr_last")
             opt.zero_grad(set_to_none=True)
             loss.backward()
             opt.step()
@@ -271,7 +273,15 @@ def train_round(
     return history
 
 
-# -- per-epoch resume state and logs, shared with dfsu.rcnn ----------------------------------
+# -- per-epoch resume state, logs and the divergence check, shared with dfsu.rcnn ----------
+def check_finite(loss: torch.Tensor, where: str, rates: str) -> None:
+    """Stop a diverged run (`FloatingPointError`) before it overwrites good weights."""
+    if not torch.isfinite(loss):
+        raise FloatingPointError(
+            f"training diverged at {where} (loss {float(loss.detach())}); lower {rates}"
+        )
+
+
 def save_epoch_state(
     path: Path, epoch: int, history: list[dict[str, Any]], model: nn.Module, opt: Any, sched: Any
 ) -> None:

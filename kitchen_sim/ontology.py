@@ -96,6 +96,31 @@ def hierarchy() -> dict[str, dict[str, list[str]]]:
     return tree
 
 
+def _node_key(name: str) -> str:
+    return " ".join(name.replace("_", " ").lower().split())
+
+
+def covered(name: str) -> tuple[int, ...]:
+    """The end-category ids that `name` covers: an end category's contract name covers
+    itself; a node of the hierarchy (a function class such as "to open" or a location class
+    such as "furniture"; underscores for spaces, any case) covers the categories under it.
+
+    Raises:
+        KeyError: naming the bad name and the accepted ones.
+    """
+    if name in _BY_NAME:
+        return (_BY_NAME[name].id,)
+    key = _node_key(name)
+    ids = tuple(c.id for c in CATEGORIES if key in (_node_key(c.function), _node_key(c.location)))
+    if ids:
+        return ids
+    nodes = sorted({c.function for c in CATEGORIES} | {c.location for c in CATEGORIES})
+    raise KeyError(
+        f"{name!r} is neither a category nor a node of the hierarchy; categories: "
+        f"{sorted(_BY_NAME)}; nodes: {nodes}"
+    )
+
+
 def coco_categories() -> list[dict[str, object]]:
     """Categories as COCO `categories` entries; `supercategory` is the function class."""
     return [{"id": c.id, "name": c.name, "supercategory": c.function} for c in CATEGORIES]

@@ -26,32 +26,35 @@ def draw_boxes(
     category_ids: Sequence[int] | np.ndarray,
     scores: Sequence[float] | np.ndarray | None = None,
     legend: bool = True,
+    colours: Sequence[tuple[int, int, int]] | None = None,
 ) -> Image.Image:
     """Draw `xyxy` boxes in their categories' colours, with a legend panel on the right.
 
     Each box gets a thin white halo so that dark colours (black for two-hands raise-and-move)
     stay visible on dark surfaces. With `scores`, each box is captioned with its score.
+    `colours` (one per id, from id 1; no legend) draws the ids of another set of classes.
     """
     image = Image.fromarray(np.asarray(rgb, dtype=np.uint8)).convert("RGB")
     draw = ImageDraw.Draw(image)
     width = max(1, round(image.height / 240))
     font = _font(max(10, image.height // 40))
     for i, (box, cid) in enumerate(zip(boxes, category_ids, strict=True)):
+        colour = colours[int(cid) - 1] if colours else category(int(cid)).colour
         x0, y0, x1, y1 = (float(v) for v in box)
         # xyxy with pixel-corner origin: the last covered pixel is x1 - 1
         rect = (x0, y0, max(x0, x1 - 1), max(y0, y1 - 1))
         draw.rectangle(rect, outline=(255, 255, 255), width=width + 2)
-        draw.rectangle(rect, outline=category(int(cid)).colour, width=width)
+        draw.rectangle(rect, outline=colour, width=width)
         if scores is not None:
             draw.text(
                 (x0 + 2, max(0, y0 - font.size - 2)),
                 f"{scores[i]:.2f}",
-                fill=category(int(cid)).colour,
+                fill=colour,
                 font=font,
                 stroke_width=1,
                 stroke_fill=(255, 255, 255),
             )
-    if not legend:
+    if not legend or colours:
         return image
     return _with_legend(image, Counter(int(c) for c in category_ids))
 

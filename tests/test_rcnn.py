@@ -2,6 +2,7 @@
 
 import csv
 import dataclasses
+import json
 
 import numpy as np
 import pytest
@@ -9,11 +10,11 @@ import torch
 
 from dfsu.checkpoint import CheckpointError, load_checkpoint
 from dfsu.cli import main
-from dfsu.data import load_detection_data
+from dfsu.data import DetectionData, load_detection_data
 from dfsu.detector import Detector
-from dfsu.evaluate import detect_dataset, evaluate_results
+from dfsu.evaluate import ImageResult, best_f1, detect_dataset, evaluate_results
 from dfsu.mining import RunMismatch
-from dfsu.rcnn import RcnnParams, RcnnTrainConfig, build_rcnn, train_rcnn
+from dfsu.rcnn import RcnnParams, RcnnTrainConfig, _augmented, build_rcnn, train_rcnn
 from kitchen_sim.detections import Detections
 from kitchen_sim.env import KitchenReachEnv
 from kitchen_sim.generate import GenerateConfig, generate
@@ -22,17 +23,23 @@ from kitchen_sim.render import FAST_RENDER
 TINY = RcnnTrainConfig(
     epochs=20,
     lr=2e-3,
+    val_images=2,
     params=RcnnParams(fpn_channels=32, min_size=120, max_size=160, train_sizes=(120,)),
 )
 
 
 @pytest.fixture(scope="module")
-def held_out(tmp_path_factory):
+def held_out_folder(tmp_path_factory):
     """Four kitchen-test renders: scenes, palettes and layouts training never saw."""
     out = tmp_path_factory.mktemp("held") / "kitchen-test"
     config = GenerateConfig("kitchen-test", 4, width=160, height=120, render=FAST_RENDER)
     generate(out, config, progress=False)
-    return load_detection_data(out)
+    return out
+
+
+@pytest.fixture(scope="module")
+def held_out(held_out_folder):
+    return load_detection_data(held_out_folder)
 
 
 @pytest.fixture(scope="module")
@@ -81,6 +88,41 @@ def test_the_checkpoint_round_trips_and_refuses_damaged_files(trained, tmp_path)
         load_checkpoint(damaged)
 
 
+def test_the_operating_threshold_is_best_f1_on_held_out_training_images(trained, tiny_dataset):
+    _, checkpoint = trained
+    data = load_detection_data(tiny_dataset)
+    held = np.sort(np.random.default_rng(TINY.seed).permutation(len(data))[: TINY.val_images])
+    detector = Detector.from_checkpoint(checkpoint, score_threshold=0.05)
+    results = [
+        ImageResult(data.image_ids[i], data.gt_boxes[i], data.gt_labels[i], detector(data.rgb(i)))
+        for i in held
+    ]
+    best = best_f1(results)
+    assert best is not None and best["f1"] > 0
+    chosen = load_checkpoint(checkpoint)[1].detector.score_threshold
+    assert chosen == pytest.approx(best["threshold"])
+
+
+def test_zoom_keeps_boxes_inside_the_window_and_drops_those_mostly_outside():
+    image = torch.zeros(3, 100, 200, dtype=torch.uint8)
+    boxes = np.array([[10, 10, 30, 30], [150, 60, 190, 90], [0, 0, 200, 100]], np.float32)
+    data = DetectionData([image], [boxes], [np.array([1, 2, 3])], [0], ["a.png"])
+    config = dataclasses.replace(TINY, zoom=0.5)
+    seen_zoom = False
+    for seed in range(40):
+        out, target = _augmented(data, 0, np.random.default_rng(seed), config)
+        h, w = out.shape[-2:]
+        b = target["boxes"]
+        assert len(b) == len(target["labels"]) and (b[:, 2] > b[:, 0]).all()
+        assert (b[:, 0] >= 0).all() and (b[:, 2] <= w).all() and (b[:, 3] <= h).all()
+        if (h, w) != (100, 200):
+            seen_zoom = True
+            assert h / w == pytest.approx(0.5, abs=0.02)
+            # the whole-image box keeps the window's share of its area: kept iff >= half
+            assert (3 in target["labels"].tolist()) == (h * w >= 0.5 * 100 * 200)
+    assert seen_zoom
+
+
 def test_it_drives_the_reaching_environment(trained):
     detector = Detector.from_checkpoint(trained[1], score_threshold=0.0)
     env = KitchenReachEnv(image_size=(160, 120), image=False, detector=detector, max_steps=2)
@@ -126,3 +168,100 @@ def test_cli_trains_the_learned_detector_and_refuses_mixed_arguments(
     assert "learned detector" in capsys.readouterr().out
     assert main([*args, "--backbone", "small"]) == 2
     assert "belong to --arch regions" in capsys.readouterr().err
+
+
+def _as_foreign(folder, out):
+    """`folder`'s images and boxes as a COCO dataset of other names and ids (PNG photos in
+    `pics/`, no manifest): "bar handle" = wrap grasp, switch = electricity, sofa = sit."""
+    from PIL import Image
+
+    coco = json.loads((folder / "annotations.json").read_text())
+    ids = {2: (3, "bar handle"), 5: (7, "switch"), 11: (9, "sofa")}
+    (out / "pics").mkdir(parents=True)
+    images = []
+    for im in coco["images"]:
+        name = f"pics/{im['id']}.png"
+        Image.open(folder / im["file_name"]).save(out / name)
+        images.append({"id": im["id"], "file_name": name, "width": 160, "height": 120})
+    anns = [{**a, "category_id": ids[a["category_id"]][0]} for a in coco["annotations"]
+            if a["category_id"] in ids]  # fmt: skip
+    cats = [{"id": i, "name": n} for i, n in ids.values()]
+    doc = {"images": images, "annotations": anns, "categories": cats}
+    (out / "annotations.json").write_text(json.dumps(doc))
+    return out
+
+
+def test_a_foreign_coco_dataset_scores_as_the_categories_it_maps_to(
+    trained, held_out_folder, tmp_path
+):
+    from dfsu.photos import CategoryMap, evaluate_photos
+    from dfsu.reproduce import evaluate_checkpoint
+
+    _, checkpoint = trained
+    photos = _as_foreign(held_out_folder, tmp_path / "photos")
+    cmap = CategoryMap.parse(
+        ["switch=turn_electricity", "bar handle=wrap_grasp_open"], ["bar handle", "switch", "sofa"]
+    )
+    foreign = evaluate_photos(checkpoint, photos, cmap, tmp_path / "foreign")
+    native = evaluate_checkpoint(checkpoint, held_out_folder, tmp_path / "native")
+    ours = native["operating_point"]["per_category"]
+    theirs = foreign["operating_point"]["per_category"]
+    for name, cat in (("switch", "turn_electricity"), ("bar handle", "wrap_grasp_open")):
+        for key in ("tp", "detections", "labels"):
+            assert theirs[name][key] == ours[cat][key], (name, key)
+        assert theirs[name]["labels"] > 0 and 0 <= theirs[name]["ap50"] <= 1
+    assert foreign["classes"] == ["switch", "bar handle"] and len(foreign["confusion"]) == 3
+    for name in ("report.md", "samples.png", "confusion.png", "detections.json"):
+        assert (tmp_path / "foreign" / name).is_file(), name
+    # a hierarchy node: both "grasp to open" categories count for one class
+    both = CategoryMap.parse(["knob=to open"], ["knob"])
+    assert both.covers == ((1, 2),) and both.describe() == {
+        "knob": ["spherical_grasp_open", "wrap_grasp_open"]
+    }
+
+
+@pytest.mark.parametrize(
+    ("items", "message"),
+    [
+        (["door=to open"], "has no category \\['door'\\]"),
+        (["knob=doorknob"], "neither a category nor a node"),
+        (["knob=to open", "bar handle=wrap_grasp_open"], "mapped from both"),
+        (["knob="], "maps to nothing"),
+        ([], "empty"),
+    ],
+)
+def test_bad_category_maps_are_refused_with_the_names_expected(items, message):
+    from dfsu.photos import CategoryMap, CategoryMapError
+
+    with pytest.raises(CategoryMapError, match=message):
+        CategoryMap.parse(items, ["knob", "bar handle"])
+
+
+def test_cli_evaluates_photos_and_refuses_a_bad_map_in_one_line(
+    trained, held_out_folder, tmp_path, capsys
+):
+    photos = _as_foreign(held_out_folder, tmp_path / "photos")
+    args = ["evaluate", "--checkpoint", str(trained[1]), "--data", str(photos)]
+    out = ["--out", str(tmp_path / "r")]
+    assert main([*args, *out, "--category-map", "switch=turn_electricity"]) == 0
+    assert "switch (turn_electricity): precision" in capsys.readouterr().out
+    assert main([*args, *out, "--category-map", "handle=to open"]) == 2
+    err = capsys.readouterr().err
+    assert "has no category ['handle']" in err and len(err.strip().splitlines()) == 1
+
+
+def test_params_of_checkpoints_written_before_the_new_fields_read_as_they_were_built():
+    first = {
+        "fpn_channels": 96,
+        "anchor_sizes": [8, 16, 32, 64, 128],
+        "aspect_ratios": [0.5, 1.0, 2.0],
+        "min_size": 240,
+        "max_size": 320,
+        "train_sizes": [208, 240, 272],
+        "rpn_proposals": 300,
+        "pretrained": True,
+    }
+    params = RcnnParams.from_dict(first)
+    assert params.anchors() == ((8,), (16,), (32,), (64,), (128,))
+    assert (params.box_head, params.roi_samples, params.rpn_train_proposals) == (1024, 256, 2000)
+    assert RcnnParams().anchors()[0] == (8, 12) and RcnnParams().anchors()[-1] == (128, 192)

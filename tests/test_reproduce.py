@@ -7,6 +7,16 @@ from dfsu.reproduce import ReproducePreset, reproduce
 from dfsu.train import PRESETS
 from kitchen_sim.render import RenderSettings
 
+SMALL = dataclasses.replace(
+    PRESETS["quick"],
+    crop_size=32,
+    epochs=2,
+    milestones=(1,),
+    rounds=2,
+    backgrounds_per_image=10,
+    hard_negatives_per_image=10,
+    proposals=ProposalParams(mode="fast", max_proposals=200),
+)
 TINY = ReproducePreset(
     "tiny",
     {"kitchen-train": 6, "kitchen-test": 3, "indoor-test": 3},
@@ -14,17 +24,11 @@ TINY = ReproducePreset(
     120,
     RenderSettings(0, 0),
     ("small",),
-    dataclasses.replace(
-        PRESETS["quick"],
-        crop_size=32,
-        epochs=2,
-        milestones=(1,),
-        rounds=2,
-        backgrounds_per_image=10,
-        hard_negatives_per_image=10,
-        proposals=ProposalParams(mode="fast", max_proposals=200),
+    SMALL,
+    shared=dataclasses.replace(
+        SMALL, backbone="efficientnet_lite0", mode="shared", crop_size=None, rounds=1, epochs=1
     ),
-    RcnnTrainConfig(
+    rcnn=RcnnTrainConfig(
         epochs=1,
         params=RcnnParams(fpn_channels=16, min_size=120, max_size=160, train_sizes=(120,)),
     ),
@@ -38,6 +42,7 @@ def test_a_tiny_reproduction_writes_the_table_and_figures(tmp_path, monkeypatch)
     table = reproduce(out, TINY, progress=False)
     assert "Small CNN round 2" in table and "VGG-S Three rounds" in table
     assert "Learned proposals" in table and "s / image" in table
+    assert "Lite0 (ImageNet) over selective search" in table
     for name in (
         "table.md",
         "table.csv",
@@ -71,7 +76,12 @@ def test_a_tiny_reproduction_writes_the_table_and_figures(tmp_path, monkeypatch)
         assert 0 <= metrics["operating_point"]["f1"] <= 1
         assert len(metrics["confusion"]) == 12
     rows = json.loads((out / "results.json").read_text())
-    assert [(r["backbone"], r["round"]) for r in rows] == [("small", 1), ("small", 2), ("rcnn", 1)]
+    assert [(r["backbone"], r["round"]) for r in rows] == [
+        ("small", 1),
+        ("small", 2),
+        ("efficientnet_lite0-shared", 1),
+        ("rcnn", 1),
+    ]
     assert all(r["kitchen-test_seconds_per_image"] > 0 for r in rows)
     assert rows[1]["training_set_size"] >= rows[0]["training_set_size"]
     # a second run reuses every finished step

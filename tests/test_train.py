@@ -126,6 +126,13 @@ def test_shared_feature_mode_trains(data, tmp_path):
     assert results[0].checkpoint.is_file()
 
 
+def test_a_diverging_run_stops_before_it_writes_a_checkpoint(data, tmp_path):
+    config = dataclasses.replace(TINY, epochs=2, lr_body=1e6, lr_last=1e7)
+    with pytest.raises(FloatingPointError, match="diverged at round 1 epoch"):
+        train_rounds(data, tmp_path / "run", config)
+    assert not (tmp_path / "run" / "round1" / "model.safetensors").exists()
+
+
 def test_cli_train_then_detect(tiny_dataset, tmp_path, capsys, monkeypatch):
     monkeypatch.setenv("DFSU_CACHE", str(tmp_path / "cache"))
     run = tmp_path / "run"

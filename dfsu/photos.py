@@ -1,0 +1,211 @@
+"""Evaluation on COCO datasets whose categories are not ours, such as real photos.
+
+A category map names, for each of the dataset's categories to evaluate, what it is in the
+ontology: one end category (`knob=spherical_grasp_open`), several (`handle=
+spherical_grasp_open,wrap_grasp_open`) or a node of the hierarchy (`handle=to open`: the
+two "grasp to open" categories). A detection of any category that a dataset class covers
+counts as a detection of that class; detections of categories that no class covers, and the
+dataset's unmapped categories, are left out. Photos may be JPEG or PNG of any size; the
+dataset needs only `annotations.json` (file names relative to its folder, or to its
+`images/`).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from dfsu.data import DetectionData
+from kitchen_sim.dataset import xywh_to_xyxy
+from kitchen_sim.detections import Detections
+from kitchen_sim.ontology import NUM_CLASSES, category, covered
+
+
+class CategoryMapError(ValueError):
+    """A category map that does not fit the dataset or the ontology."""
+
+
+@dataclass(frozen=True)
+class CategoryMap:
+    """The dataset classes evaluated (ids 1..n, in `names` order) and, for each, the
+    ontology categories it covers."""
+
+    names: tuple[str, ...]
+    covers: tuple[tuple[int, ...], ...]
+
+    @classmethod
+    def parse(cls, items: list[str], dataset_names: list[str]) -> CategoryMap:
+        """From `NAME=WHAT[,WHAT...]` items (WHAT: a category or a hierarchy node) or paths
+        of JSON files `{"NAME": "WHAT" or ["WHAT", ...]}`."""
+        pairs: dict[str, list[str]] = {}
+        for item in items:
+            if "=" in item:
+                name, _, what = item.partition("=")
+                pairs[name.strip()] = [w.strip() for w in what.split(",") if w.strip()]
+                continue
+            try:
+                raw = json.loads(Path(item).read_text())
+            except (OSError, ValueError) as exc:
+                raise CategoryMapError(
+                    f"category map {item!r}: expected NAME=CATEGORY[,CATEGORY] or a JSON file "
+                    f'{{"NAME": "CATEGORY" or [...]}} ({exc})'
+                ) from None
+            if not isinstance(raw, dict):
+                raise CategoryMapError(f"{item}: expected a JSON object NAME -> CATEGORY")
+            for name, what in raw.items():
+                pairs[name] = [what] if isinstance(what, str) else list(what)
+        if not pairs:
+            raise CategoryMapError("the category map is empty: give NAME=CATEGORY")
+        unknown = sorted(set(pairs) - set(dataset_names))
+        if unknown:
+            raise CategoryMapError(
+                f"the dataset has no category {unknown}; its categories: {sorted(dataset_names)}"
+            )
+        covers: list[tuple[int, ...]] = []
+        owner: dict[int, str] = {}
+        for name, whats in pairs.items():
+            if not whats:
+                raise CategoryMapError(f"{name!r} maps to nothing; give {name}=CATEGORY")
+            ids: list[int] = []
+            for what in whats:
+                try:
+                    ids += [i for i in covered(what) if i not in ids]
+                except KeyError as exc:
+                    raise CategoryMapError(f"{name}={what}: {exc.args[0]}") from None
+            for i in ids:
+                if i in owner:
+                    raise CategoryMapError(
+                        f"{category(i).name} is mapped from both {owner[i]!r} and {name!r}: "
+                        "each category may count for one dataset class"
+                    )
+                owner[i] = name
+            covers.append(tuple(ids))
+        return cls(tuple(pairs), tuple(covers))
+
+    def relabel(self, det: Detections) -> Detections:
+        """`det` in the dataset's class ids; detections that no class covers are dropped."""
+        to_class = np.zeros(NUM_CLASSES, np.int64)  # ontology id -> class id (0: none)
+        for k, ids in enumerate(self.covers, 1):
+            to_class[list(ids)] = k
+        labels = to_class[det.labels]
+        keep = labels > 0
+        return Detections(det.boxes[keep], labels[keep], det.scores[keep])
+
+    def colours(self) -> list[tuple[int, int, int]]:
+        """Each class drawn in the colour of the first category it covers."""
+        return [category(ids[0]).colour for ids in self.covers]
+
+    def describe(self) -> dict[str, list[str]]:
+        """Each class with the names of the categories it covers."""
+        pairs = zip(self.names, self.covers, strict=True)
+        return {name: [category(i).name for i in ids] for name, ids in pairs}
+
+
+def dataset_categories(folder: Path) -> list[str]:
+    return [c["name"] for c in _coco(folder)["categories"]]
+
+
+def _coco(folder: Path) -> dict[str, Any]:
+    path = Path(folder) / "annotations.json"
+    try:
+        coco = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise FileNotFoundError(f"{folder} has no annotations.json (a COCO dataset)") from None
+    except ValueError as exc:
+        raise CategoryMapError(f"{path}: not JSON ({exc})") from None
+    if not all(k in coco for k in ("images", "annotations", "categories")):
+        raise CategoryMapError(f"{path}: expected COCO keys images, annotations, categories")
+    return coco
+
+
+def load_photos(folder: Path, cmap: CategoryMap) -> DetectionData:
+    """The dataset's images with the boxes of its mapped categories, labelled with the
+    map's class ids (1..n)."""
+    from PIL import Image
+
+    folder = Path(folder)
+    coco = _coco(folder)
+    class_of = {
+        c["id"]: cmap.names.index(c["name"]) + 1
+        for c in coco["categories"]
+        if c["name"] in cmap.names
+    }
+    by_image: dict[int, list[dict]] = {}
+    for ann in coco["annotations"]:
+        if ann["category_id"] in class_of and not ann.get("iscrowd", 0):
+            by_image.setdefault(ann["image_id"], []).append(ann)
+    out = DetectionData([], [], [], [], [])
+    for image in coco["images"]:
+        path = folder / image["file_name"]
+        if not path.is_file():
+            path = folder / "images" / image["file_name"]
+        try:
+            with Image.open(path) as im:
+                rgb = np.asarray(im.convert("RGB"))
+        except OSError as exc:
+            raise CategoryMapError(f"cannot read photo {str(path)!r}: {exc}") from None
+        anns = by_image.get(image["id"], [])
+        out.images.append(torch.from_numpy(rgb.copy()).permute(2, 0, 1).contiguous())
+        out.gt_boxes.append(
+            np.array([xywh_to_xyxy(a["bbox"]) for a in anns], np.float32).reshape(-1, 4)
+        )
+        out.gt_labels.append(np.array([class_of[a["category_id"]] for a in anns], np.int64))
+        out.image_ids.append(image["id"])
+        out.file_names.append(image["file_name"])
+    return out
+
+
+def evaluate_photos(
+    checkpoint: Path, folder: Path, cmap: CategoryMap, out: Path, progress: Any = None
+) -> dict[str, Any]:
+    """Run a checkpoint over a foreign COCO dataset and write its report to `out`: P/R/F1 at
+    IoU > 0.5 and COCO AP@0.5 per mapped class, detections and sample overlays."""
+    import tempfile
+    import time
+
+    from dfsu.checkpoint import read_meta
+    from dfsu.detector import Detector
+    from dfsu.evaluate import ImageResult, coco_ap50, evaluate_results, write_report
+
+    threshold = read_meta(checkpoint).detector.score_threshold
+    data = load_photos(folder, cmap)
+    if not len(data):
+        raise CategoryMapError(f"{folder}: the dataset has no images")
+    with tempfile.TemporaryDirectory() as cache:
+        # detect down to a low score for the curves; the report uses the operating threshold
+        detector = Detector.from_checkpoint(
+            checkpoint,
+            proposal_cache=Path(cache),
+            score_threshold=min(0.05, threshold),
+            max_detections=300,
+        )
+        start = time.perf_counter()
+        results = []
+        for i in range(len(data)):
+            det = cmap.relabel(detector(data.rgb(i))).sorted()
+            results.append(ImageResult(data.image_ids[i], data.gt_boxes[i], data.gt_labels[i], det))
+            if progress is not None:
+                progress("detecting", i + 1, len(data))
+        seconds = (time.perf_counter() - start) / len(data)
+    h, w = data.images[0].shape[1:]
+    metrics = evaluate_results(results, threshold, w, h, cmap.names)
+    for k, name in enumerate(cmap.names, 1):  # AP@0.5 of each class on its own
+        alone = [_only(r, k) for r in results]
+        metrics["operating_point"]["per_category"][name]["ap50"] = coco_ap50(alone, classes=k)
+    metrics |= {"category_map": cmap.describe(), "seconds_per_image": seconds}
+    title = f"{Path(checkpoint).name} on {Path(folder).name} ({', '.join(cmap.names)})"
+    write_report(out, title, metrics, data, results, threshold, cmap.colours())
+    return metrics
+
+
+def _only(r: Any, k: int) -> Any:
+    """An image's result restricted to class `k`."""
+    from dfsu.evaluate import ImageResult
+
+    keep = r.gt_labels == k
+    return ImageResult(r.image_id, r.gt_boxes[keep], r.gt_labels[keep], r.det[r.det.labels == k])
