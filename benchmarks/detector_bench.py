@@ -1,7 +1,7 @@
 """Detector benchmark: each trained detector's whole per-image detection time (proposals
 included, from an empty proposal cache) at 320x240 and 640x480 on the same images, with its
-F1 and COCO AP@0.5 on the dataset beside it, and its speed-up over the first checkpoint
-named; selective search alone (fast and quality) for reference.
+F1 (at its operating threshold) and COCO AP@0.5 on the dataset beside it, and its speed-up
+over the first checkpoint named; selective search alone (fast and quality) for reference.
 
     python benchmarks/detector_bench.py --data out/reproduce-quick/data/kitchen-test \\
         --checkpoint small=out/reproduce-quick/runs/small/round3/model.safetensors \\
@@ -29,6 +29,7 @@ import numpy as np
 import torch
 from PIL import Image
 
+from dfsu.checkpoint import read_meta
 from dfsu.data import load_detection_data
 from dfsu.detector import Detector
 from dfsu.evaluate import detect_dataset, evaluate_results
@@ -91,18 +92,19 @@ def main() -> None:
         print(f"selective search {size}: {results['selective_search'][size]}")
     first = None
     for name, path in named.items():
-        with tempfile.TemporaryDirectory() as cache:
-            detector = Detector.from_checkpoint(path, proposal_cache=Path(cache))
-            h, w = data.images[0].shape[1:]
-            metrics = evaluate_results(
-                detect_dataset(detector, data), detector.config.score_threshold, w, h
+        threshold = read_meta(Path(path)).detector.score_threshold
+        with tempfile.TemporaryDirectory() as cache:  # scores down to 0.05, as dfsu evaluate
+            detector = Detector.from_checkpoint(
+                path, proposal_cache=Path(cache), score_threshold=min(0.05, threshold)
             )
+            h, w = data.images[0].shape[1:]
+            metrics = evaluate_results(detect_dataset(detector, data), threshold, w, h)
             entry = {
                 "checkpoint": path,
                 "mode": detector.mode,
                 "f1": metrics["operating_point"]["f1"],
                 "ap50": metrics["coco"]["ap50"],
-                "threshold": detector.config.score_threshold,
+                "threshold": threshold,
             }
         for (width, height), (size, ims) in zip(SIZES, images.items(), strict=True):
             with tempfile.TemporaryDirectory() as cache:

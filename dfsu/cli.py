@@ -6,7 +6,7 @@
     dfsu detect --checkpoint CKPT IMAGE... --out DIR
     dfsu evaluate (--checkpoint CKPT | --detections RESULTS.json) --data DIR --out REPORT
     dfsu evaluate --checkpoint CKPT --data PHOTOS --category-map NAME=CATEGORY --out REPORT
-    dfsu reproduce --out DIR [--preset quick|paper]
+    dfsu reproduce --out DIR [--preset quick|paper] [--photos DIR --category-map NAME=CAT]
     dfsu reach-eval --checkpoint CKPT [--episodes N] [--target NAME] [--video GIF]
     dfsu proposals-recall --data DIR [--mode quality|fast] [--num-images N]
     dfsu categories
@@ -119,6 +119,15 @@ def get_parser() -> argparse.ArgumentParser:
     rep.add_argument("--out", type=Path, required=True)
     rep.add_argument("--preset", choices=("quick", "paper"), default="quick")
     rep.add_argument("--quiet", action="store_true")
+    rep.add_argument(
+        "--photos", type=Path, help="also evaluate every model on this COCO dataset of photos"
+    )
+    rep.add_argument(
+        "--category-map",
+        action="append",
+        metavar="NAME=CATEGORY",
+        help="what the --photos categories are in the ontology (as for dfsu evaluate)",
+    )
 
     reach = sub.add_parser(
         "reach-eval", help="detection-guided reaching in KitchenReach-v0 with a checkpoint"
@@ -330,9 +339,19 @@ def _evaluate_photos(args: argparse.Namespace) -> str:
 
 
 def cmd_reproduce(args: argparse.Namespace) -> str:
+    from dfsu.photos import CategoryMap, CategoryMapError, dataset_categories
     from dfsu.reproduce import PRESETS, reproduce
 
-    return reproduce(args.out, PRESETS[args.preset], progress=not args.quiet)
+    photos = None
+    if bool(args.photos) != bool(args.category_map):
+        raise CliError("--photos and --category-map go together")
+    if args.photos:
+        try:
+            cmap = CategoryMap.parse(args.category_map, dataset_categories(args.photos))
+        except (CategoryMapError, FileNotFoundError) as exc:
+            raise CliError(str(exc)) from None
+        photos = (args.photos, cmap)
+    return reproduce(args.out, PRESETS[args.preset], progress=not args.quiet, photos=photos)
 
 
 def cmd_reach_eval(args: argparse.Namespace) -> str:

@@ -163,8 +163,9 @@ def load_photos(folder: Path, cmap: CategoryMap) -> DetectionData:
 def evaluate_photos(
     checkpoint: Path, folder: Path, cmap: CategoryMap, out: Path, progress: Any = None
 ) -> dict[str, Any]:
-    """Run a checkpoint over a foreign COCO dataset and write its report to `out`: P/R/F1 at
-    IoU > 0.5 and COCO AP@0.5 per mapped class, detections and sample overlays."""
+    """Run a checkpoint over a foreign COCO dataset and write its report to `out` (reused if
+    there): P/R/F1 at IoU > 0.5 and COCO AP@0.5 per mapped class, detections and sample
+    overlays."""
     import tempfile
     import time
 
@@ -172,6 +173,8 @@ def evaluate_photos(
     from dfsu.detector import Detector
     from dfsu.evaluate import ImageResult, coco_ap50, evaluate_results, write_report
 
+    if (out / "metrics.json").is_file():
+        return json.loads((out / "metrics.json").read_text())
     threshold = read_meta(checkpoint).detector.score_threshold
     data = load_photos(folder, cmap)
     if not len(data):

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from dfsu.photos import CategoryMap, evaluate_photos
 from dfsu.progress import Progress
 from dfsu.rcnn import RCNN_PRESETS, RcnnTrainConfig
 from dfsu.train import PRESETS as TRAIN_PRESETS
@@ -207,7 +208,10 @@ def write_table(out: Path, rows: list[dict[str, Any]]) -> str:
         "R indoor | F1 indoor |"
     )
     ours = header + " AP@0.5 kitchen | AP@0.5 indoor | s / image |"
-    lines = ["## This reproduction", "", ours, "|---" * 10 + "|"]
+    photos = rows[0].get("photos", {}).get("name") if rows else None
+    if photos:
+        ours += f" R {photos} | AP@0.5 {photos} |"
+    lines = ["## This reproduction", "", ours, "|---" * (10 + 2 * bool(photos)) + "|"]
     for r in rows:
         k, n = r["kitchen-test"], r["indoor-test"]
         lines.append(
@@ -216,12 +220,18 @@ def write_table(out: Path, rows: list[dict[str, Any]]) -> str:
             f"{n['f1']:.4f} | {r['kitchen-test_coco']['ap50']:.3f} | "
             f"{r['indoor-test_coco']['ap50']:.3f} | "
             f"{r['kitchen-test_seconds_per_image']:.2f} |"
+            + (f" {r['photos']['recall']:.2%} | {r['photos_coco']['ap50']:.3f} |" if photos else "")
         )
     lines += [
         "",
         "AP@0.5 by pycocotools; seconds per image: the whole detection (proposals included) "
         "on kitchen-test, on this machine.",
     ]
+    if photos:
+        lines.append(
+            f"On {photos}: recall at the operating threshold and AP@0.5 (mean over the mapped "
+            "classes), each model's report in `eval/<model>/round<N>/photos/`."
+        )
     lines += [
         "",
         "## The paper (real SUN and NYU photos)",
@@ -279,8 +289,14 @@ def write_table(out: Path, rows: list[dict[str, Any]]) -> str:
     return text
 
 
-def reproduce(out: Path, preset: ReproducePreset, progress: bool = True) -> str:
-    """The whole experiment; returns the table as markdown."""
+def reproduce(
+    out: Path,
+    preset: ReproducePreset,
+    progress: bool = True,
+    photos: tuple[Path, CategoryMap] | None = None,
+) -> str:
+    """The whole experiment; returns the table as markdown. With `photos` (a COCO dataset
+    of other categories and its map), every model is also evaluated on it."""
     from dfsu.data import load_detection_data
     from dfsu.figures import pr_and_roc
     from dfsu.mining import train_rounds
@@ -333,6 +349,12 @@ def reproduce(out: Path, preset: ReproducePreset, progress: bool = True) -> str:
                 row[f"{split}_coco"] = metrics["coco"]
                 row[f"{split}_seconds_per_image"] = metrics["seconds_per_image"]
                 curves[split][label] = metrics["curves"]
+            if photos is not None:
+                _say(f"evaluate {label} on {photos[0].name}")
+                folder = out / "eval" / name / f"round{rnd}" / "photos"
+                metrics = evaluate_photos(checkpoint, photos[0], photos[1], folder, bar)
+                row["photos"] = {"name": photos[0].name, **metrics["operating_point"]}
+                row["photos_coco"] = metrics["coco"]
             rows.append(row)
     for split in TEST_SPLITS:
         pr_and_roc(curves[split], out / f"roc_{split}.png", f"{split}: every model and round")

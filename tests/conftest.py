@@ -54,3 +54,32 @@ def tiny_dataset(tmp_path_factory):
     )
     generate(out, config, progress=False)
     return out
+
+
+def _as_foreign_coco(folder, out):
+    """`folder`'s images and boxes as a COCO dataset of other names and ids (PNG photos in
+    `pics/`, no manifest): "bar handle" = wrap grasp, switch = electricity, sofa = sit."""
+    import json
+
+    from PIL import Image
+
+    coco = json.loads((folder / "annotations.json").read_text())
+    ids = {2: (3, "bar handle"), 5: (7, "switch"), 11: (9, "sofa")}
+    (out / "pics").mkdir(parents=True)
+    images = []
+    for im in coco["images"]:
+        name = f"pics/{im['id']}.png"
+        Image.open(folder / im["file_name"]).save(out / name)
+        images.append({"id": im["id"], "file_name": name, "width": 160, "height": 120})
+    anns = [{**a, "category_id": ids[a["category_id"]][0]} for a in coco["annotations"]
+            if a["category_id"] in ids]  # fmt: skip
+    cats = [{"id": i, "name": n} for i, n in ids.values()]
+    doc = {"images": images, "annotations": anns, "categories": cats}
+    (out / "annotations.json").write_text(json.dumps(doc))
+    return out
+
+
+@pytest.fixture(scope="session")
+def as_foreign():
+    """`as_foreign(dataset_folder, out)`: the dataset rewritten as a foreign COCO dataset."""
+    return _as_foreign_coco

@@ -2,7 +2,6 @@
 
 import csv
 import dataclasses
-import json
 
 import numpy as np
 import pytest
@@ -170,35 +169,14 @@ def test_cli_trains_the_learned_detector_and_refuses_mixed_arguments(
     assert "belong to --arch regions" in capsys.readouterr().err
 
 
-def _as_foreign(folder, out):
-    """`folder`'s images and boxes as a COCO dataset of other names and ids (PNG photos in
-    `pics/`, no manifest): "bar handle" = wrap grasp, switch = electricity, sofa = sit."""
-    from PIL import Image
-
-    coco = json.loads((folder / "annotations.json").read_text())
-    ids = {2: (3, "bar handle"), 5: (7, "switch"), 11: (9, "sofa")}
-    (out / "pics").mkdir(parents=True)
-    images = []
-    for im in coco["images"]:
-        name = f"pics/{im['id']}.png"
-        Image.open(folder / im["file_name"]).save(out / name)
-        images.append({"id": im["id"], "file_name": name, "width": 160, "height": 120})
-    anns = [{**a, "category_id": ids[a["category_id"]][0]} for a in coco["annotations"]
-            if a["category_id"] in ids]  # fmt: skip
-    cats = [{"id": i, "name": n} for i, n in ids.values()]
-    doc = {"images": images, "annotations": anns, "categories": cats}
-    (out / "annotations.json").write_text(json.dumps(doc))
-    return out
-
-
 def test_a_foreign_coco_dataset_scores_as_the_categories_it_maps_to(
-    trained, held_out_folder, tmp_path
+    trained, held_out_folder, tmp_path, as_foreign
 ):
     from dfsu.photos import CategoryMap, evaluate_photos
     from dfsu.reproduce import evaluate_checkpoint
 
     _, checkpoint = trained
-    photos = _as_foreign(held_out_folder, tmp_path / "photos")
+    photos = as_foreign(held_out_folder, tmp_path / "photos")
     cmap = CategoryMap.parse(
         ["switch=turn_electricity", "bar handle=wrap_grasp_open"], ["bar handle", "switch", "sofa"]
     )
@@ -238,9 +216,9 @@ def test_bad_category_maps_are_refused_with_the_names_expected(items, message):
 
 
 def test_cli_evaluates_photos_and_refuses_a_bad_map_in_one_line(
-    trained, held_out_folder, tmp_path, capsys
+    trained, held_out_folder, tmp_path, capsys, as_foreign
 ):
-    photos = _as_foreign(held_out_folder, tmp_path / "photos")
+    photos = as_foreign(held_out_folder, tmp_path / "photos")
     args = ["evaluate", "--checkpoint", str(trained[1]), "--data", str(photos)]
     out = ["--out", str(tmp_path / "r")]
     assert main([*args, *out, "--category-map", "switch=turn_electricity"]) == 0

@@ -1,6 +1,7 @@
 import dataclasses
 import json
 
+from dfsu.photos import CategoryMap
 from dfsu.proposals import ProposalParams
 from dfsu.rcnn import RcnnParams, RcnnTrainConfig
 from dfsu.reproduce import ReproducePreset, reproduce
@@ -36,7 +37,7 @@ TINY = ReproducePreset(
 )
 
 
-def test_a_tiny_reproduction_writes_the_table_and_figures(tmp_path, monkeypatch):
+def test_a_tiny_reproduction_writes_the_table_and_figures(tmp_path, monkeypatch, as_foreign):
     monkeypatch.setenv("DFSU_CACHE", str(tmp_path / "cache"))
     out = tmp_path / "repro"
     table = reproduce(out, TINY, progress=False)
@@ -87,4 +88,11 @@ def test_a_tiny_reproduction_writes_the_table_and_figures(tmp_path, monkeypatch)
     # a second run reuses every finished step
     before = (out / "eval/small/round1/kitchen-test/metrics.json").stat().st_mtime_ns
     reproduce(out, TINY, progress=False)
+    assert (out / "eval/small/round1/kitchen-test/metrics.json").stat().st_mtime_ns == before
+    # given photos of other categories, every model is also evaluated on them
+    photos = as_foreign(out / "data" / "kitchen-test", tmp_path / "photos")
+    cmap = CategoryMap.parse(["bar handle=to open"], ["bar handle", "switch", "sofa"])
+    table = reproduce(out, TINY, progress=False, photos=(photos, cmap))
+    assert "AP@0.5 photos" in table and "R photos" in table
+    assert (out / "eval/rcnn/round1/photos/samples.png").is_file()
     assert (out / "eval/small/round1/kitchen-test/metrics.json").stat().st_mtime_ns == before
