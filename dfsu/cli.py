@@ -84,6 +84,12 @@ def get_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="also train on proposals with IoU >= 0.5 to a label",
     )
+    train.add_argument(
+        "--lr-scale",
+        type=float,
+        help="multiply the preset's learning rates (0.2 for --backbone efficientnet_lite0 "
+        "--mode shared, as the reproduction trains it)",
+    )
     train.add_argument("--quiet", action="store_true")
 
     detect = sub.add_parser("detect", help="detect functional areas in images")
@@ -167,6 +173,11 @@ def _train_config(args: argparse.Namespace) -> Any:
         changes["crop_size"] = args.crop_size
     if args.proposal_positives:
         changes["proposal_positives"] = True
+    if args.lr_scale is not None:
+        if args.lr_scale <= 0:
+            raise CliError(f"--lr-scale must be positive, got {args.lr_scale}")
+        changes["lr_body"] = config.lr_body * args.lr_scale
+        changes["lr_last"] = config.lr_last * args.lr_scale
     if args.epochs:
         factor = args.epochs / config.epochs
         changes["epochs"] = args.epochs
@@ -200,8 +211,10 @@ def cmd_train(args: argparse.Namespace) -> str:
     start = time.perf_counter()
     try:
         results = train_rounds(data, args.out, config, _progress(args.quiet))
-    except (RunMismatch, FloatingPointError) as exc:
+    except RunMismatch as exc:
         raise CliError(str(exc)) from None
+    except FloatingPointError as exc:
+        raise CliError(f"{exc} (--lr-scale)") from None
     plot_training_curves(args.out, config.rounds, args.out / "training_curves.png")
     sizes = ", ".join(f"round {r.round}: {r.training_set_size}" for r in results)
     return (
@@ -217,8 +230,8 @@ def _train_rcnn(args: argparse.Namespace, data: Any) -> str:
 
     ignored = [
         f"--{name.replace('_', '-')}"
-        for name in ("backbone", "mode", "rounds", "crop_size", "proposal_positives")
-        if getattr(args, name)
+        for name in ("backbone", "mode", "rounds", "crop_size", "proposal_positives", "lr_scale")
+        if getattr(args, name) not in (None, False)
     ]
     if ignored:
         raise CliError(f"{', '.join(ignored)} belong to --arch regions, not --arch rcnn")

@@ -169,9 +169,9 @@ class RcnnTrainConfig:
         batch_size: images per step.
         clip: gradient norm clip.
         colour: brightness, contrast and saturation jitter, +- this fraction.
-        zoom: smallest side fraction of the zoom-in windows (1: no zoom; 0.5 cost 0.05
-            kitchen-test F1 in 8 quick epochs: small parts are then smaller at test time
-            than in most training views).
+        zoom: smallest side fraction of the zoom-in windows (1: no zoom; 0.5 cost 0.02
+            kitchen-test F1 and 0.015 AP@0.5 in 8 quick epochs: small parts are then
+            smaller at test time than in half the training views).
         val_images: training images held out to choose the operating threshold (the
             score of best F1 on them; at most a quarter of the images; 0 keeps
             `detector.score_threshold`).

@@ -1,11 +1,12 @@
 """`dfsu reproduce`: the paper's experiment in one resumable command.
 
 Generate `kitchen-train`, `kitchen-test` and `indoor-test`; train rounds one to three of
-hard-negative mining for each configured backbone; evaluate every round on both test sets;
-write the analogue of the paper's table "Precision and Recall for Different Networks"
-(markdown and CSV, the paper's own figures beside it) with the ROC, confusion-matrix,
-training-curve and sample-detection figures. Every step writes its result atomically and a
-second run reuses what is finished.
+hard-negative mining for each configured backbone, the same pipeline on an ImageNet-pretrained
+backbone with shared features, and the learned detector; evaluate every model on both test
+sets (and, given one, on a COCO dataset of real photos); write the analogue of the paper's
+table "Precision and Recall for Different Networks" (markdown and CSV, the paper's own
+figures beside it) with the ROC, confusion-matrix, training-curve and sample-detection
+figures. Every step writes its result atomically and a second run reuses what is finished.
 """
 
 from __future__ import annotations

@@ -87,7 +87,7 @@ PRESETS: dict[str, TrainConfig] = {
     # a 2-core CPU (`dfsu train` and `dfsu reproduce` alike): the small network on 48-px
     # crops, 5 epochs scheduled like the paper's 70, fewer background and hard-negative boxes
     # per image, proposals among the positives, fast selective search's first 600 proposals
-    # (recall at IoU 0.5 on kitchen-test 0.85; 0.87 with all ~1150, at twice the cost)
+    # (recall at IoU 0.5 on kitchen-test: 0.83 for 500, 0.86 for 700, 0.87 for all ~1150)
     "quick": TrainConfig(
         backbone="small",
         crop_size=48,

@@ -167,6 +167,11 @@ def test_cli_trains_the_learned_detector_and_refuses_mixed_arguments(
     assert "learned detector" in capsys.readouterr().out
     assert main([*args, "--backbone", "small"]) == 2
     assert "belong to --arch regions" in capsys.readouterr().err
+    assert main([*args, "--lr-scale", "0.2"]) == 2
+    assert "--lr-scale belong to --arch regions" in capsys.readouterr().err
+    regions = ["train", "--data", str(tiny_dataset), "--out", str(tmp_path / "s")]
+    assert main([*regions, "--lr-scale", "0"]) == 2
+    assert "--lr-scale must be positive" in capsys.readouterr().err
 
 
 def test_a_foreign_coco_dataset_scores_as_the_categories_it_maps_to(
