@@ -123,8 +123,8 @@ class Lite0Pyramid(nn.Module):
 
 def build_rcnn(params: RcnnParams = RcnnParams()) -> nn.Module:
     """torchvision's `FasterRCNN` over `Lite0Pyramid`, 12 classes (background + 11), with a
-    two-layer box head of `params.box_head` features (torchvision's 1024 cost a third of a
-    training step on 2 cores and learned no better on these images)."""
+    two-layer box head of `params.box_head` features (256 instead of torchvision's 1024
+    makes training steps 17% and inference 32% faster on 2 cores)."""
     from torchvision.models.detection import FasterRCNN
     from torchvision.models.detection.anchor_utils import AnchorGenerator
     from torchvision.models.detection.faster_rcnn import FastRCNNPredictor, TwoMLPHead
