@@ -37,23 +37,40 @@ class DetectionData:
 
 def load_detection_data(folder: Path, limit: int | None = None) -> DetectionData:
     """Read a finished `kitchen_sim` dataset (COCO `annotations.json` + `images/`)."""
+    return coco_detection_data(Path(folder), read_annotations(Path(folder)), limit=limit)
+
+
+def coco_detection_data(
+    folder: Path,
+    coco: dict,
+    labels: dict[int, int] | None = None,
+    limit: int | None = None,
+) -> DetectionData:
+    """The images of a COCO document (file names relative to `folder`, or to its `images/`)
+    with their boxes; `labels` maps category ids to the labels kept (boxes of other
+    categories and crowd boxes are dropped); without it every box keeps its category id."""
     from PIL import Image
 
-    folder = Path(folder)
-    coco = read_annotations(folder)
     by_image: dict[int, list[dict]] = {}
     for ann in coco["annotations"]:
-        by_image.setdefault(ann["image_id"], []).append(ann)
+        if labels is None or (ann["category_id"] in labels and not ann.get("iscrowd", 0)):
+            by_image.setdefault(ann["image_id"], []).append(ann)
     out = DetectionData([], [], [], [], [])
     for image in coco["images"][:limit]:
-        with Image.open(folder / image["file_name"]) as im:
+        path = folder / image["file_name"]
+        if not path.is_file():
+            path = folder / "images" / image["file_name"]
+        with Image.open(path) as im:
             rgb = np.asarray(im.convert("RGB"))
         anns = by_image.get(image["id"], [])
         out.images.append(torch.from_numpy(rgb.copy()).permute(2, 0, 1).contiguous())
         out.gt_boxes.append(
             np.array([xywh_to_xyxy(a["bbox"]) for a in anns], dtype=np.float32).reshape(-1, 4)
         )
-        out.gt_labels.append(np.array([a["category_id"] for a in anns], dtype=np.int64))
+        ids = [a["category_id"] for a in anns]
+        out.gt_labels.append(
+            np.array(ids if labels is None else [labels[i] for i in ids], np.int64)
+        )
         out.image_ids.append(image["id"])
         out.file_names.append(image["file_name"])
     return out

@@ -164,3 +164,19 @@ class Detector:
             self.config.shared_scale,
         )
         return postprocess(boxes, probs, self.config)
+
+
+def curve_detector(path: str | Path, proposal_cache: Path | None = None) -> tuple[Detector, Any]:
+    """A checkpoint's detector keeping every score down to 0.05 (300 detections per image),
+    for curves and AP, and its metadata, whose operating threshold (`meta.detector`) is the
+    one P/R/F1 are reported at."""
+    from dfsu.checkpoint import read_meta
+
+    meta = read_meta(Path(path))
+    detector = Detector.from_checkpoint(
+        path,
+        proposal_cache=proposal_cache,
+        score_threshold=min(0.05, meta.detector.score_threshold),
+        max_detections=300,
+    )
+    return detector, meta

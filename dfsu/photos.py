@@ -18,10 +18,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import torch
 
-from dfsu.data import DetectionData
-from kitchen_sim.dataset import xywh_to_xyxy
+from dfsu.data import DetectionData, coco_detection_data
 from kitchen_sim.detections import Detections
 from kitchen_sim.ontology import NUM_CLASSES, category, covered
 
@@ -126,38 +124,16 @@ def _coco(folder: Path) -> dict[str, Any]:
 def load_photos(folder: Path, cmap: CategoryMap) -> DetectionData:
     """The dataset's images with the boxes of its mapped categories, labelled with the
     map's class ids (1..n)."""
-    from PIL import Image
-
-    folder = Path(folder)
-    coco = _coco(folder)
+    coco = _coco(Path(folder))
     class_of = {
         c["id"]: cmap.names.index(c["name"]) + 1
         for c in coco["categories"]
         if c["name"] in cmap.names
     }
-    by_image: dict[int, list[dict]] = {}
-    for ann in coco["annotations"]:
-        if ann["category_id"] in class_of and not ann.get("iscrowd", 0):
-            by_image.setdefault(ann["image_id"], []).append(ann)
-    out = DetectionData([], [], [], [], [])
-    for image in coco["images"]:
-        path = folder / image["file_name"]
-        if not path.is_file():
-            path = folder / "images" / image["file_name"]
-        try:
-            with Image.open(path) as im:
-                rgb = np.asarray(im.convert("RGB"))
-        except OSError as exc:
-            raise CategoryMapError(f"cannot read photo {str(path)!r}: {exc}") from None
-        anns = by_image.get(image["id"], [])
-        out.images.append(torch.from_numpy(rgb.copy()).permute(2, 0, 1).contiguous())
-        out.gt_boxes.append(
-            np.array([xywh_to_xyxy(a["bbox"]) for a in anns], np.float32).reshape(-1, 4)
-        )
-        out.gt_labels.append(np.array([class_of[a["category_id"]] for a in anns], np.int64))
-        out.image_ids.append(image["id"])
-        out.file_names.append(image["file_name"])
-    return out
+    try:
+        return coco_detection_data(Path(folder), coco, class_of)
+    except OSError as exc:
+        raise CategoryMapError(f"cannot read a photo of {str(folder)!r}: {exc}") from None
 
 
 def evaluate_photos(
@@ -169,32 +145,20 @@ def evaluate_photos(
     import tempfile
     import time
 
-    from dfsu.checkpoint import read_meta
-    from dfsu.detector import Detector
-    from dfsu.evaluate import ImageResult, coco_ap50, evaluate_results, write_report
+    from dfsu.detector import curve_detector
+    from dfsu.evaluate import coco_ap50, detect_dataset, evaluate_results, write_report
 
     if (out / "metrics.json").is_file():
         return json.loads((out / "metrics.json").read_text())
-    threshold = read_meta(checkpoint).detector.score_threshold
     data = load_photos(folder, cmap)
     if not len(data):
         raise CategoryMapError(f"{folder}: the dataset has no images")
     with tempfile.TemporaryDirectory() as cache:
-        # detect down to a low score for the curves; the report uses the operating threshold
-        detector = Detector.from_checkpoint(
-            checkpoint,
-            proposal_cache=Path(cache),
-            score_threshold=min(0.05, threshold),
-            max_detections=300,
-        )
+        detector, meta = curve_detector(checkpoint, Path(cache))
         start = time.perf_counter()
-        results = []
-        for i in range(len(data)):
-            det = cmap.relabel(detector(data.rgb(i))).sorted()
-            results.append(ImageResult(data.image_ids[i], data.gt_boxes[i], data.gt_labels[i], det))
-            if progress is not None:
-                progress("detecting", i + 1, len(data))
+        results = detect_dataset(lambda rgb: cmap.relabel(detector(rgb)), data, progress)
         seconds = (time.perf_counter() - start) / len(data)
+    threshold = meta.detector.score_threshold
     h, w = data.images[0].shape[1:]
     metrics = evaluate_results(results, threshold, w, h, cmap.names)
     for k, name in enumerate(cmap.names, 1):  # AP@0.5 of each class on its own

@@ -131,10 +131,12 @@ class SplitProposals:
         self.cache = cache
         self._seconds: dict[tuple[str, str], float] = {}
 
-    def seconds_per_image(self, data: Any, params: Any) -> float:
+    def seconds_per_image(self, folder: Path, data: Any, params: Any) -> float:
+        """Seconds per image of `params`' selective search over `data` (the images of
+        dataset `folder`), computed on the first call for that folder and those settings."""
         from dfsu.proposals import cached_proposals
 
-        key = (json.dumps(data.file_names), json.dumps(dataclasses.asdict(params)))
+        key = (str(Path(folder).resolve()), json.dumps(dataclasses.asdict(params)))
         if key not in self._seconds:
             start = time.perf_counter()
             for i in range(len(data)):
@@ -153,31 +155,23 @@ def evaluate_checkpoint(
     """Run a checkpoint over a dataset and write its report to `out` (reused if there).
     Without `proposals`, selective search runs inside the timed detection, from an empty
     cache."""
-    from dfsu.checkpoint import read_meta
     from dfsu.data import load_detection_data
-    from dfsu.detector import Detector
+    from dfsu.detector import curve_detector
     from dfsu.evaluate import detect_dataset, evaluate_results, write_report
 
     metrics_path = out / "metrics.json"
     if metrics_path.is_file():
         return json.loads(metrics_path.read_text())
-    meta = read_meta(checkpoint)
-    threshold = meta.detector.score_threshold
     data = load_detection_data(data_dir)
     with tempfile.TemporaryDirectory() as empty:
-        # detect down to a low score for the curves; the table uses the operating threshold
-        detector = Detector.from_checkpoint(
-            checkpoint,
-            proposal_cache=proposals.cache if proposals else Path(empty),
-            score_threshold=min(0.05, threshold),
-            max_detections=300,
-        )
+        detector, meta = curve_detector(checkpoint, proposals.cache if proposals else Path(empty))
         seconds = 0.0
         if proposals is not None and meta.mode != "rcnn":
-            seconds = proposals.seconds_per_image(data, detector.proposals)
+            seconds = proposals.seconds_per_image(data_dir, data, detector.proposals)
         start = time.perf_counter()
         results = detect_dataset(detector, data, progress)
         seconds += (time.perf_counter() - start) / max(len(data), 1)
+    threshold = meta.detector.score_threshold
     h, w = data.images[0].shape[1:]
     metrics = {**evaluate_results(results, threshold, w, h), "seconds_per_image": seconds}
     write_report(

@@ -96,3 +96,19 @@ def test_a_tiny_reproduction_writes_the_table_and_figures(tmp_path, monkeypatch,
     assert "AP@0.5 photos" in table and "R photos" in table
     assert (out / "eval/rcnn/round1/photos/samples.png").is_file()
     assert (out / "eval/small/round1/kitchen-test/metrics.json").stat().st_mtime_ns == before
+
+
+def test_split_proposals_time_each_split_once_even_where_file_names_repeat(tmp_path):
+    from dfsu.data import load_detection_data
+    from dfsu.reproduce import SplitProposals, generate_splits
+
+    folders = generate_splits(tmp_path / "repro", TINY, progress=False)
+    kitchen, indoor = (load_detection_data(folders[s]) for s in ("kitchen-test", "indoor-test"))
+    assert kitchen.file_names == indoor.file_names  # both splits name images 000000.png...
+    splits = SplitProposals(tmp_path / "cache")
+    params = TINY.train.proposals
+    first = splits.seconds_per_image(folders["kitchen-test"], kitchen, params)
+    assert len(list((tmp_path / "cache").glob("*.npy"))) == len(kitchen)
+    splits.seconds_per_image(folders["indoor-test"], indoor, params)
+    assert len(list((tmp_path / "cache").glob("*.npy"))) == len(kitchen) + len(indoor)
+    assert splits.seconds_per_image(folders["kitchen-test"], kitchen, params) == first
