@@ -1,10 +1,14 @@
 """Environment benchmark: KitchenReach-v0 steps per second state-only, with 128x128 images,
 and with a detector in the loop (detections are refreshed on every reset, so the detector
-costs once per episode); resident memory after 10 and after 200 resets; then success rates
-of the three policies over seeded episodes.
-Targets: 500 state-only steps/s on one core, 30 steps/s with 128x128 images; resident
-memory after 200 resets within 10% of that after 10; oracle success >= 95%,
-detection-guided >= 80% with the quick-preset checkpoint.
+costs once per episode); state-only steps per second of `gym.make_vec(...,
+vectorization_mode="async")` with 1 and with 2 worker processes (resets included, as a
+training loop sees them); resident memory after 10 and after 200 resets; then success rates
+of the scripted policies over seeded episodes, on KitchenReach-v0 and (pan, then reach) on
+KitchenFind-v0.
+Targets: 500 state-only steps/s on one core, 30 steps/s with 128x128 images; 2 async
+workers >= 1.7x one; resident memory after 200 resets within 10% of that after 10; oracle
+success >= 95%, detection-guided >= 80% with the quick-preset checkpoint; KitchenFind-v0's
+search-then-reach >= 85% with ground-truth detections.
 
     python benchmarks/env_bench.py [--episodes 200] [--checkpoint CKPT]
         [--out benchmarks/results/env.json]
@@ -20,10 +24,11 @@ import tempfile
 import time
 from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
 
 import kitchen_sim  # noqa: F401  (sets MUJOCO_GL, registers the env)
-from kitchen_sim.env import KitchenReachEnv
+from kitchen_sim.env import KitchenFindEnv, KitchenReachEnv
 from kitchen_sim.policies import POLICIES, evaluate_policy
 
 
@@ -43,6 +48,26 @@ def steps_per_second(env: KitchenReachEnv, episodes: int = 10) -> float:
             steps += 1
             done = terminated or truncated
     return steps / spent
+
+
+def vector_steps_per_second(workers: int, steps: int = 4000) -> float:
+    """State-only environment steps per second of `workers` async worker processes, random
+    actions, over `steps` environment steps in all; automatic resets included."""
+    envs = gym.make_vec(
+        "KitchenReach-v0",
+        num_envs=workers,
+        vectorization_mode="async",
+        vector_kwargs={"context": "spawn"},
+        image=False,
+    )
+    envs.reset(seed=0)
+    envs.action_space.seed(0)
+    start = time.perf_counter()
+    for _ in range(steps // workers):
+        envs.step(envs.action_space.sample())
+    rate = steps // workers * workers / (time.perf_counter() - start)
+    envs.close()
+    return rate
 
 
 def resets_per_second(env: KitchenReachEnv, n: int = 5) -> float:
@@ -77,6 +102,8 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=Path("benchmarks/results/env.json"))
     args = parser.parse_args()
     results: dict = {"machine": {"platform": platform.platform(), "cpus": os.cpu_count()}}
+    one, two = vector_steps_per_second(1), vector_steps_per_second(2)
+    results["async_steps_per_s"] = {"workers_1": one, "workers_2": two, "ratio": two / one}
     state = KitchenReachEnv(image=False)
     images = KitchenReachEnv(image_size=(128, 128))
     results["steps_per_s"] = {
@@ -102,20 +129,29 @@ def main() -> None:
     print(json.dumps(results, indent=1))
     results["checkpoint"] = str(args.checkpoint) if args.checkpoint else None
     results["policies"] = {}
-    runs_of = [("oracle", "oracle", None), ("detector", "detector", detector)]
+    reach, find = KitchenReachEnv, KitchenFindEnv
+    runs_of = [("oracle", reach, "oracle", None), ("detector", reach, "detector", detector)]
     if detector is not None:  # the same policy on true boxes: what detection errors cost
-        runs_of.append(("detector_true_labels", "detector", None))
-    runs_of.append(("random", "random", None))
-    for name, policy, det in runs_of:
-        env = KitchenReachEnv(image_size=(320, 240), image=False, detector=det)
-        summary = evaluate_policy(env, POLICIES[policy](), args.episodes)["summary"]["all"]
+        runs_of.append(("detector_true_labels", reach, "detector", None))
+    runs_of.append(("random", reach, "random", None))
+    runs_of.append(("find", find, "find", None))  # KitchenFind-v0: look, then reach
+    if detector is not None:
+        runs_of.append(("find_checkpoint", find, "find", detector))
+    for name, env_class, policy, det in runs_of:
+        env = env_class(image_size=(320, 240), image=False, detector=det)
+        run = evaluate_policy(env, POLICIES[policy](), args.episodes)
         env.close()
+        summary = run["summary"]["all"]
         results["policies"][name] = {
+            "env": env_class.__name__,
             "episodes": summary["episodes"],
             "success_rate": summary["success_rate"],
             "final_distance_mean": summary["final_distance"],
             "detector": "checkpoint" if det is not None else "ground truth",
         }
+        if env_class is find:
+            calls = [e["detector_calls"] for e in run["episodes"]]
+            results["policies"][name]["detector_calls_mean"] = float(np.mean(calls))
         print(f"{name}: success {summary['success_rate']:.1%} over {args.episodes} episodes")
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(results, indent=2))

@@ -7,7 +7,8 @@
     dfsu evaluate (--checkpoint CKPT | --detections RESULTS.json) --data DIR --out REPORT
     dfsu evaluate --checkpoint CKPT --data PHOTOS --category-map NAME=CATEGORY --out REPORT
     dfsu reproduce --out DIR [--preset quick|paper] [--photos DIR --category-map NAME=CAT]
-    dfsu reach-eval --checkpoint CKPT [--episodes N] [--target NAME] [--video GIF]
+    dfsu reach-eval --checkpoint CKPT [--policy detector|find] [--episodes N]
+                    [--target NAME] [--video GIF]
     dfsu proposals-recall --data DIR [--mode quality|fast] [--num-images N]
     dfsu categories
 
@@ -136,7 +137,8 @@ def get_parser() -> argparse.ArgumentParser:
     )
 
     reach = sub.add_parser(
-        "reach-eval", help="detection-guided reaching in KitchenReach-v0 with a checkpoint"
+        "reach-eval",
+        help="detection-guided reaching in KitchenReach-v0 (or KitchenFind-v0) with a checkpoint",
     )
     reach.add_argument("--checkpoint", type=Path, required=True, help="a dfsu checkpoint")
     reach.add_argument(
@@ -146,7 +148,7 @@ def get_parser() -> argparse.ArgumentParser:
         help=f"detector score threshold (default {REACH_THRESHOLD}: the policy takes the best "
         "reachable detection, so weak ones are candidates, not actions)",
     )
-    add_reach_arguments(reach, ("detector",))
+    add_reach_arguments(reach, ("detector", "find"), default="detector")
 
     recall = sub.add_parser(
         "proposals-recall", help="recall of selective search per category at IoU 0.5 and 0.7"

@@ -14,6 +14,10 @@ def _register() -> None:
 
     if "KitchenReach-v0" not in registry:
         register(id="KitchenReach-v0", entry_point="kitchen_sim.env:KitchenReachEnv")
+    if "KitchenReachGoal-v0" not in registry:  # for hindsight relabelling (HER)
+        register(id="KitchenReachGoal-v0", entry_point="kitchen_sim.env:KitchenReachGoalEnv")
+    if "KitchenFind-v0" not in registry:  # look around, then reach
+        register(id="KitchenFind-v0", entry_point="kitchen_sim.env:KitchenFindEnv")
 
 
 _register()

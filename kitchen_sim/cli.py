@@ -5,7 +5,7 @@
                          [--width W --height H] [--backend local|ray] [--resume|--overwrite]
     kitchen-sim stats DIR [--out PNG]
     kitchen-sim regenerate DIR --image-id N --out DIR
-    kitchen-sim reach-eval --policy oracle|detector|random [--episodes N] [--target NAME]
+    kitchen-sim reach-eval --policy oracle|detector|find|random [--episodes N] [--target NAME]
 
 Bad input ends with a one-line message on stderr and exit status 2; no traceback.
 """
@@ -149,7 +149,7 @@ def get_parser() -> argparse.ArgumentParser:
         help="success of a reaching policy in KitchenReach-v0 (true labels; a trained "
         "detector's: dfsu reach-eval)",
     )
-    add_reach_arguments(reach, ("oracle", "detector", "random"))
+    add_reach_arguments(reach, ("oracle", "detector", "find", "random"))
     regen = sub.add_parser("regenerate", help="re-create one image of a dataset from its manifest")
     regen.add_argument("folder", type=Path)
     regen.add_argument("--image-id", type=positive_int, required=True)
@@ -312,9 +312,18 @@ def cmd_regenerate(args: argparse.Namespace) -> str:
     return _write_view(out, scene, view, item.png, config.labels, config.render)
 
 
-def add_reach_arguments(p: argparse.ArgumentParser, policies: Sequence[str]) -> None:
-    """The arguments of a reach evaluation (`kitchen-sim reach-eval`, `dfsu reach-eval`)."""
-    p.add_argument("--policy", choices=policies, required=len(policies) > 1, default=policies[0])
+def add_reach_arguments(
+    p: argparse.ArgumentParser, policies: Sequence[str], default: str | None = None
+) -> None:
+    """The arguments of a reach evaluation (`kitchen-sim reach-eval`, `dfsu reach-eval`);
+    without a `default`, `--policy` is required."""
+    p.add_argument(
+        "--policy",
+        choices=policies,
+        required=default is None,
+        default=default,
+        help="'find' runs KitchenFind-v0: pan the head to find the target, then reach it",
+    )
     p.add_argument(
         "--target",
         choices=[c.name for c in CATEGORIES],
@@ -332,10 +341,11 @@ def reach_eval(args: argparse.Namespace, detector: Any = None, source: str = "tr
     """Run `args.episodes` seeded episodes of `args.policy` (detections from `detector`,
     default the true labels); print a table per target, write JSON and a GIF if asked."""
     from kitchen_sim import dataset
-    from kitchen_sim.env import KitchenReachEnv
+    from kitchen_sim.env import KitchenFindEnv, KitchenReachEnv
     from kitchen_sim.policies import POLICIES, evaluate_policy, summary_table
 
-    env = KitchenReachEnv(
+    env_class = KitchenFindEnv if args.policy == "find" else KitchenReachEnv
+    env = env_class(
         image_size=(args.width, args.height), image=False, detector=detector, target=args.target
     )
     frames: list[np.ndarray] | None = [] if args.video else None

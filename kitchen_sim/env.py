@@ -1,6 +1,7 @@
 """Gymnasium environments: Baxter reaches the functional areas that detections point to.
 
-`KitchenReach-v0` is registered when `kitchen_sim` is imported.
+`KitchenReach-v0` and its goal-conditioned variant `KitchenReachGoal-v0` are registered when
+`kitchen_sim` is imported.
 """
 
 from __future__ import annotations
@@ -15,12 +16,18 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 
-from kitchen_sim.camera import CameraPose, Intrinsics, camera_intrinsics, camera_pose
+from kitchen_sim.camera import (
+    CameraPose,
+    Intrinsics,
+    backproject,
+    camera_intrinsics,
+    camera_pose,
+)
 from kitchen_sim.detections import Detections, Detector
-from kitchen_sim.labels import LabelParams, render_labelled
+from kitchen_sim.labels import AreaLabel, LabelParams, render_labelled
 from kitchen_sim.ontology import CATEGORIES, NUM_CLASSES, category
 from kitchen_sim.render import FAST_RENDER, Frame, Renderer
-from kitchen_sim.robot.baxter import ARM_JOINTS, READY_POSE, apply_home, baxter_spec
+from kitchen_sim.robot.baxter import ARM_JOINTS, READY_POSE, SIDES, apply_home, baxter_spec
 from kitchen_sim.scene.build import build
 from kitchen_sim.scene.builder import Scene, yaw_quat
 from kitchen_sim.scene.kitchen import sample_kitchen
@@ -31,6 +38,18 @@ REACH_RANDOMIZATION = dataclasses.replace(CLOSE_VIEW, open_probability=0.0)
 REACH = 1.0  # metres from the shoulder (s1) that targets may lie within (faucets sit ~0.95 m)
 MIN_HEIGHT = 0.7  # metres above the floor; the close views rarely label anything lower
 RENDER_MODES = ("rgb_array", "depth_array")
+VIEW_LABELS = LabelParams(min_pixels=12)  # what counts as seen in the head camera's view
+FRAMES = ("world", "base")
+REWARD_TYPES = ("dense", "sparse")
+# the goal-conditioned `observation` vector, in order (positions and velocities in `frame`)
+GOAL_OBSERVATION = (
+    ("gripper_pos", 3),
+    ("gripper_vel", 3),
+    ("servo_lead", 3),  # where the tip's servo goal runs ahead of the tip ("ee" control)
+    ("joint_pos", 7),
+    ("joint_vel", 7),
+    ("arm", 1),  # +1 left, -1 right
+)
 
 
 class KitchenReachEnv(gym.Env):
@@ -46,7 +65,7 @@ class KitchenReachEnv(gym.Env):
     ## Action space
     | mode | space | meaning |
     |---|---|---|
-    | "ee" (default) | Box(-1, 1, (3,)) | tip displacement x `max_step` m, world frame (mink IK) |
+    | "ee" (default) | Box(-1, 1, (3,)) | tip displacement x `max_step` m in `frame` (mink IK) |
     | "joint" | Box(-1, 1, (7,)) | joint velocity, times `max_joint_speed` rad/s, for one step |
 
     ## Observation space (Dict)
@@ -55,20 +74,27 @@ class KitchenReachEnv(gym.Env):
     | image | Box(0, 255, (H, W, 3), uint8) | head camera RGB (unless `image=False`) |
     | depth | Box(0, inf, (H, W, 1), float32) | head camera depth, metres (with `depth=True`) |
     | joint_pos, joint_vel | Box((7,)) | the active arm's joints |
-    | gripper_pos | Box((3,)) | the tip, world frame, metres |
+    | gripper_pos | Box((3,)) | the tip in `frame`, metres |
     | target_category | Discrete(12) | category id of the target (1..11) |
-    | detections | Box((K, 6)) | top-K detections at reset: x0, y0, x1, y1, category, score |
+    | detections | Box((6K,)) | top-K detections at reset, rows of x0, y0, x1, y1, category, score |
 
     Detections come from the head camera's view at reset (the scene is static; rows of -1
-    pad; `env.detections` holds them as `kitchen_sim.detections.Detections`). The detector
-    is any callable image -> `Detections`, such as `dfsu.detector.Detector`; by default
-    (`detector=None`) the scene's own labels, so the environment runs without torch.
+    pad; `Detections.from_array` reads them back, and `env.detections` holds them). The
+    detector is any callable image -> `Detections`, such as `dfsu.detector.Detector`; by
+    default (`detector=None`) the scene's own labels, so the environment runs without torch.
+
+    `frame="base"` gives every position, velocity and "ee" action in Baxter's base frame
+    (x forward, y left, z up from the floor under the base), so that what an agent learns
+    carries from one kitchen's layout to the next; "world" is the scene's frame.
 
     Actions must be finite: a NaN or infinite action raises `ValueError` and changes nothing.
 
-    Reward: `-distance` to the target surface each step, plus `success_bonus` on success;
-    `info` holds `distance`, `reward_distance`, `reward_success`, `is_success`, the target's
-    fixture and part. The episode terminates on success and truncates after `max_steps`.
+    Reward (`reward_type`): "dense", `-distance` to the target surface each step plus
+    `success_bonus` within `success_distance`; "sparse", -1 until within
+    `success_distance`, then 0. `info` holds `distance`, `reward_distance`,
+    `reward_success`, `is_success`, the target's fixture and part. The episode terminates on
+    success (the tip within `success_distance` of a true target surface) and truncates
+    after `max_steps`.
     """
 
     metadata = {  # noqa: RUF012  (gymnasium's own convention)
@@ -94,7 +120,13 @@ class KitchenReachEnv(gym.Env):
         success_bonus: float = 10.0,
         randomization: Randomization = REACH_RANDOMIZATION,
         target: str | None = None,
+        frame: str = "world",
+        reward_type: str = "dense",
     ) -> None:
+        if frame not in FRAMES:
+            raise ValueError(f"frame must be one of {FRAMES}, got {frame!r}")
+        if reward_type not in REWARD_TYPES:
+            raise ValueError(f"reward_type must be one of {REWARD_TYPES}, got {reward_type!r}")
         if render_mode is not None and render_mode not in RENDER_MODES:
             raise ValueError(f"render_mode must be one of {RENDER_MODES}, got {render_mode!r}")
         if control not in ("ee", "joint"):
@@ -120,13 +152,9 @@ class KitchenReachEnv(gym.Env):
         self.success_bonus = success_bonus
         self.randomization = randomization
         self.observe_image = image
-        obs: dict[str, spaces.Space] = {
-            "joint_pos": spaces.Box(-np.inf, np.inf, (7,), np.float64),
-            "joint_vel": spaces.Box(-np.inf, np.inf, (7,), np.float64),
-            "gripper_pos": spaces.Box(-np.inf, np.inf, (3,), np.float64),
-            "target_category": spaces.Discrete(NUM_CLASSES),
-            "detections": spaces.Box(-1.0, np.inf, (top_k, 6), np.float32),
-        }
+        self.frame = frame
+        self.reward_type = reward_type
+        obs = self._state_spaces()
         if image:
             obs["image"] = spaces.Box(0, 255, (self.height, self.width, 3), np.uint8)
         if depth:
@@ -152,7 +180,21 @@ class KitchenReachEnv(gym.Env):
             raise RuntimeError(f"no kitchen with {wanted} in {draws} draws")
         self._steps = 0
         self._tip_goal = self.data.site_xpos[self._tip_site].copy()
+        self._begin()
         return self.observation(), self._info()
+
+    def _state_spaces(self) -> dict[str, spaces.Space]:
+        """The observation's keys other than image and depth."""
+        return {
+            "joint_pos": spaces.Box(-np.inf, np.inf, (7,), np.float64),
+            "joint_vel": spaces.Box(-np.inf, np.inf, (7,), np.float64),
+            "gripper_pos": spaces.Box(-np.inf, np.inf, (3,), np.float64),
+            "target_category": spaces.Discrete(NUM_CLASSES),
+            "detections": spaces.Box(-1.0, np.inf, (self.top_k * 6,), np.float32),
+        }
+
+    def _begin(self) -> None:
+        """What an episode fixes once its kitchen is loaded and the arm is ready."""
 
     def _load(self, scene_seed: int) -> bool:
         self.close()  # the last kitchen's GL context, before its model goes
@@ -167,23 +209,15 @@ class KitchenReachEnv(gym.Env):
         for side in ("left", "right"):  # open hands: a knob or handle fits between the fingers
             act = self.model.actuator(f"baxter/{side}_gripper").id
             self.data.ctrl[act] = self.model.actuator_ctrlrange[act][1]
+        self._turn_head()
         mujoco.mj_forward(self.model, self.data)
         self._renderer = Renderer(self.model, self.width, self.height, FAST_RENDER)
-        view = render_labelled(scene, self.data, self._renderer, LabelParams(min_pixels=12))
-        candidates = []
-        for lb in view.labels:
-            point = self._area_centre(scene.areas[lb.instance_id - 1].geoms)
-            candidates += [(lb, side) for side in ("left", "right") if self.reachable(point, side)]
-        if self.target is not None:
-            candidates = [c for c in candidates if c[0].category_id == self._target_id]
-        if not candidates:
+        view = render_labelled(scene, self.data, self._renderer, VIEW_LABELS)
+        chosen = self._choose_targets(view.labels)
+        if chosen is None:
             return False
-        lb, side = candidates[int(self.np_random.integers(len(candidates)))]
-        self.target_category = lb.category_id
-        # every reachable instance of the category counts; the arm is the chosen one's
-        self.targets = [
-            c[0] for c in candidates if c[0].category_id == lb.category_id and c[1] == side
-        ]
+        self.targets, side = chosen
+        self.target_category = self.targets[0].category_id
         self.side = side
         self._arm_joints = [f"baxter/{side}_{j}" for j in ARM_JOINTS]
         self._qadr = np.array([self.model.joint(j).qposadr[0] for j in self._arm_joints])
@@ -205,10 +239,37 @@ class KitchenReachEnv(gym.Env):
         self._robot_geoms = np.array(
             [self.model.body(b).name.startswith("baxter/") for b in self.model.geom_bodyid]
         )
+        robot = scene.spec.robot
+        self._base_origin = np.array([*robot.pos, 0.0])
+        c, s = np.cos(robot.yaw), np.sin(robot.yaw)
+        self._base_rotation = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])  # to world
         self._frame_labels = view.labels
         self._head = view.frame
         self._detect()
         return True
+
+    def _turn_head(self) -> None:
+        """Where the head looks at the start (the scene's own pan here)."""
+
+    def _choose_targets(self, labels: Sequence[AreaLabel]) -> tuple[list[AreaLabel], str] | None:
+        """The episode's targets and arm, from the areas labelled in the first view: a
+        visible instance drawn at random among those an arm can reach (of the `target`
+        category, if named); every reachable instance of its category counts, for its arm."""
+        return self._draw(labels)
+
+    def _draw(self, labels: Sequence[AreaLabel]) -> tuple[list[AreaLabel], str] | None:
+        assert self.scene is not None
+        candidates = []
+        for lb in labels:
+            point = self._area_centre(self.scene.areas[lb.instance_id - 1].geoms)
+            candidates += [(lb, side) for side in SIDES if self.reachable(point, side)]
+        if self.target is not None:
+            candidates = [c for c in candidates if c[0].category_id == self._target_id]
+        if not candidates:
+            return None
+        lb, side = candidates[int(self.np_random.integers(len(candidates)))]
+        same = [c[0] for c in candidates if c[0].category_id == lb.category_id and c[1] == side]
+        return same, side
 
     def reachable(self, point: np.ndarray, side: str | None = None) -> bool:
         """Whether a world point lies within the reach of an arm (default: the active one):
@@ -230,12 +291,18 @@ class KitchenReachEnv(gym.Env):
         success = distance <= self.success_distance
         truncated = self._steps >= self.max_steps and not success
         obs, info = self.observation(), self._info(distance)
-        return obs, self.reward(distance), bool(success), bool(truncated), info
+        return obs, self._step_reward(obs, distance, info), bool(success), bool(truncated), info
+
+    def _step_reward(self, obs: dict[str, Any], distance: float, info: dict[str, Any]) -> float:
+        return self.reward(distance)
 
     def apply_action(self, action: np.ndarray) -> None:
         """Set the arm's position servos for one step of `action` (the physics is not
         stepped: `step` does that, as does dm_control's `Environment` over the suite's
         task). A NaN, infinite or misshapen action raises `ValueError`, changing nothing."""
+        self._move_arm(self._checked(action))
+
+    def _checked(self, action: np.ndarray) -> np.ndarray:
         action = np.asarray(action, dtype=np.float64)
         if action.shape != self.action_space.shape:
             raise ValueError(
@@ -243,25 +310,49 @@ class KitchenReachEnv(gym.Env):
             )
         if not np.isfinite(action).all():
             raise ValueError(f"action must be finite (no NaN or inf), got {action.tolist()}")
-        action = np.clip(action, -1.0, 1.0)
+        return np.clip(action, -1.0, 1.0)
+
+    def _move_arm(self, action: np.ndarray) -> None:
         q = self.data.qpos[self._qadr].copy()
         dt = self.model.opt.timestep * self.frame_skip
         if self.control == "ee":
             # the goal runs ahead of the lagging servos, but never far from the tip
             tip = self.data.site_xpos[self._tip_site]
-            self._tip_goal = np.clip(
-                self._tip_goal + action * self.max_step, tip - 0.05, tip + 0.05
-            )
+            step = action * self.max_step
+            if self.frame == "base":
+                step = self._base_rotation @ step
+            self._tip_goal = np.clip(self._tip_goal + step, tip - 0.05, tip + 0.05)
             q_goal = self._ik.solve(self.data, self._tip_goal)
         else:
             q_goal = q + action * self.max_joint_speed * dt
         lo, hi = self.model.actuator_ctrlrange[self._act].T
         self.data.ctrl[self._act] = np.clip(q_goal, lo, hi)
 
-    def reward(self, distance: float) -> float:
-        """The reward at `distance` (metres, `distance()`) from the target surface: minus the
-        distance, plus `success_bonus` within `success_distance`."""
-        return -distance + (self.success_bonus if distance <= self.success_distance else 0.0)
+    def reward(self, distance: Any) -> Any:
+        """The reward at `distance` (metres; a float or an array) from the target surface
+        (in `KitchenReachGoalEnv`, from the desired goal): "dense", minus the distance plus
+        `success_bonus` within `success_distance`; "sparse", -1 outside `success_distance`
+        and 0 within."""
+        distance = np.asarray(distance, dtype=np.float64)
+        within = distance <= self.success_distance
+        if self.reward_type == "sparse":
+            reward = np.where(within, 0.0, -1.0)
+        else:
+            reward = -distance + np.where(within, self.success_bonus, 0.0)
+        return float(reward) if reward.ndim == 0 else reward
+
+    def to_frame(self, point: np.ndarray, vector: bool = False) -> np.ndarray:
+        """A world point (or with `vector`, a direction) in the observation's `frame`."""
+        if self.frame == "world":
+            return np.array(point, dtype=np.float64)
+        offset = 0.0 if vector else self._base_origin
+        return self._base_rotation.T @ (np.asarray(point, np.float64) - offset)
+
+    def action_towards(self, point: np.ndarray) -> np.ndarray:
+        """The "ee" action that moves the tip straight towards a world point, a full step
+        (`max_step`) at most per axis."""
+        step = self.to_frame(point - self.tip_position, vector=True) / self.max_step
+        return np.clip(step, -1.0, 1.0).astype(np.float32)
 
     def distance(self) -> float:
         """Distance from the gripper tip to the nearest target area's surface, metres."""
@@ -294,6 +385,42 @@ class KitchenReachEnv(gym.Env):
             "scene_seed": self.scene.spec.seed if self.scene else None,
         }
 
+    # -- goals --------------------------------------------------------------------------
+    def detection_goal(
+        self, detections: Detections | None = None, depth_percentile: float = 25.0
+    ) -> np.ndarray | None:
+        """Where the detections (default: this episode's) say the target is: the world point
+        that the best-scoring detection of the target category lifts to and that the active
+        arm can reach, or None.
+
+        A box lifts through the self-filtered depth of the view the detector saw: its
+        centre, at a low percentile of the depths in the box's central third (functional
+        parts stand out from the surfaces behind them, and a thin handle's box holds some of
+        the door behind it).
+        """
+        mine = (self.detections if detections is None else detections).of_category(
+            self.target_category
+        )
+        if not len(mine):
+            return None
+        seen = self._head
+        depth = np.where(self.robot_pixels(seen.segmentation), np.inf, seen.depth)
+        k, pose = seen.intrinsics, seen.pose
+        for x0, y0, x1, y1 in mine.sorted().boxes:
+            cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
+            w, h = max(1.0, (x1 - x0) / 3), max(1.0, (y1 - y0) / 3)
+            rows = slice(int(max(0, cy - h / 2)), int(min(depth.shape[0], cy + h / 2 + 1)))
+            cols = slice(int(max(0, cx - w / 2)), int(min(depth.shape[1], cx + w / 2 + 1)))
+            patch = depth[rows, cols]
+            patch = patch[np.isfinite(patch)]
+            if not len(patch):
+                continue
+            z = np.percentile(patch, depth_percentile)
+            point = backproject(np.array([[cx, cy]]), np.array([z]), pose, k)[0]
+            if self.reachable(point):
+                return point
+        return None
+
     # -- observations -------------------------------------------------------------------
     def head_view(
         self, self_filter: bool = False
@@ -325,8 +452,8 @@ class KitchenReachEnv(gym.Env):
         return self.data.site_xpos[self._tip_site].copy()
 
     def _detect(self) -> None:
-        """Run the detector on the head camera's view (at reset: the scene is static, so
-        one look tells where things are)."""
+        """Run the detector on the head camera's view `self._head` (at reset: the scene is
+        static, so one look tells where things are)."""
         if self.detector is None:
             self.detections = Detections.from_labels(self._frame_labels)
         else:
@@ -342,19 +469,23 @@ class KitchenReachEnv(gym.Env):
     def observation(self) -> dict[str, Any]:
         """The observation now (see the class docstring)."""
         assert self._renderer is not None and self.scene is not None
-        obs: dict[str, Any] = {
+        obs = {
             "joint_pos": self.data.qpos[self._qadr].copy(),
             "joint_vel": self.data.qvel[self._dadr].copy(),
-            "gripper_pos": self.data.site_xpos[self._tip_site].copy(),
+            "gripper_pos": self.to_frame(self.tip_position),
             "target_category": int(self.target_category),
-            "detections": self._detections.copy(),
+            "detections": self._detections.reshape(-1).copy(),
         }
+        self._add_images(obs)
+        return obs
+
+    def _add_images(self, obs: dict[str, Any]) -> None:
+        assert self._renderer is not None and self.scene is not None
         if self.observe_image:
             obs["image"] = self._renderer.rgb(self.data, self.scene.camera)
         if self.use_depth:
             depth = self._renderer.depth(self.data, self.scene.camera)
             obs["depth"] = np.minimum(depth, 1e3)[..., None].astype(np.float32)
-        return obs
 
     def camera(self) -> tuple[Intrinsics, CameraPose]:
         assert self.scene is not None
@@ -373,6 +504,232 @@ class KitchenReachEnv(gym.Env):
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
+
+
+class KitchenReachGoalEnv(KitchenReachEnv):
+    """`KitchenReachEnv` as a goal-conditioned environment (`KitchenReachGoal-v0`): the
+    same episodes, actions, success and termination, observed for hindsight relabelling.
+
+    Defaults differ from `KitchenReachEnv` where learning asks: `frame="base"`,
+    `image=False`, `reward_type="sparse"`; every other argument is `KitchenReachEnv`'s.
+
+    ## Observation space (Dict), the convention of gymnasium-robotics' goal environments
+    | key | space | meaning |
+    |---|---|---|
+    | observation | Box((24,)) | `GOAL_OBSERVATION`: tip, tip velocity, servo lead, joints, arm |
+    | desired_goal | Box((3,)) | where the detections say the target is, in `frame` |
+    | achieved_goal | Box((3,)) | the gripper tip, in `frame` |
+    (plus image and depth when asked for). `desired_goal` is the point that the best
+    reachable detection of the target category lifts to (`detection_goal`), fixed at reset;
+    with the ground-truth detector (`detector=None`) it is the true target surface's point
+    closest to the tip. With no reachable detection it is the tip itself (`info["has_goal"]`
+    False). The reward is `compute_reward(achieved_goal, desired_goal, info)`, vectorised
+    over leading axes; success, and so termination, stays `KitchenReachEnv`'s (the tip
+    within `success_distance` of a true target surface).
+    `info` adds `has_goal` and `goal_distance` (tip to desired goal, metres).
+    """
+
+    def __init__(
+        self,
+        render_mode: str | None = None,
+        *,
+        frame: str = "base",
+        image: bool = False,
+        reward_type: str = "sparse",
+        **kwargs: Any,
+    ) -> None:
+        super().__init__(render_mode, frame=frame, image=image, reward_type=reward_type, **kwargs)
+
+    def _state_spaces(self) -> dict[str, spaces.Space]:
+        size = sum(n for _, n in GOAL_OBSERVATION)
+        return {
+            "observation": spaces.Box(-np.inf, np.inf, (size,), np.float64),
+            "achieved_goal": spaces.Box(-np.inf, np.inf, (3,), np.float64),
+            "desired_goal": spaces.Box(-np.inf, np.inf, (3,), np.float64),
+        }
+
+    def _begin(self) -> None:
+        self._desired = self._desired_goal()
+
+    def _desired_goal(self) -> np.ndarray:
+        """The desired goal, world frame (see the class docstring)."""
+        point = self.closest_target_point()[1] if self.detector is None else self.detection_goal()
+        self._has_goal = point is not None
+        return self.tip_position if point is None else point
+
+    def compute_reward(self, achieved_goal: Any, desired_goal: Any, info: Any) -> Any:
+        """The reward for reaching `achieved_goal` when `desired_goal` was asked for (3-D
+        points along the last axis, any leading axes, as hindsight relabelling passes them;
+        `info` is unused). A float for single points, else an array of the leading shape."""
+        distance = np.linalg.norm(
+            np.asarray(achieved_goal, np.float64) - np.asarray(desired_goal, np.float64), axis=-1
+        )
+        return self.reward(distance)
+
+    def _step_reward(self, obs: dict[str, Any], distance: float, info: dict[str, Any]) -> float:
+        return float(self.compute_reward(obs["achieved_goal"], obs["desired_goal"], info))
+
+    def _info(self, distance: float | None = None) -> dict[str, Any]:
+        info = super()._info(distance)
+        info["has_goal"] = self._has_goal
+        info["goal_distance"] = float(np.linalg.norm(self.tip_position - self._desired))
+        return info
+
+    def observation(self) -> dict[str, Any]:
+        """The goal-conditioned observation now (see the class docstring)."""
+        tip = self.tip_position
+        velocity = np.zeros(6)
+        mujoco.mj_objectVelocity(
+            self.model, self.data, mujoco.mjtObj.mjOBJ_SITE, self._tip_site, velocity, 0
+        )
+        lead = self._tip_goal - tip if self.control == "ee" else np.zeros(3)
+        state = [
+            self.to_frame(tip),
+            self.to_frame(velocity[3:], vector=True),
+            self.to_frame(lead, vector=True),
+            self.data.qpos[self._qadr],
+            self.data.qvel[self._dadr],
+            [1.0 if self.side == "left" else -1.0],
+        ]
+        obs: dict[str, Any] = {
+            "observation": np.concatenate(state),
+            "achieved_goal": self.to_frame(tip),
+            "desired_goal": self.to_frame(self._desired),
+        }
+        self._add_images(obs)
+        return obs
+
+
+class KitchenFindEnv(KitchenReachEnv):
+    """Look, then reach (`KitchenFind-v0`): the target category has no instance in the head
+    camera's first view, so Baxter must pan its head to find one before reaching it.
+
+    An episode samples a kitchen as `KitchenReachEnv` does and names a category none of
+    whose instances the first view shows, with an instance that an arm can reach and that a
+    view between `pan_range` shows (the head has no tilt joint: its pitch is the scene's).
+    Success, reward and termination are `KitchenReachEnv`'s.
+
+    ## Action space
+    `KitchenReachEnv`'s, with one more last component: head pan speed in [-1, 1], times
+    `max_pan_step` radians per step (positive turns the head to Baxter's left).
+
+    ## Observation space (Dict)
+    `KitchenReachEnv`'s, plus `head_pan` (Box((1,)), radians). `detections` are those of the
+    last view the detector saw. The detector looks again whenever the head has turned by
+    `refresh_pan` or more since it last looked, as long as this episode's
+    `detector_budget` of calls lasts; `info` counts `detector_calls` and
+    `detector_budget_left`.
+    """
+
+    def __init__(
+        self,
+        render_mode: str | None = None,
+        *,
+        max_pan_step: float = 0.1,
+        pan_range: tuple[float, float] = (-1.2, 1.2),
+        start_pan: tuple[float, float] = (0.6, 1.2),
+        refresh_pan: float = 0.15,
+        detector_budget: int = 32,
+        max_steps: int = 250,
+        **kwargs: Any,
+    ) -> None:
+        lo, hi = pan_range
+        if not -1.39 <= lo < hi <= 1.39:
+            raise ValueError(f"pan_range must lie within head_pan's (-1.39, 1.39), got {pan_range}")
+        if detector_budget < 1:
+            raise ValueError(f"detector_budget must be at least 1, got {detector_budget}")
+        if not 0 <= start_pan[0] <= start_pan[1]:
+            raise ValueError(f"start_pan must be 0 <= low <= high radians, got {start_pan}")
+        self.max_pan_step = max_pan_step
+        self.pan_range = (float(lo), float(hi))
+        self.start_pan = start_pan
+        self.refresh_pan = refresh_pan
+        self.detector_budget = detector_budget
+        super().__init__(render_mode, max_steps=max_steps, **kwargs)
+        arm = 3 if self.control == "ee" else 7
+        self.action_space = spaces.Box(-1.0, 1.0, (arm + 1,), np.float32)
+        assert isinstance(self.observation_space, spaces.Dict)
+        self.observation_space.spaces["head_pan"] = spaces.Box(-np.pi, np.pi, (1,), np.float64)
+
+    def _turn_head(self) -> None:
+        """The head starts turned to one side, by an angle drawn from `start_pan`."""
+        side = 1.0 if self.np_random.random() < 0.5 else -1.0
+        lo, hi = self.pan_range
+        angle = float(np.clip(side * self.np_random.uniform(*self.start_pan), lo, hi))
+        self.data.qpos[self.model.joint("baxter/head_pan").qposadr[0]] = angle
+        self.data.ctrl[self.model.actuator("baxter/head_pan").id] = angle
+
+    def _choose_targets(self, labels: Sequence[AreaLabel]) -> tuple[list[AreaLabel], str] | None:
+        """A category absent from the first view, drawn among the reachable instances that
+        the views across `pan_range` show (one every 0.3 rad)."""
+        assert self.scene is not None and self._renderer is not None
+        first = {lb.category_id for lb in labels}
+        pan = self.model.joint("baxter/head_pan").qposadr[0]
+        start = self.data.qpos[pan]
+        around: dict[int, AreaLabel] = {}
+        lo, hi = self.pan_range
+        for angle in np.linspace(lo, hi, round((hi - lo) / 0.3) + 1):
+            self.data.qpos[pan] = angle
+            mujoco.mj_kinematics(self.model, self.data)
+            mujoco.mj_camlight(self.model, self.data)  # the head camera moves with the head
+            seen = render_labelled(self.scene, self.data, self._renderer, VIEW_LABELS).labels
+            for lb in seen:
+                if lb.category_id not in first:
+                    around.setdefault(lb.instance_id, lb)
+        self.data.qpos[pan] = start
+        mujoco.mj_forward(self.model, self.data)
+        return self._draw(sorted(around.values(), key=lambda lb: lb.instance_id))
+
+    def _begin(self) -> None:
+        self._pan_adr = self.model.joint("baxter/head_pan").qposadr[0]
+        self._pan_act = self.model.actuator("baxter/head_pan").id
+        self._pan_goal = float(self.data.qpos[self._pan_adr])
+        self._looked_at = self._pan_goal
+        self.detector_calls = 1  # the first view's
+
+    @property
+    def head_pan(self) -> float:
+        return float(self.data.qpos[self._pan_adr])
+
+    def apply_action(self, action: np.ndarray) -> None:
+        """The arm's part as `KitchenReachEnv.apply_action`; the last component moves the
+        head's pan servo goal. Bad actions raise `ValueError`, changing nothing."""
+        action = self._checked(action)
+        self._move_arm(action[:-1])
+        lo, hi = self.pan_range
+        step = float(action[-1]) * self.max_pan_step
+        self._pan_goal = float(np.clip(self._pan_goal + step, lo, hi))
+        self.data.ctrl[self._pan_act] = self._pan_goal
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = super().step(action)
+        if self._look():
+            obs, info = self.observation(), self._info(info["distance"])
+        return obs, reward, terminated, truncated, info
+
+    def _look(self) -> bool:
+        """Run the detector again if the view has turned enough and the budget allows."""
+        turned = abs(self.head_pan - self._looked_at) >= self.refresh_pan
+        if not turned or self.detector_calls >= self.detector_budget:
+            return False
+        assert self.scene is not None and self._renderer is not None
+        view = render_labelled(self.scene, self.data, self._renderer, VIEW_LABELS)
+        self._frame_labels, self._head = view.labels, view.frame
+        self._detect()
+        self.detector_calls += 1
+        self._looked_at = self.head_pan
+        return True
+
+    def observation(self) -> dict[str, Any]:
+        obs = super().observation()
+        obs["head_pan"] = np.array([self.head_pan])
+        return obs
+
+    def _info(self, distance: float | None = None) -> dict[str, Any]:
+        info = super()._info(distance)
+        info["detector_calls"] = self.detector_calls
+        info["detector_budget_left"] = self.detector_budget - self.detector_calls
+        return info
 
 
 def _return_freed_memory() -> None:

@@ -1,10 +1,14 @@
 """Reaching policies for `KitchenReachEnv`, with one small interface: `reset(env, obs)` at
-the start of an episode, then `act(obs) -> action` each step.
+the start of an episode, then `act(obs) -> action` each step. The scripted ones read the
+robot's state from the environment, so they drive any of its observation layouts and frames
+("ee" control).
 
 - `OraclePolicy` goes to the nearest point of the true target area.
 - `DetectionPolicy` takes the best detection of the target category within the arm's
   reach, lifts its box centre to 3-D with the head camera's depth image, intrinsics and
-  pose, and goes there.
+  pose (`KitchenReachEnv.detection_goal`), and goes there.
+- `FindPolicy` (for `KitchenFindEnv`) pans the head until the target category is
+  detected, then reaches it as `DetectionPolicy` does.
 - `RandomPolicy` samples actions.
 """
 
@@ -16,7 +20,6 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from kitchen_sim.camera import backproject
 from kitchen_sim.detections import Detections
 from kitchen_sim.env import KitchenReachEnv
 
@@ -25,10 +28,6 @@ class Policy(Protocol):
     def reset(self, env: KitchenReachEnv, obs: dict[str, Any]) -> None: ...
 
     def act(self, obs: dict[str, Any]) -> np.ndarray: ...
-
-
-def _towards(goal: np.ndarray, tip: np.ndarray, max_step: float) -> np.ndarray:
-    return np.clip((goal - tip) / max_step, -1.0, 1.0).astype(np.float32)
 
 
 class _Approach:
@@ -41,7 +40,8 @@ class _Approach:
         self.from_above = 6 <= category <= 10
         self.stage = 0
 
-    def action(self, env: KitchenReachEnv, goal: np.ndarray, tip: np.ndarray) -> np.ndarray:
+    def action(self, env: KitchenReachEnv, goal: np.ndarray) -> np.ndarray:
+        tip = env.tip_position
         if self.stage == 0:
             if self.from_above:
                 away = np.array([0.0, 0.0, 1.0])
@@ -54,8 +54,8 @@ class _Approach:
             if np.linalg.norm(waypoint - tip) < 0.03:
                 self.stage = 1
             else:
-                return _towards(waypoint, tip, env.max_step)
-        return _towards(goal, tip, env.max_step)
+                return env.action_towards(waypoint)
+        return env.action_towards(goal)
 
 
 class OraclePolicy:
@@ -63,52 +63,57 @@ class OraclePolicy:
 
     def reset(self, env: KitchenReachEnv, obs: dict[str, Any]) -> None:
         self.env = env
-        self.approach = _Approach(int(obs["target_category"]))
+        self.approach = _Approach(env.target_category)
 
     def goal(self) -> np.ndarray:
         return self.env.closest_target_point()[1]
 
     def act(self, obs: dict[str, Any]) -> np.ndarray:
-        return self.approach.action(self.env, self.goal(), obs["gripper_pos"])
+        return self.approach.action(self.env, self.goal())
 
 
 class DetectionPolicy:
-    """Best reachable detection of the target category -> box centre -> depth -> 3-D goal.
-
-    Every detection of the category is lifted to 3-D: its box centre at a low percentile of
-    the depths in the box's central third (functional parts stand out from the surfaces
-    behind them, and a thin handle's box holds some of the door behind it). The goal is the
-    highest-scoring point the active arm can reach; with none, the arm holds still.
-    """
+    """Best reachable detection of the target category -> box centre -> depth -> 3-D goal
+    (`KitchenReachEnv.detection_goal`, on the observation's detections where it has them);
+    with none, the arm holds still."""
 
     def __init__(self, depth_percentile: float = 25.0) -> None:
         self.depth_percentile = depth_percentile
 
     def reset(self, env: KitchenReachEnv, obs: dict[str, Any]) -> None:
         self.env = env
-        self.approach = _Approach(int(obs["target_category"]))
-        self.goal: np.ndarray | None = None
-        mine = Detections.from_array(obs["detections"]).of_category(obs["target_category"])
-        _, depth, k, pose = env.head_view(self_filter=True)
-        for x0, y0, x1, y1 in mine.sorted().boxes:
-            cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
-            w, h = max(1.0, (x1 - x0) / 3), max(1.0, (y1 - y0) / 3)
-            rows = slice(int(max(0, cy - h / 2)), int(min(depth.shape[0], cy + h / 2 + 1)))
-            cols = slice(int(max(0, cx - w / 2)), int(min(depth.shape[1], cx + w / 2 + 1)))
-            patch = depth[rows, cols]
-            patch = patch[np.isfinite(patch)]
-            if not len(patch):
-                continue
-            z = np.percentile(patch, self.depth_percentile)
-            point = backproject(np.array([[cx, cy]]), np.array([z]), pose, k)[0]
-            if env.reachable(point):  # the best-scoring reachable detection
-                self.goal = point
-                break
+        self.approach = _Approach(env.target_category)
+        seen = Detections.from_array(obs["detections"]) if "detections" in obs else None
+        self.goal = env.detection_goal(seen, self.depth_percentile)
 
     def act(self, obs: dict[str, Any]) -> np.ndarray:
         if self.goal is None:
             return np.zeros(3, dtype=np.float32)
-        return self.approach.action(self.env, self.goal, obs["gripper_pos"])
+        return self.approach.action(self.env, self.goal)
+
+
+class FindPolicy:
+    """For `KitchenFindEnv`: pan the head until a detection of the target category lifts
+    to a point the arm can reach (`KitchenReachEnv.detection_goal`), then hold the head and
+    reach it as `DetectionPolicy` does. The head turns towards the front first (where the
+    arms reach), and on across the whole `pan_range` if nothing turns up."""
+
+    def reset(self, env: KitchenReachEnv, obs: dict[str, Any]) -> None:
+        self.env = env
+        self.approach = _Approach(env.target_category)
+        self.goal: np.ndarray | None = None
+        self.direction = -1.0 if float(obs["head_pan"][0]) > 0 else 1.0
+
+    def act(self, obs: dict[str, Any]) -> np.ndarray:
+        if self.goal is None:
+            self.goal = self.env.detection_goal(Detections.from_array(obs["detections"]))
+        if self.goal is not None:
+            return np.append(self.approach.action(self.env, self.goal), 0.0).astype(np.float32)
+        lo, hi = self.env.pan_range  # type: ignore[attr-defined]
+        pan = float(obs["head_pan"][0])
+        if (self.direction > 0 and pan >= hi - 0.02) or (self.direction < 0 and pan <= lo + 0.02):
+            self.direction = -self.direction
+        return np.array([0.0, 0.0, 0.0, self.direction], dtype=np.float32)
 
 
 class RandomPolicy:
@@ -121,13 +126,19 @@ class RandomPolicy:
         return self.env.np_random.uniform(-1.0, 1.0, self.env.action_space.shape).astype(np.float32)
 
 
-POLICIES = {"oracle": OraclePolicy, "detector": DetectionPolicy, "random": RandomPolicy}
+POLICIES = {
+    "oracle": OraclePolicy,
+    "detector": DetectionPolicy,
+    "find": FindPolicy,
+    "random": RandomPolicy,
+}
 
 
 def run_episode(
     env: KitchenReachEnv, policy: Policy, seed: int, frames: list[np.ndarray] | None = None
 ) -> dict[str, Any]:
-    """One seeded episode; returns success, final distance, steps and the target."""
+    """One seeded episode; returns success, final distance, steps and the target (and the
+    detector calls, where the environment counts them)."""
     obs, info = env.reset(seed=seed)
     policy.reset(env, obs)
     steps, success = 0, False
@@ -139,7 +150,7 @@ def run_episode(
         if terminated or truncated:
             success = bool(info["is_success"])
             break
-    return {
+    result = {
         "seed": seed,
         "success": success,
         "distance": info["distance"],
@@ -147,6 +158,9 @@ def run_episode(
         "target": info["target"],
         "part": info["target_part"],
     }
+    if "detector_calls" in info:
+        result["detector_calls"] = info["detector_calls"]
+    return result
 
 
 def evaluate_policy(

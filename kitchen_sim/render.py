@@ -81,6 +81,13 @@ def _gl_context() -> mujoco.GLContext:
     than rendering a kitchen frame; renderers draw into MuJoCo's own offscreen framebuffer,
     so the context's size does not matter.
     """
+    if _parent_had_gl:
+        raise ForkedAfterGL(
+            "this process was forked from one that had already opened an OpenGL context, "
+            "and Mesa cannot render in such a child (it hangs); start worker processes with "
+            "'spawn' or 'forkserver', e.g. gym.make_vec(..., vectorization_mode='async', "
+            "vector_kwargs={'context': 'spawn'}), or create the workers before rendering"
+        )
     backend = os.environ.get("MUJOCO_GL", "egl").lower()
     before_gl()
     # Pick the backend module ourselves: `mujoco.GLContext` is fixed when mujoco is first
@@ -94,6 +101,22 @@ def _gl_context() -> mujoco.GLContext:
     else:
         raise RuntimeError(f"MUJOCO_GL={backend!r}; expected egl, osmesa or glfw")
     return GLContext(64, 64)
+
+
+class ForkedAfterGL(RuntimeError):
+    """OpenGL asked for in a process forked from one that had an OpenGL context."""
+
+
+def _forked() -> None:
+    # Mesa's state comes through fork() without the threads that serve it: in a child of a
+    # process that has rendered, making any context current hangs. Refuse instead.
+    global _parent_had_gl
+    _parent_had_gl = _parent_had_gl or _gl_context.cache_info().currsize > 0
+    _gl_context.cache_clear()
+
+
+_parent_had_gl = False
+os.register_at_fork(after_in_child=_forked)
 
 
 class Renderer:

@@ -97,6 +97,15 @@ def test_reach_eval_writes_results_and_a_video(tmp_path, capsys):
     assert gif.n_frames > 1 and gif.size == (96, 72)
 
 
+def test_reach_eval_find_looks_around_first(tmp_path, capsys):
+    out = tmp_path / "find.json"
+    args = ["reach-eval", "--policy", "find", "--episodes", "1", "--out", str(out)]
+    assert main(args) == 0
+    assert "find policy (true labels), 1 episodes" in capsys.readouterr().out
+    (episode,) = json.loads(out.read_text())["episodes"]
+    assert episode["success"] and episode["detector_calls"] > 1
+
+
 @pytest.mark.parametrize(
     "extra, message",
     [

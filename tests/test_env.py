@@ -1,3 +1,5 @@
+import warnings
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -5,8 +7,15 @@ from gymnasium.utils.env_checker import check_env
 
 import kitchen_sim  # noqa: F401  (registers the environments)
 from kitchen_sim.camera import backproject, project
-from kitchen_sim.env import KitchenReachEnv
-from kitchen_sim.policies import DetectionPolicy, OraclePolicy, RandomPolicy, run_episode
+from kitchen_sim.detections import Detections
+from kitchen_sim.env import KitchenFindEnv, KitchenReachEnv
+from kitchen_sim.policies import (
+    DetectionPolicy,
+    FindPolicy,
+    OraclePolicy,
+    RandomPolicy,
+    run_episode,
+)
 
 
 @pytest.fixture(scope="module")
@@ -142,8 +151,6 @@ def test_a_non_finite_action_is_refused_and_changes_nothing(env, bad):
 
 
 def test_any_callable_returning_detections_is_a_detector():
-    from kitchen_sim.detections import Detections
-
     seen = []
 
     def one_box(rgb):
@@ -153,12 +160,233 @@ def test_any_callable_returning_detections_is_a_detector():
     env = KitchenReachEnv(image_size=(64, 48), image=False, detector=one_box)
     obs, _ = env.reset(seed=0)
     assert seen == [(48, 64, 3)]
+    assert obs["detections"].shape == (64 * 6,)  # flat: what SB3's checker asks for
     assert (
-        np.allclose(obs["detections"][0], [1, 2, 9, 8, 3, 0.7])
-        and (obs["detections"][1:] == -1).all()
+        np.allclose(obs["detections"][:6], [1, 2, 9, 8, 3, 0.7])
+        and (obs["detections"][6:] == -1).all()
     )
     assert len(env.detections) == 1
     env.detector = lambda rgb: [((0, 0, 1, 1), 1, 1.0)]
     with pytest.raises(TypeError, match="Detections"):
         env.reset(seed=0)
     env.close()
+
+
+# -- the goal-conditioned variant --------------------------------------------------------
+@pytest.fixture(scope="module")
+def goal_env():
+    e = gym.make("KitchenReachGoal-v0", max_steps=120).unwrapped
+    yield e
+    e.close()
+
+
+def test_goal_env_passes_gymnasium_and_sb3_checkers():
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+    env = gym.make("KitchenReachGoal-v0", image_size=(32, 24), max_steps=5)
+    check_env(env.unwrapped)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no warning either, such as an odd observation shape
+        sb3_check_env(env.unwrapped)
+        sb3_check_env(gym.make("KitchenReach-v0", image=False, max_steps=5).unwrapped)
+    env.close()
+
+
+def test_goal_observation_is_the_true_target_and_the_tip_in_the_base_frame(goal_env):
+    obs, info = goal_env.reset(seed=4)
+    assert set(obs) == {"observation", "achieved_goal", "desired_goal"}
+    assert obs["observation"].shape == (24,) and info["has_goal"]
+    yaw = goal_env.scene.spec.robot.yaw
+    world_to_base = np.array(
+        [[np.cos(yaw), np.sin(yaw), 0], [-np.sin(yaw), np.cos(yaw), 0], [0, 0, 1]]
+    )
+    origin = np.array([*goal_env.scene.spec.robot.pos, 0.0])
+    point = goal_env.closest_target_point()[1]
+    assert np.allclose(obs["desired_goal"], world_to_base @ (point - origin))
+    assert np.allclose(obs["achieved_goal"], world_to_base @ (goal_env.tip_position - origin))
+    assert np.allclose(obs["observation"][:3], obs["achieved_goal"])
+    # back in the base frame is away from Baxter's heading in the world (the counter is in
+    # front: forward, the tip soon meets it)
+    tip = goal_env.tip_position.copy()
+    for _ in range(8):
+        goal_env.step(np.array([-1.0, 0.0, 0.0]))
+    moved = goal_env.tip_position - tip
+    heading = np.array([np.cos(yaw), np.sin(yaw), 0.0])
+    across = np.array([-np.sin(yaw), np.cos(yaw), 0.0])
+    assert moved @ heading < -0.05 and abs(moved @ across) < 0.02
+
+
+def test_compute_reward_is_vectorised_and_agrees_with_step(goal_env):
+    obs, _ = goal_env.reset(seed=5)
+    obs, reward, *_, info = goal_env.step(np.zeros(3))
+    assert reward == goal_env.compute_reward(obs["achieved_goal"], obs["desired_goal"], info) == -1
+    achieved = np.repeat(obs["achieved_goal"][None], 4, axis=0)
+    desired = achieved + np.array([[0, 0, 0], [0.02, 0, 0], [0, 0.05, 0], [0, 0, 1.0]])
+    rewards = goal_env.compute_reward(achieved, desired, [info] * 4)
+    assert rewards.shape == (4,) and list(rewards) == [0, 0, -1, -1]
+    batch = goal_env.compute_reward(achieved.reshape(2, 2, 3), desired.reshape(2, 2, 3), None)
+    assert batch.shape == (2, 2)
+    dense = gym.make("KitchenReachGoal-v0", reward_type="dense").unwrapped
+    assert np.allclose(dense.compute_reward(achieved, desired, None), [10, 9.98, -0.05, -1.0])
+
+
+def test_going_straight_to_the_desired_goal_reaches_the_target(goal_env):
+    successes = 0
+    for seed in range(5):
+        obs, _ = goal_env.reset(seed=seed)
+        for _ in range(goal_env.max_steps):
+            step = (obs["desired_goal"] - obs["achieved_goal"]) / goal_env.max_step
+            obs, reward, terminated, truncated, info = goal_env.step(np.clip(step, -1, 1))
+            if terminated or truncated:
+                break
+        successes += info["is_success"] and reward == 0
+    assert successes >= 4
+
+
+def test_the_desired_goal_comes_from_the_detector():
+    env = KitchenReachEnv(image_size=(64, 48), image=False)
+    env.reset(seed=4)
+    box = np.array([env.targets[0].bbox])  # a true target of the active arm
+    env.close()
+
+    def the_true_box(rgb):
+        return Detections(box, np.array([env.target_category]), np.array([0.9]))
+
+    goal_env = gym.make(
+        "KitchenReachGoal-v0", image_size=(64, 48), frame="world", detector=the_true_box
+    ).unwrapped
+    obs, info = goal_env.reset(seed=4)
+    assert info["has_goal"]
+    assert np.allclose(obs["desired_goal"], goal_env.detection_goal())
+    for _ in range(goal_env.max_steps):  # the lifted box leads the arm to the target
+        step = (obs["desired_goal"] - obs["achieved_goal"]) / goal_env.max_step
+        obs, _, terminated, truncated, info = goal_env.step(np.clip(step, -1, 1))
+        if terminated or truncated:
+            break
+    assert info["is_success"]
+    goal_env.detector = lambda rgb: Detections.empty()
+    obs, info = goal_env.reset(seed=4)  # nothing found: the goal is to stay
+    assert not info["has_goal"] and np.allclose(obs["desired_goal"], obs["achieved_goal"])
+    goal_env.close()
+
+
+def test_async_vector_envs_in_spawned_workers():
+    envs = gym.make_vec(
+        "KitchenReachGoal-v0",
+        num_envs=2,
+        vectorization_mode="async",
+        vector_kwargs={"context": "spawn"},
+        image_size=(32, 24),
+        max_steps=4,
+    )
+    obs, _ = envs.reset(seed=[0, 1])
+    assert obs["desired_goal"].shape == (2, 3) and not np.allclose(*obs["desired_goal"])
+    for _ in range(4):
+        obs, rewards, _, truncated, _ = envs.step(np.zeros((2, 3)))
+    assert truncated.all() and rewards.shape == (2,) and obs["observation"].shape == (2, 24)
+    obs, *_ = envs.step(np.zeros((2, 3)))  # past the step limit, each worker resets itself
+    assert np.isfinite(obs["desired_goal"]).all()
+    envs.close()
+
+
+def _render_once(_):
+    from kitchen_sim.render import ForkedAfterGL
+
+    try:
+        KitchenReachEnv(image_size=(16, 12), image=False).reset(seed=0)
+    except ForkedAfterGL as exc:
+        return str(exc)
+    return "rendered"
+
+
+def test_a_process_forked_after_rendering_refuses_gl_instead_of_hanging(env):
+    import multiprocessing
+
+    env.reset(seed=0)  # this process has rendered
+    with multiprocessing.get_context("fork").Pool(1) as pool:
+        message = pool.map_async(_render_once, [0]).get(timeout=60)[0]
+    assert "spawn" in message and "forked" in message
+
+
+# -- look, then reach --------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def find_env():
+    e = gym.make("KitchenFind-v0", image_size=(160, 120), image=False).unwrapped
+    yield e
+    e.close()
+
+
+def test_find_env_passes_gymnasium_and_sb3_checkers():
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+    env = gym.make("KitchenFind-v0", image_size=(32, 24), max_steps=5)
+    check_env(env.unwrapped)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        sb3_check_env(gym.make("KitchenFind-v0", image=False, max_steps=5).unwrapped)
+    env.close()
+
+
+def test_the_target_is_out_of_the_first_view_and_a_turn_of_the_head_shows_it(find_env):
+    for seed in range(3):
+        obs, info = find_env.reset(seed=seed)
+        assert find_env.action_space.shape == (4,) and obs["head_pan"].shape == (1,)
+        assert abs(obs["head_pan"][0]) >= find_env.start_pan[0] - 0.01
+        target = find_env.target_category
+        assert target not in Detections.from_array(obs["detections"]).labels
+        assert info["detector_calls"] == 1
+        seen_target = False
+        for _ in range(30):  # sweep towards the front and across
+            obs, *_, info = find_env.step(np.array([0, 0, 0, -np.sign(obs["head_pan"][0])]))
+            seen_target |= target in Detections.from_array(obs["detections"]).labels
+            if seen_target:
+                break
+        assert seen_target and info["detector_calls"] > 1
+
+
+def test_search_then_reach_succeeds(find_env):
+    results = [run_episode(find_env, FindPolicy(), s) for s in range(5)]
+    assert sum(r["success"] for r in results) >= 4, results
+    assert all(1 < r["detector_calls"] <= find_env.detector_budget for r in results)
+
+
+def test_the_detector_budget_is_counted_and_kept():
+    calls = []
+
+    def counting(rgb):
+        calls.append(1)
+        return Detections.empty()
+
+    env = KitchenFindEnv(image_size=(64, 48), image=False, detector=counting, detector_budget=3)
+    obs, info = env.reset(seed=0)
+    assert len(calls) == info["detector_calls"] == 1 and info["detector_budget_left"] == 2
+    for _ in range(3):  # the head has not turned: no new look
+        env.step(np.zeros(4))
+    assert len(calls) == 1
+    towards_the_front = -np.sign(obs["head_pan"][0])
+    for _ in range(20):
+        *_, info = env.step(np.array([0, 0, 0, towards_the_front]))
+    assert len(calls) == info["detector_calls"] == 3 and info["detector_budget_left"] == 0
+    env.close()
+
+
+def test_find_episodes_are_deterministic(find_env):
+    def rollout(seed):
+        obs, info = find_env.reset(seed=seed)
+        pans = []
+        for _ in range(6):
+            obs, *_ = find_env.step(np.array([0.2, 0.0, 0.0, 1.0]))
+            pans.append(obs["head_pan"][0])
+        return info["target"], np.array(pans), obs["detections"], obs["gripper_pos"]
+
+    a, b = rollout(7), rollout(7)
+    assert a[0] == b[0] and all(np.array_equal(x, y) for x, y in zip(a[1:], b[1:], strict=True))
+
+
+def test_bad_find_arguments():
+    with pytest.raises(ValueError, match="pan_range"):
+        KitchenFindEnv(pan_range=(-2.0, 1.0))
+    with pytest.raises(ValueError, match="detector_budget"):
+        KitchenFindEnv(detector_budget=0)
+    with pytest.raises(ValueError, match="start_pan"):
+        KitchenFindEnv(start_pan=(0.8, 0.2))

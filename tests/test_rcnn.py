@@ -128,7 +128,7 @@ def test_it_drives_the_reaching_environment(trained):
     obs, _ = env.reset(seed=0)
     assert isinstance(env.detections, Detections) and len(env.detections) > 0
     assert (np.diff(env.detections.scores) <= 0).all()
-    assert obs["detections"][0, 4] >= 1
+    assert obs["detections"][4] >= 1  # the best row's category
     env.close()
 
 

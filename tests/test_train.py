@@ -1,5 +1,6 @@
 import dataclasses
 import json
+import pickle
 from itertools import product
 
 import numpy as np
@@ -197,7 +198,10 @@ def test_a_checkpoint_detector_goes_straight_into_the_env(one_round, tmp_path, c
     env = KitchenReachEnv(image_size=(96, 72), image=False, detector=detector, max_steps=3)
     obs, _ = env.reset(seed=0)
     assert isinstance(env.detections, Detections) and 0 < len(env.detections) <= 20
-    assert np.allclose(obs["detections"][: len(env.detections), 5], env.detections.scores)
+    assert np.allclose(Detections.from_array(obs["detections"]).scores, env.detections.scores)
+    # and pickles, as spawned vector-env workers need
+    again = pickle.loads(pickle.dumps(detector))(env.head_frame().rgb)
+    assert np.array_equal(again.boxes, detector(env.head_frame().rgb).boxes)
     env.close()
     with pytest.raises(TypeError, match="no field"):
         Detector.from_checkpoint(checkpoint, threshold=0.2)

@@ -1,0 +1,161 @@
+"""Reinforcement-learning baseline: SAC with hindsight relabelling (Stable-Baselines3's
+`HerReplayBuffer`, "future" goals) on `KitchenReachGoal-v0` with the ground-truth detector.
+Success rate of the deterministic policy on held-out seeded episodes against environment
+steps, as JSON and as a learning-curve figure. Needs `pip install -e '.[rl]'`.
+
+    python benchmarks/rl_bench.py [--steps 50000] [--eval-every 5000] [--eval-episodes 50]
+        [--out benchmarks/results/rl.json] [--figure benchmarks/results/rl_curve.png]
+
+Target (issue "Reaching that agents can learn"): >= 80% success on 50 held-out seeds
+within 50,000 environment steps on 2 cores. Training episodes draw their kitchens from the
+environment's generator seeded with `--seed`; the held-out episodes are seeded from
+`HELD_OUT` up, kitchens that training never sees.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import json
+import os
+import platform
+import time
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import torch
+
+import kitchen_sim  # noqa: F401  (sets MUJOCO_GL, registers the envs)
+from kitchen_sim.dataset import write_bytes, write_json
+
+HELD_OUT = 1_000_000  # first held-out episode seed
+
+
+def success_rate(model: Any, env: gym.Env, episodes: int) -> tuple[float, float]:
+    """The deterministic policy's success rate over `episodes` held-out seeded episodes, and
+    the mean final distance to the target surface (metres)."""
+    successes, distances = 0, []
+    for k in range(episodes):
+        obs, info = env.reset(seed=HELD_OUT + k)
+        done = False
+        while not done:
+            action, _ = model.predict(obs, deterministic=True)
+            obs, _, terminated, truncated, info = env.step(action)
+            done = terminated or truncated
+        successes += bool(info["is_success"])
+        distances.append(info["distance"])
+    return successes / episodes, float(np.mean(distances))
+
+
+def plot(curve: list[dict[str, float]], path: Path, title: str) -> None:
+    import io
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 3.6))
+    steps = [c["steps"] for c in curve]
+    ax.plot(steps, [100 * c["success_rate"] for c in curve], marker="o")
+    ax.axhline(80, color="grey", linestyle="--", linewidth=1, label="target 80%")
+    ax.set(xlabel="environment steps", ylabel="held-out success (%)", ylim=(0, 100), title=title)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="lower right")
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=100)
+    plt.close(fig)
+    write_bytes(path, buf.getvalue())
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--steps", type=int, default=50_000)
+    parser.add_argument("--eval-every", type=int, default=5_000)
+    parser.add_argument("--eval-episodes", type=int, default=50)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--gamma", type=float, default=0.95)
+    parser.add_argument("--reward-type", choices=("sparse", "dense"), default="sparse")
+    parser.add_argument("--net", type=int, default=64, help="units in each of 2 layers")
+    parser.add_argument("--out", type=Path, default=Path("benchmarks/results/rl.json"))
+    parser.add_argument("--figure", type=Path, default=Path("benchmarks/results/rl_curve.png"))
+    args = parser.parse_args()
+    try:
+        from stable_baselines3 import SAC, HerReplayBuffer
+        from stable_baselines3.common.callbacks import BaseCallback
+    except ImportError:
+        raise SystemExit("rl_bench: needs Stable-Baselines3: pip install -e '.[rl]'") from None
+
+    torch.set_num_threads(1)  # small networks: threads cost more than they give on 2 cores
+    env = gym.make("KitchenReachGoal-v0", reward_type=args.reward_type)
+    held_out = gym.make("KitchenReachGoal-v0", reward_type=args.reward_type)
+    hyper: dict[str, Any] = {
+        "learning_rate": 1e-3,
+        "buffer_size": args.steps,
+        "learning_starts": 1_000,
+        "batch_size": 256,
+        "gamma": args.gamma,
+        "policy_kwargs": {"net_arch": [args.net, args.net]},
+        "replay_buffer_kwargs": {"n_sampled_goal": 4, "goal_selection_strategy": "future"},
+    }
+    model = SAC(
+        "MultiInputPolicy",
+        env,
+        replay_buffer_class=HerReplayBuffer,
+        seed=args.seed,
+        verbose=0,
+        **copy.deepcopy(hyper),  # SB3 adds its own keys to the dicts it is given
+    )
+    curve: list[dict[str, float]] = []
+    start = time.perf_counter()
+    evaluating = [0.0]  # seconds spent on held-out episodes, not training
+
+    class Evaluate(BaseCallback):
+        def _on_step(self) -> bool:
+            if self.num_timesteps % args.eval_every == 0:
+                t = time.perf_counter()
+                rate, distance = success_rate(self.model, held_out, args.eval_episodes)
+                evaluating[0] += time.perf_counter() - t
+                train_s = time.perf_counter() - start - evaluating[0]
+                curve.append(
+                    {
+                        "steps": self.num_timesteps,
+                        "success_rate": rate,
+                        "final_distance_mean": distance,
+                        "train_s": train_s,
+                    }
+                )
+                print(
+                    f"{self.num_timesteps:>7} steps  held-out success {rate:6.1%}  "
+                    f"distance {distance:.3f} m  training {train_s / 60:.1f} min",
+                    flush=True,
+                )
+            return True
+
+    model.learn(args.steps, callback=Evaluate())
+    total = time.perf_counter() - start
+    reached = next((c["steps"] for c in curve if c["success_rate"] >= 0.8), None)
+    results = {
+        "machine": {"platform": platform.platform(), "cpus": os.cpu_count()},
+        "env": f"KitchenReachGoal-v0 (ground-truth detector, {args.reward_type} reward)",
+        "algorithm": "SAC + HerReplayBuffer (Stable-Baselines3)",
+        "hyperparameters": hyper,
+        "seed": args.seed,
+        "held_out_episodes": args.eval_episodes,
+        "curve": curve,
+        "final_success_rate": curve[-1]["success_rate"] if curve else None,
+        "steps_to_80_percent": reached,
+        "training_s": total - evaluating[0],
+        "wall_s": total,
+    }
+    write_json(args.out, results)
+    plot(curve, args.figure, "SAC + HER on KitchenReachGoal-v0")
+    print(json.dumps({k: v for k, v in results.items() if k != "curve"}, indent=1))
+    print(f"wrote {args.out} and {args.figure}")
+
+
+if __name__ == "__main__":
+    main()
