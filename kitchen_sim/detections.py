@@ -2,8 +2,9 @@
 
 Boxes follow the project's convention (ARCHITECTURE.md): `xyxy` pixels, origin at the
 top-left corner of the top-left pixel. Labels are the ontology's category ids (1..11), scores
-are in [0, 1]. The same detections convert to the environment's padded `K x 6` observation
-and to COCO results (`image_id, category_id, bbox, score`, `bbox` as `[x, y, w, h]`).
+are in [0, 1]. The same detections convert to the environment's padded `K x 6` rows (its
+observation holds them flattened) and to COCO results (`image_id, category_id, bbox,
+score`, `bbox` as `[x, y, w, h]`).
 
 A detector is any callable `rgb [H, W, 3] uint8 -> Detections`; `dfsu.detector.Detector` is
 one, and `Detections.from_labels` turns the simulator's own labels into one.
@@ -89,7 +90,8 @@ class Detections:
 
     @classmethod
     def from_array(cls, array: np.ndarray) -> Detections:
-        """The inverse of `to_array`: rows of -1 (padding) dropped."""
+        """The inverse of `to_array`, from its rows or the same flattened: rows of -1
+        (padding) dropped."""
         array = np.asarray(array, dtype=np.float32).reshape(-1, len(ARRAY_COLUMNS))
         rows = array[array[:, 4] >= 1]
         return cls(rows[:, :4], rows[:, 4].round(), rows[:, 5])

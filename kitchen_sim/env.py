@@ -287,6 +287,7 @@ class KitchenReachEnv(gym.Env):
         for _ in range(self.frame_skip):
             mujoco.mj_step(self.model, self.data)
         self._steps += 1
+        self._look()
         distance = self.distance()
         success = distance <= self.success_distance
         truncated = self._steps >= self.max_steps and not success
@@ -295,6 +296,10 @@ class KitchenReachEnv(gym.Env):
 
     def _step_reward(self, obs: dict[str, Any], distance: float, info: dict[str, Any]) -> float:
         return self.reward(distance)
+
+    def _look(self) -> None:
+        """After each step's physics: look again if the view has changed (it does not
+        here: the head stays still)."""
 
     def apply_action(self, action: np.ndarray) -> None:
         """Set the arm's position servos for one step of `action` (the physics is not
@@ -701,24 +706,17 @@ class KitchenFindEnv(KitchenReachEnv):
         self._pan_goal = float(np.clip(self._pan_goal + step, lo, hi))
         self.data.ctrl[self._pan_act] = self._pan_goal
 
-    def step(self, action):
-        obs, reward, terminated, truncated, info = super().step(action)
-        if self._look():
-            obs, info = self.observation(), self._info(info["distance"])
-        return obs, reward, terminated, truncated, info
-
-    def _look(self) -> bool:
+    def _look(self) -> None:
         """Run the detector again if the view has turned enough and the budget allows."""
         turned = abs(self.head_pan - self._looked_at) >= self.refresh_pan
         if not turned or self.detector_calls >= self.detector_budget:
-            return False
+            return
         assert self.scene is not None and self._renderer is not None
         view = render_labelled(self.scene, self.data, self._renderer, VIEW_LABELS)
         self._frame_labels, self._head = view.labels, view.frame
         self._detect()
         self.detector_calls += 1
         self._looked_at = self.head_pan
-        return True
 
     def observation(self) -> dict[str, Any]:
         obs = super().observation()
