@@ -1,6 +1,8 @@
 """Dataset generation benchmark: labelled images per second with 1 and 2 local workers at
 320x240 and 640x480, with the time split across sample, build + compile, render + label,
-encode and write. Target: 2 workers at least 1.7x one.
+encode and write; and at 320x240 with one worker, with every surface drawn from the texture
+library (`--texture-probability 1`) against without, in the same run. Targets: 2 workers at
+least 1.7x one; textured generation at least 80% of plain.
 
     python benchmarks/generate_bench.py [--images 48] [--out benchmarks/results/generate.json]
 """
@@ -19,8 +21,15 @@ import kitchen_sim  # noqa: F401  (sets MUJOCO_GL)
 from kitchen_sim.generate import GenerateConfig, generate
 
 
-def run(width: int, height: int, workers: int, images: int) -> dict:
-    config = GenerateConfig("kitchen-train", num_images=images, seed=1, width=width, height=height)
+def run(width: int, height: int, workers: int, images: int, textures: float = 0.0) -> dict:
+    config = GenerateConfig(
+        "kitchen-train",
+        num_images=images,
+        seed=1,
+        width=width,
+        height=height,
+        texture_probability=textures,
+    )
     arrivals: list[float] = []
     with tempfile.TemporaryDirectory() as tmp:
         report = generate(
@@ -69,6 +78,11 @@ def main() -> None:
             f"{two['images_per_s']:.2f} img/s: {entry['speedup_2_over_1']:.2f}x "
             f"(steady state {entry['steady_speedup_2_over_1']:.2f}x)"
         )
+    plain = results["runs"]["320x240"]["workers_1"]
+    textured = run(320, 240, 1, args.images, textures=1.0)
+    ratio = textured["steady_images_per_s"] / plain["steady_images_per_s"]
+    results["textures"] = {"320x240_workers_1": textured, "steady_ratio_to_plain": ratio}
+    print(f"320x240, every surface textured: {ratio:.2f}x plain (steady state)")
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(results, indent=2))
     print(f"wrote {args.out}")

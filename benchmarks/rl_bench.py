@@ -4,6 +4,8 @@ Success rate of the deterministic policy on held-out seeded episodes against env
 steps, as JSON and as a learning-curve figure. Needs `pip install -e '.[rl]'`.
 
     python benchmarks/rl_bench.py [--steps 50000] [--eval-every 5000] [--eval-episodes 50]
+        [--gamma 0.95] [--reward-type sparse|dense] [--net 64] [--gradient-steps 1]
+        [--model AGENT.zip]
         [--out benchmarks/results/rl.json] [--figure benchmarks/results/rl_curve.png]
 
 Target (issue "Reaching that agents can learn"): >= 80% success on 50 held-out seeds
@@ -80,8 +82,10 @@ def main() -> None:
     parser.add_argument("--gamma", type=float, default=0.95)
     parser.add_argument("--reward-type", choices=("sparse", "dense"), default="sparse")
     parser.add_argument("--net", type=int, default=64, help="units in each of 2 layers")
+    parser.add_argument("--gradient-steps", type=int, default=1, help="updates per env step")
     parser.add_argument("--out", type=Path, default=Path("benchmarks/results/rl.json"))
     parser.add_argument("--figure", type=Path, default=Path("benchmarks/results/rl_curve.png"))
+    parser.add_argument("--model", type=Path, default=None, help="save the trained agent (.zip)")
     args = parser.parse_args()
     try:
         from stable_baselines3 import SAC, HerReplayBuffer
@@ -97,6 +101,7 @@ def main() -> None:
         "buffer_size": args.steps,
         "learning_starts": 1_000,
         "batch_size": 256,
+        "gradient_steps": args.gradient_steps,
         "gamma": args.gamma,
         "policy_kwargs": {"net_arch": [args.net, args.net]},
         "replay_buffer_kwargs": {"n_sampled_goal": 4, "goal_selection_strategy": "future"},
@@ -137,6 +142,8 @@ def main() -> None:
 
     model.learn(args.steps, callback=Evaluate())
     total = time.perf_counter() - start
+    if args.model is not None:
+        model.save(args.model)
     reached = next((c["steps"] for c in curve if c["success_rate"] >= 0.8), None)
     results = {
         "machine": {"platform": platform.platform(), "cpus": os.cpu_count()},

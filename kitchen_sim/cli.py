@@ -133,6 +133,12 @@ def get_parser() -> argparse.ArgumentParser:
     )
     _size_args(gen)
     _render_args(gen, DATASET_RENDER.shadow_size, DATASET_RENDER.multisamples)
+    gen.add_argument(
+        "--texture-probability",
+        type=probability,
+        default=0.0,
+        help="chance that each surface is drawn with a library texture (default 0)",
+    )
     mode = gen.add_mutually_exclusive_group()
     mode.add_argument("--resume", action="store_true", help="continue an interrupted run")
     mode.add_argument("--overwrite", action="store_true", help="replace an existing dataset")
@@ -261,6 +267,7 @@ def cmd_generate(args: argparse.Namespace) -> str:
             width=args.width,
             height=args.height,
             render=RenderSettings(args.shadow_size, args.multisamples),
+            texture_probability=args.texture_probability,
         )
         report = generate(
             args.out,

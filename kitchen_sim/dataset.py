@@ -10,6 +10,7 @@ Every write is atomic: a file appears complete or not at all.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import tempfile
@@ -147,19 +148,25 @@ class Split:
             raise ValueError(f"image index must be in [0, {SEEDS_PER_BASE}), got {index}")
         return self.seed_offset + base_seed * SEEDS_PER_BASE + index
 
-    def randomization(self, index: int) -> Randomization:
-        """The ranges image `index` is drawn from."""
+    def randomization(self, index: int, texture_probability: float = 0.0) -> Randomization:
+        """The ranges image `index` is drawn from (with library textures at
+        `texture_probability`)."""
         close = self.close_every and index % self.close_every == self.close_every - 1
-        return CLOSE_VIEW if close else Randomization()
+        rand = CLOSE_VIEW if close else Randomization()
+        return dataclasses.replace(rand, texture_probability=texture_probability)
 
-    def randomization_info(self) -> dict[str, Any]:
+    def randomization_info(self, texture_probability: float = 0.0) -> dict[str, Any]:
         """What the dataset records of its randomisation."""
-        info: dict[str, Any] = {"default": Randomization().to_dict()}
+
+        def ranges(rand: Randomization) -> dict[str, Any]:
+            return dataclasses.replace(rand, texture_probability=texture_probability).to_dict()
+
+        info: dict[str, Any] = {"default": ranges(Randomization())}
         if self.close_every:
-            info |= {"close_view": CLOSE_VIEW.to_dict(), "close_every": self.close_every}
+            info |= {"close_view": ranges(CLOSE_VIEW), "close_every": self.close_every}
         return info
 
-    def sample(self, base_seed: int, index: int) -> SceneSpec:
+    def sample(self, base_seed: int, index: int, texture_probability: float = 0.0) -> SceneSpec:
         """The scene of image `index` (rooms take turns, so indoor-test is balanced)."""
         from kitchen_sim.scene import ROOMS
         from kitchen_sim.scene.styles import palette
@@ -167,7 +174,7 @@ class Split:
         seed = self.scene_seed(base_seed, index)
         room = self.rooms[index % len(self.rooms)]
         palettes = [palette(p) for p in self.palettes]
-        rand = self.randomization(index)
+        rand = self.randomization(index, texture_probability)
         if room == "kitchen":
             return ROOMS[room](seed, layouts=self.layouts, palettes=palettes, rand=rand)
         return ROOMS[room](seed, palettes=palettes, rand=rand)

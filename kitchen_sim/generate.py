@@ -54,9 +54,14 @@ class GenerateConfig:
     height: int = 480
     render: RenderSettings = DATASET_RENDER
     labels: LabelParams = field(default_factory=LabelParams)
+    texture_probability: float = 0.0  # the split's Randomization.texture_probability
 
     def __post_init__(self) -> None:
         dataset.split(self.split)  # raises for an unknown split
+        if not 0.0 <= self.texture_probability <= 1.0:
+            raise GenerateError(
+                f"--texture-probability must be in [0, 1], got {self.texture_probability}"
+            )
         if self.num_images <= 0:
             raise GenerateError(f"--num-images must be positive, got {self.num_images}")
         if self.num_images > dataset.SEEDS_PER_BASE:
@@ -88,7 +93,7 @@ def file_name(index: int) -> str:
 def render_item(config: GenerateConfig, index: int) -> Item:
     """Sample, build, render and label image `index` of the configured split."""
     t0 = time.perf_counter()
-    spec = dataset.split(config.split).sample(config.seed, index)
+    spec = dataset.split(config.split).sample(config.seed, index, config.texture_probability)
     item, _, _ = item_from_spec(spec, config, index, time.perf_counter() - t0)
     return item
 
@@ -270,7 +275,7 @@ def _finish(out: Path, config: GenerateConfig) -> None:
         "description": f"DFSU Kitchen {config.split}",
         "split": config.split,
         "generate": config.to_dict(),
-        "randomization": dataset.split(config.split).randomization_info(),
+        "randomization": dataset.split(config.split).randomization_info(config.texture_probability),
     }
     dataset.write_json(out / "annotations.json", dataset.coco_document(images, annotations, info))
     shutil.rmtree(out / PROGRESS)

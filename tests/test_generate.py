@@ -139,12 +139,26 @@ def test_output_folder_safety(reference, tmp_path, capsys):
         (["--split", "kitchen-train", "--num-images", "-1"], "positive integer"),
         (["--split", "kitchen-train", "--num-images", "2", "--workers", "0"], "positive integer"),
         (["--split", "kitchen-train", "--num-images", "2", "--backend", "spark"], "invalid choice"),
+        (["--split", "kitchen-train", "--texture-probability", "2"], "a number in [0, 1]"),
     ],
 )
 def test_bad_generate_arguments(args, message, tmp_path, capsys):
     assert main(["generate", *args, "--out", str(tmp_path / "x")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and message in err[0]
+
+
+def test_textured_datasets_record_the_knob_and_regenerate(tmp_path):
+    out = tmp_path / "textured"
+    args = ["generate", "--split", "kitchen-train", "--num-images", "2", "--out", str(out)]
+    args += ["--texture-probability", "1", "--width", "96", "--height", "72", "--quiet"]
+    assert main(args) == 0
+    info = json.loads((out / "annotations.json").read_text())["info"]
+    assert info["generate"]["texture_probability"] == 1.0
+    assert info["randomization"]["default"]["texture_probability"] == 1.0
+    again = tmp_path / "again"
+    assert main(["regenerate", str(out), "--image-id", "1", "--out", str(again)]) == 0
+    assert (again / "rgb.png").read_bytes() == (out / "images/000000.png").read_bytes()
 
 
 def test_an_image_regenerates_byte_for_byte_from_its_manifest_line(tmp_path):

@@ -18,6 +18,7 @@ import numpy as np
 from kitchen_sim.ontology import category
 from kitchen_sim.scene import meshes
 from kitchen_sim.scene.spec import RGBA, SceneSpec
+from kitchen_sim.scene.styles import texture_file
 
 # Collision bits: structure and articulated parts never collide with each other (a door
 # touching its carcass would fight its hinge); objects and the robot collide with all.
@@ -127,20 +128,28 @@ class SceneBuilder:
         checker: RGBA | None = None,
         reflectance: float = 0.0,
         repeat: float = 1.0,
+        texture: str | None = None,
     ) -> str:
-        """A named material for `rgba`, with an optional builtin texture (memoised)."""
+        """A named material for `rgba`, with an optional builtin texture or a texture of the
+        library (`texture`, a name in `styles.textures()`; its own colours show, times
+        `rgba`, with `repeat` tiles per metre). Memoised."""
         key = (
             tuple(round(c, 4) for c in rgba),
             round(speckle, 3),
             checker and tuple(round(c, 4) for c in checker),
             reflectance,
             repeat,
+            texture,
         )
         if key in self._materials:
             return self._materials[key]
         name = f"mat{len(self._materials)}"
-        texture = ""
-        if speckle > 0 or checker is not None:
+        if texture is not None:
+            image, texture = texture, f"tex{len(self._materials)}"
+            self.spec.add_texture(
+                name=texture, type=mujoco.mjtTexture.mjTEXTURE_2D, file=str(texture_file(image))
+            )
+        elif speckle > 0 or checker is not None:
             texture = f"tex{len(self._materials)}"
             dark = checker or (*tuple(0.6 * c for c in rgba[:3]), 1.0)
             self.spec.add_texture(

@@ -12,9 +12,12 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 from kitchen_sim.scene.builder import PART, Body, SceneBuilder, yaw_quat
-from kitchen_sim.scene.spec import DeviceSpec, ModuleSpec, RunSpec, Style, door_openings
+from kitchen_sim.scene.spec import RGBA, DeviceSpec, ModuleSpec, RunSpec, Style, door_openings
+
+WHITE: RGBA = (1.0, 1.0, 1.0, 1.0)  # a textured surface shows its texture's own colours
 
 PANEL = 0.018  # carcass panel thickness
 DOOR = 0.02  # door and drawer-front thickness
@@ -77,15 +80,25 @@ class FixtureFactory:
         self.b = b
         self.style = style
         p = style.palette
-        self.cabinet = b.material(p.cabinet)
-        self.counter = b.material(p.counter, speckle=style.counter_speckle)
-        self.metal = b.material(p.metal, reflectance=0.3)
-        self.handle_mat = b.material(p.handle, reflectance=0.2)
-        self.appliance = b.material(p.appliance, reflectance=0.15)
+        self.cabinet = self.surface("cabinet", p.cabinet)
+        self.counter = self.surface("counter", p.counter, speckle=style.counter_speckle)
+        self.metal = self.surface("metal", p.metal, reflectance=0.3)
+        self.handle_mat = self.surface("handle", p.handle, reflectance=0.2)
+        self.appliance = self.surface("appliance", p.appliance, reflectance=0.15)
         self.dark = b.material((0.08, 0.08, 0.09, 1.0), reflectance=0.3)
         r, g, bl, _ = (min(1.0, c * 0.85 + 0.1) for c in p.cabinet)
         self.interior = b.material((r, g, bl, 1.0))
-        self.wood = b.material(p.wood)
+        self.wood = self.surface("wood", p.wood)
+
+    def surface(self, role: str, rgba: RGBA, **kwargs: Any) -> str:
+        """The material of a surface role (`styles.ROLES`): its library texture where the
+        style draws one (its own colours, 4 tiles per metre), else `rgba` with `kwargs`."""
+        texture = self.style.texture(role)
+        if texture is None:
+            return self.b.material(rgba, **kwargs)
+        return self.b.material(
+            WHITE, texture=texture, repeat=4.0, reflectance=kwargs.get("reflectance", 0.0)
+        )
 
     # -- handles ----------------------------------------------------------------------
     def knob(self, body: Body, pos: tuple[float, float, float], fixture: str) -> None:

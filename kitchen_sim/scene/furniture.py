@@ -38,7 +38,7 @@ def _corner(body: Body, f: FurnitureSpec) -> Body:
 
 
 def _fabric(fx: FixtureFactory, f: FurnitureSpec) -> str:
-    return fx.b.material(FABRICS.get(f.variant, FABRICS["grey"]))
+    return fx.surface("fabric", FABRICS.get(f.variant, FABRICS["grey"]))
 
 
 def _legs(

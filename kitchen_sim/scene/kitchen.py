@@ -252,7 +252,7 @@ def sample_kitchen(
         room="kitchen",
         layout=layout,
         size=(width, depth, ROOM_HEIGHT),
-        style=sample_style(rng, palettes),
+        style=sample_style(rng, palettes, seed, rand),
         lights=sample_lights(rng, rand, width, depth),
         runs=runs,
         furniture=tuple(furniture),

@@ -139,7 +139,7 @@ class _Room:
             room=room,
             layout=room,
             size=(self.width, self.depth, ROOM_HEIGHT),
-            style=sample_style(rng, palettes),
+            style=sample_style(rng, palettes, seed, rand),
             lights=sample_lights(rng, rand, self.width, self.depth),
             runs=tuple(self.runs),
             furniture=tuple(self.furniture),

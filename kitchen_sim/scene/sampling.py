@@ -28,6 +28,7 @@ from kitchen_sim.scene.spec import (
     RunSpec,
     Style,
 )
+from kitchen_sim.scene.styles import ROLES, role_textures
 
 ROOM_HEIGHT = 2.6
 OBJECT_COLOURS = (
@@ -87,14 +88,35 @@ def openings(
     }
 
 
-def sample_style(rng: np.random.Generator, palettes: Sequence[Palette]) -> Style:
+def sample_style(
+    rng: np.random.Generator, palettes: Sequence[Palette], seed: int, rand: Randomization
+) -> Style:
+    """Palette and part styles from `rng`; library textures (`rand.texture_probability`)
+    from a stream of `seed`'s own, so that they change nothing else in the scene."""
     return Style(
         palette=palettes[int(rng.integers(len(palettes)))],
         handle="knob" if rng.random() < 0.5 else "bar",
         faucet="lever" if rng.random() < 0.6 else "two_handle",
         floor_texture=str(rng.choice(["checker", "speckle", "flat"])),
         counter_speckle=float(rng.choice([0.0, 0.1, 0.25])),
+        textures=sample_textures(np.random.default_rng([seed, TEXTURE_STREAM]), rand),
     )
+
+
+TEXTURE_STREAM = 7  # sample_textures' generator: default_rng([scene seed, TEXTURE_STREAM])
+
+
+def sample_textures(rng: np.random.Generator, rand: Randomization) -> tuple[tuple[str, str], ...]:
+    """Each surface role, with probability `rand.texture_probability`, gets a texture drawn
+    from the library's textures for it."""
+    if rand.texture_probability <= 0:
+        return ()
+    drawn = []
+    for role in ROLES:
+        if rng.random() < rand.texture_probability:
+            names = role_textures()[role]
+            drawn.append((role, names[int(rng.integers(len(names)))]))
+    return tuple(drawn)
 
 
 def sample_lights(

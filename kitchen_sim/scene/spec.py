@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, ClassVar
 
 from kitchen_sim.robot.baxter import HeadCamera
 
@@ -22,6 +22,18 @@ Vec3 = tuple[float, float, float]
 @dataclass(frozen=True)
 class Palette:
     """A named colour scheme; palettes are the unit that dataset splits hold out."""
+
+    COLOURS: ClassVar[tuple[str, ...]] = (
+        "cabinet",
+        "counter",
+        "wall",
+        "floor",
+        "floor_alt",
+        "metal",
+        "handle",
+        "appliance",
+        "wood",
+    )
 
     name: str
     cabinet: RGBA
@@ -45,6 +57,8 @@ class Style:
         faucet: "lever" (single lever mixer) or "two_handle".
         floor_texture: "checker", "speckle" or "flat".
         counter_speckle: fraction of speckled texels on counters (granite look).
+        textures: (surface role, library texture) pairs: the roles (`styles.ROLES`) drawn
+            with a texture of the library instead of their palette colour.
     """
 
     palette: Palette
@@ -52,6 +66,11 @@ class Style:
     faucet: str
     floor_texture: str
     counter_speckle: float
+    textures: tuple[tuple[str, str], ...] = ()
+
+    def texture(self, role: str) -> str | None:
+        """The library texture of a surface role, or None (its palette colour)."""
+        return dict(self.textures).get(role)
 
 
 @dataclass(frozen=True)
@@ -228,6 +247,10 @@ class Randomization:
         lights: number of ceiling lights.
         light_level: diffuse intensity of the lights (divided by sqrt(count)).
         distractors: number of non-functional distractors (plants, frames, books, lamps).
+        texture_probability: chance that each surface role (`styles.ROLES`: cabinets,
+            counters, walls, floor, metal, handles, appliances, wood, fabric) is drawn with a
+            texture of the library instead of its palette colour. Drawn from a stream of
+            its own: the same seed gives the same room with or without textures.
     """
 
     camera_pitch_deg: tuple[float, float] = (17.0, 24.0)
@@ -242,6 +265,7 @@ class Randomization:
     lights: tuple[int, int] = (1, 3)
     light_level: tuple[float, float] = (0.45, 0.85)
     distractors: tuple[int, int] = (2, 6)
+    texture_probability: float = 0.0
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)

@@ -1,0 +1,81 @@
+"""The asset library and textured scenes."""
+
+import dataclasses
+import json
+import subprocess
+import sys
+
+import mujoco
+import numpy as np
+import pytest
+from PIL import Image
+
+from kitchen_sim.labels import LabelParams, render_labelled
+from kitchen_sim.render import FAST_RENDER, Renderer
+from kitchen_sim.scene.build import build
+from kitchen_sim.scene.kitchen import sample_kitchen
+from kitchen_sim.scene.spec import Randomization, SceneSpec
+from kitchen_sim.scene.styles import (
+    ASSETS,
+    PALETTES,
+    ROLES,
+    role_textures,
+    texture_file,
+    textures,
+)
+
+TEXTURED = Randomization(texture_probability=1.0)
+
+
+def test_the_committed_library_is_what_its_script_makes(tmp_path):
+    subprocess.run(
+        [sys.executable, str(ASSETS / "make_textures.py"), "--out", str(tmp_path)],
+        check=True,
+        capture_output=True,
+    )
+    made = json.loads((tmp_path / "textures.json").read_text())
+    assert made == json.loads((ASSETS / "textures.json").read_text())
+    for row in made:
+        again = np.asarray(Image.open(tmp_path / row["file"]))
+        assert np.array_equal(again, np.asarray(Image.open(ASSETS / row["file"]))), row["name"]
+    families = {row["family"] for row in made}
+    assert families >= {"wood", "granite", "marble", "tiles", "brushed_metal", "fabric", "noisy"}
+    size = sum(f.stat().st_size for f in (ASSETS / "textures").glob("*.png"))
+    assert size < 4 * 2**20  # small enough to commit
+
+
+def test_textures_tile_seamlessly():
+    for name in ("wood-0", "granite-1", "brushed_metal-0"):
+        rgb = np.asarray(Image.open(texture_file(name)), dtype=np.float64)
+        across_seam = np.abs(rgb[:, 0] - rgb[:, -1]).mean()
+        inside = np.abs(rgb[:, 1:] - rgb[:, :-1]).mean()
+        assert across_seam < 2.5 * inside + 2, name
+
+
+def test_every_role_draws_from_known_textures():
+    table = role_textures()
+    assert set(table) == set(ROLES) and all(table[r] for r in ROLES)
+    assert all(n in textures() for names in table.values() for n in names)
+    with pytest.raises(KeyError, match="wood-0"):
+        texture_file("velvet")
+    assert len(PALETTES) == 10 and PALETTES[0].name == "white-shaker"
+
+
+def test_textures_change_appearance_not_the_room_or_its_labels():
+    plain, textured = sample_kitchen(3), sample_kitchen(3, rand=TEXTURED)
+    assert plain.style.textures == () and {r for r, _ in textured.style.textures} == set(ROLES)
+    assert dataclasses.replace(textured, style=plain.style) == plain  # same room
+    assert SceneSpec.from_dict(json.loads(json.dumps(textured.to_dict()))) == textured
+    half = sample_kitchen(3, rand=Randomization(texture_probability=0.5)).style.textures
+    assert 0 < len(half) < len(ROLES)
+    views = []
+    for spec in (plain, textured):
+        scene = build(spec)
+        data = scene.make_data()
+        mujoco.mj_forward(scene.model, data)
+        with Renderer(scene.model, 160, 120, FAST_RENDER) as renderer:
+            views.append(render_labelled(scene, data, renderer, LabelParams()))
+    assert build(textured).model.ntex > build(plain).model.ntex
+    assert np.abs(views[0].frame.rgb.astype(int) - views[1].frame.rgb).mean() > 5
+    boxes = [[(lb.category_id, lb.bbox) for lb in v.labels] for v in views]
+    assert boxes[0] == boxes[1] and boxes[0]
