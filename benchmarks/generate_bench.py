@@ -1,8 +1,9 @@
 """Dataset generation benchmark: labelled images per second with 1 and 2 local workers at
 320x240 and 640x480, with the time split across sample, build + compile, render + label,
-encode and write; and at 320x240 with one worker, with every surface drawn from the texture
-library (`--texture-probability 1`) against without, in the same run. Targets: 2 workers at
-least 1.7x one; textured generation at least 80% of plain.
+encode and write; and at 320x240 with one worker, with the appearance randomisation aimed
+at transfer (`kitchen_sim.dataset.TRANSFER`: library textures, exposure, white balance,
+noise, blur, JPEG) against without, in the same run. Targets: 2 workers at least 1.7x one;
+with TRANSFER at least 80% of the images per second without.
 
     python benchmarks/generate_bench.py [--images 48] [--out benchmarks/results/generate.json]
 """
@@ -18,17 +19,18 @@ import time
 from pathlib import Path
 
 import kitchen_sim  # noqa: F401  (sets MUJOCO_GL)
+from kitchen_sim.dataset import TRANSFER
 from kitchen_sim.generate import GenerateConfig, generate
 
 
-def run(width: int, height: int, workers: int, images: int, textures: float = 0.0) -> dict:
+def run(width: int, height: int, workers: int, images: int, randomize=()) -> dict:
     config = GenerateConfig(
         "kitchen-train",
         num_images=images,
         seed=1,
         width=width,
         height=height,
-        texture_probability=textures,
+        randomize=randomize,
     )
     arrivals: list[float] = []
     with tempfile.TemporaryDirectory() as tmp:
@@ -79,10 +81,14 @@ def main() -> None:
             f"(steady state {entry['steady_speedup_2_over_1']:.2f}x)"
         )
     plain = results["runs"]["320x240"]["workers_1"]
-    textured = run(320, 240, 1, args.images, textures=1.0)
-    ratio = textured["steady_images_per_s"] / plain["steady_images_per_s"]
-    results["textures"] = {"320x240_workers_1": textured, "steady_ratio_to_plain": ratio}
-    print(f"320x240, every surface textured: {ratio:.2f}x plain (steady state)")
+    transfer = run(320, 240, 1, args.images, randomize=TRANSFER)
+    ratio = transfer["steady_images_per_s"] / plain["steady_images_per_s"]
+    results["transfer"] = {
+        "overrides": dict(TRANSFER),
+        "320x240_workers_1": transfer,
+        "steady_ratio_to_plain": ratio,
+    }
+    print(f"320x240 with the TRANSFER randomisation: {ratio:.2f}x plain (steady state)")
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(results, indent=2))
     print(f"wrote {args.out}")

@@ -13,6 +13,7 @@ Bad input ends with a one-line message on stderr and exit status 2; no traceback
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import io
 import sys
 import time
@@ -23,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from kitchen_sim.ontology import CATEGORIES
+from kitchen_sim.scene.spec import Randomization
 
 
 class CliError(Exception):
@@ -58,6 +60,18 @@ def probability(text: str) -> float:
     if not 0.0 <= value <= 1.0:
         raise argparse.ArgumentTypeError(f"expected a number in [0, 1], got {value}")
     return value
+
+
+def _knob(text: str) -> tuple[str, Any]:
+    """An argument type: KNOB=NUMBER or KNOB=LOW,HIGH (a Randomization range)."""
+    name, sep, value = text.partition("=")
+    try:
+        numbers = tuple(float(v) for v in value.split(","))
+    except ValueError:
+        numbers = ()
+    if not sep or not name or len(numbers) not in (1, 2):
+        raise argparse.ArgumentTypeError(f"expected KNOB=NUMBER or KNOB=LOW,HIGH, got {text!r}")
+    return name, numbers[0] if len(numbers) == 1 else numbers
 
 
 positive_int = _int_at_least(1, "a positive integer")
@@ -134,10 +148,14 @@ def get_parser() -> argparse.ArgumentParser:
     _size_args(gen)
     _render_args(gen, DATASET_RENDER.shadow_size, DATASET_RENDER.multisamples)
     gen.add_argument(
-        "--texture-probability",
-        type=probability,
-        default=0.0,
-        help="chance that each surface is drawn with a library texture (default 0)",
+        "--randomize",
+        type=_knob,
+        action="append",
+        default=[],
+        metavar="KNOB=VALUE",
+        help="replace one of the split's randomization ranges (repeatable), e.g. "
+        "texture_probability=0.8 or exposure_stops=-1,1; knobs: "
+        + ", ".join(f.name for f in dataclasses.fields(Randomization)),
     )
     mode = gen.add_mutually_exclusive_group()
     mode.add_argument("--resume", action="store_true", help="continue an interrupted run")
@@ -267,7 +285,7 @@ def cmd_generate(args: argparse.Namespace) -> str:
             width=args.width,
             height=args.height,
             render=RenderSettings(args.shadow_size, args.multisamples),
-            texture_probability=args.texture_probability,
+            randomize=tuple(args.randomize),
         )
         report = generate(
             args.out,

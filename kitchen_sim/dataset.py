@@ -125,6 +125,45 @@ TEST_LAYOUTS = ("straight", "L", "U", "island", "galley")  # galley: never seen 
 SEEDS_PER_BASE = 1_000_000  # images a split can hold for one base seed
 
 
+Overrides = Sequence[tuple[str, Any]]  # (Randomization knob, value) pairs
+# appearance aimed at transfer to real photos: library textures and a real camera's flaws
+TRANSFER: tuple[tuple[str, Any], ...] = (
+    ("texture_probability", 0.8),
+    ("exposure_stops", (-1.0, 0.7)),
+    ("white_balance", (0.0, 0.15)),
+    ("sensor_noise", (0.0, 6.0)),
+    ("blur_sigma", (0.0, 1.0)),
+    ("jpeg_quality", (40.0, 95.0)),
+)
+
+
+def override(rand: Randomization, overrides: Overrides) -> Randomization:
+    """`rand` with some knobs replaced; each value takes the form of the knob's own (a
+    number, or a (low, high) pair). `ValueError` names the knobs for an unknown one, and the
+    expected form for a wrong value."""
+    knobs = {f.name: getattr(rand, f.name) for f in dataclasses.fields(rand)}
+    changes: dict[str, Any] = {}
+    for name, value in overrides:
+        if name not in knobs:
+            raise ValueError(f"unknown randomization knob {name!r}; knobs: {sorted(knobs)}")
+        current = knobs[name]
+        form = "a (low, high) pair" if isinstance(current, tuple) else "a number"
+        try:
+            if isinstance(current, tuple):
+                low, high = (type(current[0])(v) for v in value)
+                if low > high:
+                    raise ValueError
+                changes[name] = (low, high)
+            else:
+                changes[name] = type(current)(value)
+                if name.endswith("probability") and not 0 <= changes[name] <= 1:
+                    form = "a probability in [0, 1]"
+                    raise ValueError
+        except (TypeError, ValueError):
+            raise ValueError(f"randomization knob {name} takes {form}, got {value!r}") from None
+    return dataclasses.replace(rand, **changes)
+
+
 @dataclass(frozen=True)
 class Split:
     """A named dataset split: which rooms, palettes and layouts it draws, and its seeds.
@@ -148,25 +187,24 @@ class Split:
             raise ValueError(f"image index must be in [0, {SEEDS_PER_BASE}), got {index}")
         return self.seed_offset + base_seed * SEEDS_PER_BASE + index
 
-    def randomization(self, index: int, texture_probability: float = 0.0) -> Randomization:
-        """The ranges image `index` is drawn from (with library textures at
-        `texture_probability`)."""
+    def randomization(self, index: int, overrides: Overrides = ()) -> Randomization:
+        """The ranges image `index` is drawn from, with `overrides` ((knob, value) pairs)
+        replacing the split's own (`ValueError` for an unknown knob or a value of the
+        wrong form)."""
         close = self.close_every and index % self.close_every == self.close_every - 1
-        rand = CLOSE_VIEW if close else Randomization()
-        return dataclasses.replace(rand, texture_probability=texture_probability)
+        return override(CLOSE_VIEW if close else Randomization(), overrides)
 
-    def randomization_info(self, texture_probability: float = 0.0) -> dict[str, Any]:
+    def randomization_info(self, overrides: Overrides = ()) -> dict[str, Any]:
         """What the dataset records of its randomisation."""
-
-        def ranges(rand: Randomization) -> dict[str, Any]:
-            return dataclasses.replace(rand, texture_probability=texture_probability).to_dict()
-
-        info: dict[str, Any] = {"default": ranges(Randomization())}
+        info: dict[str, Any] = {"default": override(Randomization(), overrides).to_dict()}
         if self.close_every:
-            info |= {"close_view": ranges(CLOSE_VIEW), "close_every": self.close_every}
+            close = override(CLOSE_VIEW, overrides).to_dict()
+            info |= {"close_view": close, "close_every": self.close_every}
+        if overrides:
+            info["overrides"] = dict(overrides)
         return info
 
-    def sample(self, base_seed: int, index: int, texture_probability: float = 0.0) -> SceneSpec:
+    def sample(self, base_seed: int, index: int, overrides: Overrides = ()) -> SceneSpec:
         """The scene of image `index` (rooms take turns, so indoor-test is balanced)."""
         from kitchen_sim.scene import ROOMS
         from kitchen_sim.scene.styles import palette
@@ -174,7 +212,7 @@ class Split:
         seed = self.scene_seed(base_seed, index)
         room = self.rooms[index % len(self.rooms)]
         palettes = [palette(p) for p in self.palettes]
-        rand = self.randomization(index, texture_probability)
+        rand = self.randomization(index, overrides)
         if room == "kitchen":
             return ROOMS[room](seed, layouts=self.layouts, palettes=palettes, rand=rand)
         return ROOMS[room](seed, palettes=palettes, rand=rand)

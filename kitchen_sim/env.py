@@ -516,7 +516,9 @@ class KitchenReachGoalEnv(KitchenReachEnv):
     same episodes, actions, success and termination, observed for hindsight relabelling.
 
     Defaults differ from `KitchenReachEnv` where learning asks: `frame="base"`,
-    `image=False`, `reward_type="sparse"`; every other argument is `KitchenReachEnv`'s.
+    `image=False`, `reward_type="sparse"`, and longer steps (`max_step=0.05`,
+    `frame_skip=25`, `max_steps=50`: a straight reach takes about 28 steps instead of 64,
+    so rewards are fewer steps away); every other argument is `KitchenReachEnv`'s.
 
     ## Observation space (Dict), the convention of gymnasium-robotics' goal environments
     | key | space | meaning |
@@ -541,9 +543,21 @@ class KitchenReachGoalEnv(KitchenReachEnv):
         frame: str = "base",
         image: bool = False,
         reward_type: str = "sparse",
+        max_step: float = 0.05,
+        frame_skip: int = 25,
+        max_steps: int = 50,
         **kwargs: Any,
     ) -> None:
-        super().__init__(render_mode, frame=frame, image=image, reward_type=reward_type, **kwargs)
+        super().__init__(
+            render_mode,
+            frame=frame,
+            image=image,
+            reward_type=reward_type,
+            max_step=max_step,
+            frame_skip=frame_skip,
+            max_steps=max_steps,
+            **kwargs,
+        )
 
     def _state_spaces(self) -> dict[str, spaces.Space]:
         size = sum(n for _, n in GOAL_OBSERVATION)

@@ -29,11 +29,14 @@ from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
-from kitchen_sim import dataset
+import numpy as np
+
+from kitchen_sim import dataset, sensor
 from kitchen_sim.labels import LabelledFrame, LabelParams, render_labelled
 from kitchen_sim.render import DATASET_RENDER, RenderSettings
 from kitchen_sim.scene.builder import Scene
 from kitchen_sim.scene.spec import SceneSpec
+from kitchen_sim.sensor import NOISE_STREAM as NOISE
 
 PROGRESS = ".progress"
 # Dataset frames: shadows on, no multisampling (4x MSAA costs ~40% more on the CPU).
@@ -54,14 +57,16 @@ class GenerateConfig:
     height: int = 480
     render: RenderSettings = DATASET_RENDER
     labels: LabelParams = field(default_factory=LabelParams)
-    texture_probability: float = 0.0  # the split's Randomization.texture_probability
+    # (knob, value) pairs that replace the split's Randomization ranges, e.g.
+    # (("texture_probability", 0.8), ("exposure_stops", (-1.0, 1.0)))
+    randomize: tuple[tuple[str, Any], ...] = ()
 
     def __post_init__(self) -> None:
         dataset.split(self.split)  # raises for an unknown split
-        if not 0.0 <= self.texture_probability <= 1.0:
-            raise GenerateError(
-                f"--texture-probability must be in [0, 1], got {self.texture_probability}"
-            )
+        try:
+            dataset.split(self.split).randomization(0, self.randomize)
+        except (TypeError, ValueError) as exc:
+            raise GenerateError(str(exc)) from None
         if self.num_images <= 0:
             raise GenerateError(f"--num-images must be positive, got {self.num_images}")
         if self.num_images > dataset.SEEDS_PER_BASE:
@@ -93,7 +98,7 @@ def file_name(index: int) -> str:
 def render_item(config: GenerateConfig, index: int) -> Item:
     """Sample, build, render and label image `index` of the configured split."""
     t0 = time.perf_counter()
-    spec = dataset.split(config.split).sample(config.seed, index, config.texture_probability)
+    spec = dataset.split(config.split).sample(config.seed, index, config.randomize)
     item, _, _ = item_from_spec(spec, config, index, time.perf_counter() - t0)
     return item
 
@@ -132,8 +137,9 @@ def item_from_spec(
     with Renderer(scene.model, config.width, config.height, config.render) as renderer:
         view = render_labelled(scene, data, renderer, config.labels)
     t3 = time.perf_counter()
+    rgb = sensor.apply(view.frame.rgb, spec.sensor, np.random.default_rng([spec.seed, NOISE]))
     buf = io.BytesIO()
-    Image.fromarray(view.frame.rgb).save(buf, format="PNG")
+    Image.fromarray(rgb).save(buf, format="PNG")
     t4 = time.perf_counter()
     pose = camera_pose(scene.model, data, scene.camera)
     k = view.frame.intrinsics
@@ -275,7 +281,7 @@ def _finish(out: Path, config: GenerateConfig) -> None:
         "description": f"DFSU Kitchen {config.split}",
         "split": config.split,
         "generate": config.to_dict(),
-        "randomization": dataset.split(config.split).randomization_info(config.texture_probability),
+        "randomization": dataset.split(config.split).randomization_info(config.randomize),
     }
     dataset.write_json(out / "annotations.json", dataset.coco_document(images, annotations, info))
     shutil.rmtree(out / PROGRESS)

@@ -139,7 +139,10 @@ def test_output_folder_safety(reference, tmp_path, capsys):
         (["--split", "kitchen-train", "--num-images", "-1"], "positive integer"),
         (["--split", "kitchen-train", "--num-images", "2", "--workers", "0"], "positive integer"),
         (["--split", "kitchen-train", "--num-images", "2", "--backend", "spark"], "invalid choice"),
-        (["--split", "kitchen-train", "--texture-probability", "2"], "a number in [0, 1]"),
+        (["--split", "kitchen-train", "--randomize", "texture_probability=2"], "in [0, 1]"),
+        (["--split", "kitchen-train", "--randomize", "gloss=0.5"], "unknown randomization knob"),
+        (["--split", "kitchen-train", "--randomize", "blur_sigma=2"], "(low, high) pair"),
+        (["--split", "kitchen-train", "--randomize", "blur_sigma"], "KNOB=NUMBER"),
     ],
 )
 def test_bad_generate_arguments(args, message, tmp_path, capsys):
@@ -148,14 +151,19 @@ def test_bad_generate_arguments(args, message, tmp_path, capsys):
     assert len(err) == 1 and message in err[0]
 
 
-def test_textured_datasets_record_the_knob_and_regenerate(tmp_path):
+def test_randomized_datasets_record_their_knobs_and_regenerate(tmp_path):
     out = tmp_path / "textured"
     args = ["generate", "--split", "kitchen-train", "--num-images", "2", "--out", str(out)]
-    args += ["--texture-probability", "1", "--width", "96", "--height", "72", "--quiet"]
-    assert main(args) == 0
+    args += ["--randomize", "texture_probability=1", "--randomize", "jpeg_quality=30,60"]
+    assert main([*args, "--width", "96", "--height", "72", "--quiet"]) == 0
     info = json.loads((out / "annotations.json").read_text())["info"]
-    assert info["generate"]["texture_probability"] == 1.0
-    assert info["randomization"]["default"]["texture_probability"] == 1.0
+    assert info["randomization"]["overrides"] == {
+        "texture_probability": 1.0,
+        "jpeg_quality": [30.0, 60.0],
+    }
+    assert info["randomization"]["close_view"]["texture_probability"] == 1.0
+    rows = [json.loads(line) for line in (out / "manifest.jsonl").read_text().splitlines()]
+    assert all(30 <= r["scene"]["sensor"]["jpeg_quality"] <= 60 for r in rows)
     again = tmp_path / "again"
     assert main(["regenerate", str(out), "--image-id", "1", "--out", str(again)]) == 0
     assert (again / "rgb.png").read_bytes() == (out / "images/000000.png").read_bytes()

@@ -23,6 +23,7 @@ from kitchen_sim.scene.sampling import (
     place_objects_and_distractors,
     place_robot,
     sample_lights,
+    sample_sensor,
     sample_style,
     to_world,
     uniform,
@@ -259,4 +260,5 @@ def sample_kitchen(
         devices=tuple(devices),
         objects=objects,
         robot=robot,
+        sensor=sample_sensor(seed, rand),
     )

@@ -22,6 +22,7 @@ from kitchen_sim.scene.sampling import (
     place_objects_and_distractors,
     place_robot,
     sample_lights,
+    sample_sensor,
     sample_style,
     uniform,
     wall_picture,
@@ -146,6 +147,7 @@ class _Room:
             devices=tuple(self.devices),
             objects=objects,
             robot=robot,
+            sensor=sample_sensor(seed, rand),
         )
 
 

@@ -26,6 +26,7 @@ from kitchen_sim.scene.spec import (
     Randomization,
     RobotPlacement,
     RunSpec,
+    SensorSpec,
     Style,
 )
 from kitchen_sim.scene.styles import ROLES, role_textures
@@ -104,6 +105,7 @@ def sample_style(
 
 
 TEXTURE_STREAM = 7  # sample_textures' generator: default_rng([scene seed, TEXTURE_STREAM])
+SENSOR_STREAM = 11  # sample_sensor's generator: default_rng([scene seed, SENSOR_STREAM])
 
 
 def sample_textures(rng: np.random.Generator, rand: Randomization) -> tuple[tuple[str, str], ...]:
@@ -289,3 +291,23 @@ def place_objects(
             )
         )
     return tuple(objects)
+
+
+def sample_sensor(seed: int, rand: Randomization) -> SensorSpec:
+    """Camera settings drawn uniformly from `rand`'s ranges, from `seed`'s own stream (the
+    room does not change with them)."""
+    rng = np.random.default_rng([seed, SENSOR_STREAM])
+
+    def draw(lo_hi: tuple[float, float]) -> float:
+        lo, hi = lo_hi
+        return float(rng.uniform(lo, hi)) if hi > lo else float(lo)
+
+    spread = draw(rand.white_balance)
+    gains = 1.0 + spread * rng.uniform(-1.0, 1.0, 3)
+    return SensorSpec(
+        exposure_stops=draw(rand.exposure_stops),
+        white_balance=tuple(float(g) for g in gains / gains.mean()),  # type: ignore[arg-type]
+        noise_std=draw(rand.sensor_noise),
+        blur_sigma=draw(rand.blur_sigma),
+        jpeg_quality=round(draw(rand.jpeg_quality)),
+    )

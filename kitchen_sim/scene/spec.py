@@ -230,6 +230,29 @@ class ObjectSpec:
 
 
 @dataclass(frozen=True)
+class SensorSpec:
+    """One image's camera settings after the optics (`kitchen_sim.sensor` applies them).
+
+    Attributes:
+        exposure_stops: brightness change in stops (x 2**stops before clipping).
+        white_balance: gains of the red, green and blue channels.
+        noise_std: standard deviation of Gaussian sensor noise, 8-bit levels.
+        blur_sigma: Gaussian blur, pixels (0: none).
+        jpeg_quality: JPEG compression quality, 1..100 (100: none).
+    """
+
+    exposure_stops: float = 0.0
+    white_balance: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    noise_std: float = 0.0
+    blur_sigma: float = 0.0
+    jpeg_quality: int = 100
+
+    @property
+    def identity(self) -> bool:
+        return self == SensorSpec()
+
+
+@dataclass(frozen=True)
 class Randomization:
     """The named knobs of the domain randomisation: ranges that samplers draw from. Every
     drawn value lands in the `SceneSpec`; the ranges are recorded with each dataset.
@@ -249,8 +272,15 @@ class Randomization:
         distractors: number of non-functional distractors (plants, frames, books, lamps).
         texture_probability: chance that each surface role (`styles.ROLES`: cabinets,
             counters, walls, floor, metal, handles, appliances, wood, fabric) is drawn with a
-            texture of the library instead of its palette colour. Drawn from a stream of
-            its own: the same seed gives the same room with or without textures.
+            texture of the library instead of its palette colour.
+        exposure_stops: camera exposure change, stops.
+        white_balance: largest deviation of a channel's gain from 1 (gains keep mean 1).
+        sensor_noise: standard deviation of the sensor's Gaussian noise, 8-bit levels.
+        blur_sigma: Gaussian blur of the image, pixels.
+        jpeg_quality: JPEG compression quality (100: none).
+
+    Textures and the camera settings (the last six) are drawn from random streams of their
+    own: the same seed gives the same room, and the same labels, whatever they are.
     """
 
     camera_pitch_deg: tuple[float, float] = (17.0, 24.0)
@@ -266,6 +296,11 @@ class Randomization:
     light_level: tuple[float, float] = (0.45, 0.85)
     distractors: tuple[int, int] = (2, 6)
     texture_probability: float = 0.0
+    exposure_stops: tuple[float, float] = (0.0, 0.0)
+    white_balance: tuple[float, float] = (0.0, 0.0)
+    sensor_noise: tuple[float, float] = (0.0, 0.0)
+    blur_sigma: tuple[float, float] = (0.0, 0.0)
+    jpeg_quality: tuple[float, float] = (100.0, 100.0)
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -304,6 +339,7 @@ class SceneSpec:
     devices: tuple[DeviceSpec, ...]
     objects: tuple[ObjectSpec, ...]
     robot: RobotPlacement
+    sensor: SensorSpec = field(default_factory=SensorSpec)  # after the optics
 
     def to_dict(self) -> dict[str, Any]:
         """A JSON-ready dict (tuples become lists); `from_dict` inverts it."""
@@ -351,4 +387,5 @@ class SceneSpec:
                 head_pan=robot["head_pan"],
                 camera=HeadCamera(**robot["camera"]),
             ),
+            sensor=SensorSpec(**{k: tup(v) for k, v in d.get("sensor", {}).items()}),
         )

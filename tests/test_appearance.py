@@ -79,3 +79,48 @@ def test_textures_change_appearance_not_the_room_or_its_labels():
     assert np.abs(views[0].frame.rgb.astype(int) - views[1].frame.rgb).mean() > 5
     boxes = [[(lb.category_id, lb.bbox) for lb in v.labels] for v in views]
     assert boxes[0] == boxes[1] and boxes[0]
+
+
+def test_sensor_effects_are_drawn_recorded_and_leave_the_room_alone():
+    from kitchen_sim.dataset import TRANSFER, override
+
+    rand = override(Randomization(), TRANSFER)
+    plain, noisy = sample_kitchen(5), sample_kitchen(5, rand=rand)
+    assert plain.sensor.identity and not noisy.sensor.identity
+    assert dataclasses.replace(noisy, style=plain.style, sensor=plain.sensor) == plain
+    assert 40 <= noisy.sensor.jpeg_quality <= 95 and -1 <= noisy.sensor.exposure_stops <= 0.7
+    assert np.mean(noisy.sensor.white_balance) == pytest.approx(1.0)
+    again = SceneSpec.from_dict(json.loads(json.dumps(noisy.to_dict())))
+    assert again == noisy
+    old = plain.to_dict()
+    del old["sensor"]  # a dataset written before the camera effects
+    assert SceneSpec.from_dict(old) == plain
+
+
+def test_sensor_effects_change_pixels_as_a_camera_would():
+    from kitchen_sim.scene.spec import SensorSpec
+    from kitchen_sim.sensor import apply
+
+    rng = np.random.default_rng(0)
+    ramp = np.add.outer(np.arange(60), np.arange(80)) % 200 + 20
+    checks = 30 * (np.add.outer(np.arange(60) // 4, np.arange(80) // 4) % 2)  # edges to blur
+    rgb = (ramp + checks).astype(np.uint8)
+    rgb = np.repeat(rgb[..., None], 3, axis=2)
+    assert apply(rgb, SensorSpec(), rng) is rgb
+
+    def mean(**kw):
+        out = apply(rgb, SensorSpec(**kw), np.random.default_rng(1))
+        assert out.shape == rgb.shape and out.dtype == np.uint8
+        return out.astype(float)
+
+    assert mean(exposure_stops=0.5).mean() > rgb.mean() + 20
+    warm = mean(white_balance=(1.2, 1.0, 0.8))
+    assert warm[..., 0].mean() > rgb.mean() > warm[..., 2].mean()
+    noisy = mean(noise_std=8.0)
+    assert 6 < (noisy - rgb).std() < 10
+    blurred = mean(blur_sigma=1.5)
+    assert (
+        np.abs(np.diff(blurred, axis=1)).mean() < np.abs(np.diff(rgb.astype(float), axis=1)).mean()
+    )
+    assert 0 < np.abs(mean(jpeg_quality=20) - rgb).mean() < 10
+    assert np.array_equal(mean(noise_std=8.0), noisy)  # the same generator, the same noise
