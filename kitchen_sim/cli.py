@@ -3,6 +3,8 @@
     kitchen-sim render --seed N [--room kitchen] [--width W --height H] --out DIR
     kitchen-sim generate --split NAME --num-images N --out DIR [--seed S] [--workers K]
                          [--width W --height H] [--backend local|ray] [--resume|--overwrite]
+                         [--randomize KNOB=VALUE | --randomize transfer ...]
+    kitchen-sim gallery --out PNG [--split NAME] [--count 12] [--randomize ...]
     kitchen-sim stats DIR [--out PNG]
     kitchen-sim regenerate DIR --image-id N --out DIR
     kitchen-sim reach-eval --policy oracle|detector|find|random [--episodes N] [--target NAME]
@@ -62,16 +64,37 @@ def probability(text: str) -> float:
     return value
 
 
-def _knob(text: str) -> tuple[str, Any]:
-    """An argument type: KNOB=NUMBER or KNOB=LOW,HIGH (a Randomization range)."""
+def _randomize_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--randomize",
+        type=_knob,
+        action="append",
+        default=[],
+        metavar="KNOB=VALUE",
+        help="replace one of the split's randomization ranges (repeatable), e.g. "
+        "texture_probability=0.8 or exposure_stops=-1,1, or 'transfer' for the set aimed at "
+        "real photos (kitchen_sim.dataset.TRANSFER); knobs: "
+        + ", ".join(f.name for f in dataclasses.fields(Randomization)),
+    )
+
+
+def _knob(text: str) -> tuple[tuple[str, Any], ...]:
+    """An argument type: KNOB=NUMBER or KNOB=LOW,HIGH (a Randomization range), or
+    "transfer" (`dataset.TRANSFER`)."""
+    if text == "transfer":
+        from kitchen_sim.dataset import TRANSFER
+
+        return TRANSFER
     name, sep, value = text.partition("=")
     try:
         numbers = tuple(float(v) for v in value.split(","))
     except ValueError:
         numbers = ()
     if not sep or not name or len(numbers) not in (1, 2):
-        raise argparse.ArgumentTypeError(f"expected KNOB=NUMBER or KNOB=LOW,HIGH, got {text!r}")
-    return name, numbers[0] if len(numbers) == 1 else numbers
+        raise argparse.ArgumentTypeError(
+            f"expected KNOB=NUMBER, KNOB=LOW,HIGH or transfer, got {text!r}"
+        )
+    return ((name, numbers[0] if len(numbers) == 1 else numbers),)
 
 
 positive_int = _int_at_least(1, "a positive integer")
@@ -147,20 +170,22 @@ def get_parser() -> argparse.ArgumentParser:
     )
     _size_args(gen)
     _render_args(gen, DATASET_RENDER.shadow_size, DATASET_RENDER.multisamples)
-    gen.add_argument(
-        "--randomize",
-        type=_knob,
-        action="append",
-        default=[],
-        metavar="KNOB=VALUE",
-        help="replace one of the split's randomization ranges (repeatable), e.g. "
-        "texture_probability=0.8 or exposure_stops=-1,1; knobs: "
-        + ", ".join(f.name for f in dataclasses.fields(Randomization)),
-    )
+    _randomize_arg(gen)
     mode = gen.add_mutually_exclusive_group()
     mode.add_argument("--resume", action="store_true", help="continue an interrupted run")
     mode.add_argument("--overwrite", action="store_true", help="replace an existing dataset")
     gen.add_argument("--quiet", action="store_true", help="no progress bar")
+
+    gallery = sub.add_parser(
+        "gallery", help="a grid of a split's first images: the randomisation's spread at a glance"
+    )
+    gallery.add_argument("--out", type=Path, required=True, help="PNG path")
+    gallery.add_argument("--split", default="kitchen-train", help=f"one of: {', '.join(SPLITS)}")
+    gallery.add_argument("--count", type=positive_int, default=12)
+    gallery.add_argument("--columns", type=positive_int, default=4)
+    gallery.add_argument("--seed", type=_seed, default=0, help="base seed (default 0)")
+    _size_args(gallery, 240, 180)
+    _randomize_arg(gallery)
 
     stats = sub.add_parser("stats", help="statistics of a dataset, as a table and a figure")
     stats.add_argument("folder", type=Path)
@@ -285,7 +310,7 @@ def cmd_generate(args: argparse.Namespace) -> str:
             width=args.width,
             height=args.height,
             render=RenderSettings(args.shadow_size, args.multisamples),
-            randomize=tuple(args.randomize),
+            randomize=sum(args.randomize, ()),
         )
         report = generate(
             args.out,
@@ -305,6 +330,34 @@ def cmd_generate(args: argparse.Namespace) -> str:
         f"({report.generated} generated now, {report.done_before} before), "
         f"{report.images_per_second:.2f} images/s"
     )
+
+
+def cmd_gallery(args: argparse.Namespace) -> str:
+    from kitchen_sim.generate import GenerateConfig, GenerateError, render_item
+
+    try:
+        config = GenerateConfig(
+            split=args.split,
+            num_images=args.count,
+            seed=args.seed,
+            width=args.width,
+            height=args.height,
+            randomize=sum(args.randomize, ()),
+        )
+    except (ValueError, GenerateError) as exc:
+        raise CliError(str(exc).strip("'\"")) from None
+    from PIL import Image
+
+    columns = min(args.columns, args.count)
+    rows = -(-args.count // columns)
+    grid = Image.new("RGB", (columns * args.width, rows * args.height), "white")
+    for k in range(args.count):
+        tile = Image.open(io.BytesIO(render_item(config, k).png))
+        grid.paste(tile, ((k % columns) * args.width, (k // columns) * args.height))
+    from kitchen_sim import dataset
+
+    dataset.write_bytes(args.out, _png(grid))
+    return f"{args.count} images of {args.split} -> {args.out}"
 
 
 def cmd_stats(args: argparse.Namespace) -> str:
@@ -404,6 +457,7 @@ def cmd_reach_eval(args: argparse.Namespace) -> str:
 COMMANDS = {
     "render": cmd_render,
     "generate": cmd_generate,
+    "gallery": cmd_gallery,
     "stats": cmd_stats,
     "regenerate": cmd_regenerate,
     "reach-eval": cmd_reach_eval,

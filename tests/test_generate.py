@@ -7,6 +7,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 from PIL import Image
 from pycocotools.coco import COCO
@@ -167,6 +168,16 @@ def test_randomized_datasets_record_their_knobs_and_regenerate(tmp_path):
     again = tmp_path / "again"
     assert main(["regenerate", str(out), "--image-id", "1", "--out", str(again)]) == 0
     assert (again / "rgb.png").read_bytes() == (out / "images/000000.png").read_bytes()
+
+
+def test_gallery_shows_the_spread_of_a_randomisation(tmp_path, capsys):
+    out = tmp_path / "gallery.png"
+    args = ["gallery", "--out", str(out), "--count", "3", "--columns", "2"]
+    assert main([*args, "--width", "64", "--height", "48", "--randomize", "transfer"]) == 0
+    grid = np.asarray(Image.open(out))
+    assert grid.shape == (96, 128, 3) and grid[:48, :64].std() > 0 and grid[:48, 64:].std() > 0
+    assert (grid[48:, 64:] == 255).all()  # the fourth cell is empty
+    assert "3 images of kitchen-train" in capsys.readouterr().out
 
 
 def test_an_image_regenerates_byte_for_byte_from_its_manifest_line(tmp_path):
