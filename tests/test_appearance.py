@@ -124,3 +124,23 @@ def test_sensor_effects_change_pixels_as_a_camera_would():
     )
     assert 0 < np.abs(mean(jpeg_quality=20) - rgb).mean() < 10
     assert np.array_equal(mean(noise_std=8.0), noisy)  # the same generator, the same noise
+
+
+def test_lighting_knobs_warm_the_room_and_leave_it_alone():
+    from kitchen_sim.scene.build import kelvin_rgb
+
+    warm_rand = Randomization(light_temperature_k=(2700.0, 2700.0), ambient=(0.1, 0.5))
+    plain, warm = sample_kitchen(2), sample_kitchen(2, rand=warm_rand)
+    assert warm.lighting.temperature_k == 2700 and 0.1 <= warm.lighting.ambient <= 0.5
+    assert dataclasses.replace(warm, lighting=plain.lighting) == plain
+    assert SceneSpec.from_dict(json.loads(json.dumps(warm.to_dict()))) == warm
+    red, _, blue = kelvin_rgb(2700)
+    assert red > 1 > blue and np.allclose(kelvin_rgb(6600), 1, atol=0.03)
+    means = []
+    for spec in (plain, dataclasses.replace(plain, lighting=warm.lighting)):
+        scene = build(spec)
+        data = scene.make_data()
+        mujoco.mj_forward(scene.model, data)
+        with Renderer(scene.model, 96, 72, FAST_RENDER) as renderer:
+            means.append(renderer.rgb(data, scene.camera).reshape(-1, 3).mean(axis=0))
+    assert means[1][0] / means[1][2] > 1.1 * means[0][0] / means[0][2]

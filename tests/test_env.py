@@ -175,21 +175,21 @@ def test_any_callable_returning_detections_is_a_detector():
 # -- the goal-conditioned variant --------------------------------------------------------
 @pytest.fixture(scope="module")
 def goal_env():
-    e = gym.make("KitchenReachGoal-v0", max_steps=120).unwrapped
+    e = gym.make("KitchenReachGoal-v0").unwrapped
     yield e
     e.close()
 
 
-def test_goal_env_passes_gymnasium_and_sb3_checkers():
+@pytest.mark.parametrize("env_id", ["KitchenReach-v0", "KitchenReachGoal-v0", "KitchenFind-v0"])
+def test_gymnasium_and_sb3_checkers_pass(env_id):
     from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
-    env = gym.make("KitchenReachGoal-v0", image_size=(32, 24), max_steps=5)
+    env = gym.make(env_id, image_size=(32, 24), max_steps=5)
     check_env(env.unwrapped)
+    env.close()
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # no warning either, such as an odd observation shape
-        sb3_check_env(env.unwrapped)
-        sb3_check_env(gym.make("KitchenReach-v0", image=False, max_steps=5).unwrapped)
-    env.close()
+        sb3_check_env(gym.make(env_id, image=False, max_steps=5).unwrapped)
 
 
 def test_goal_observation_is_the_true_target_and_the_tip_in_the_base_frame(goal_env):
@@ -314,17 +314,6 @@ def find_env():
     e = gym.make("KitchenFind-v0", image_size=(160, 120), image=False).unwrapped
     yield e
     e.close()
-
-
-def test_find_env_passes_gymnasium_and_sb3_checkers():
-    from stable_baselines3.common.env_checker import check_env as sb3_check_env
-
-    env = gym.make("KitchenFind-v0", image_size=(32, 24), max_steps=5)
-    check_env(env.unwrapped)
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        sb3_check_env(gym.make("KitchenFind-v0", image=False, max_steps=5).unwrapped)
-    env.close()
 
 
 def test_the_target_is_out_of_the_first_view_and_a_turn_of_the_head_shows_it(find_env):

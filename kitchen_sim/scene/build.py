@@ -6,6 +6,7 @@ from __future__ import annotations
 import functools
 
 import mujoco
+import numpy as np
 
 from kitchen_sim.robot.baxter import HeadCamera, baxter_spec
 from kitchen_sim.scene.builder import OBJECT, PART, ROBOT, STRUCTURE, Scene, SceneBuilder, yaw_quat
@@ -49,20 +50,40 @@ def _room(b: SceneBuilder, spec: SceneSpec) -> None:
 
 
 def _lights(mj: mujoco.MjSpec, spec: SceneSpec) -> None:
+    lighting = spec.lighting
+    colour = kelvin_rgb(lighting.temperature_k) if lighting.temperature_k > 0 else None
     for light in spec.lights:
+        diffuse = np.asarray(light.diffuse)
+        if colour is not None:  # the lamp's level, in the temperature's colour
+            diffuse = diffuse.mean() * colour
         mj.worldbody.add_light(
             pos=list(light.pos),
             dir=list(light.dir),
-            diffuse=list(light.diffuse),
+            diffuse=diffuse.tolist(),
             castshadow=light.castshadow,
             cutoff=75.0,
             exponent=2.0,
-            specular=[0.15, 0.15, 0.15],
+            specular=[lighting.specular] * 3,
         )
-    mj.visual.headlight.ambient = [0.35, 0.35, 0.35]
+    mj.visual.headlight.ambient = [lighting.ambient] * 3
     mj.visual.headlight.diffuse = [0.25, 0.25, 0.25]
     mj.visual.headlight.specular = [0.0, 0.0, 0.0]
     mj.visual.map.znear = 0.01
+
+
+def kelvin_rgb(kelvin: float) -> np.ndarray:
+    """The colour of a black body at `kelvin` (1000 to 40000 K), as RGB with mean 1, by
+    Tanner Helland's published curve fit to blackbody colours (about 6600 K is white)."""
+    t = np.clip(kelvin, 1000.0, 40000.0) / 100.0
+    if t <= 66:
+        r, g = 255.0, 99.47 * np.log(t) - 161.12
+        b = 0.0 if t <= 19 else 138.52 * np.log(t - 10) - 305.04
+    else:
+        r = 329.70 * (t - 60) ** -0.1332
+        g = 288.12 * (t - 60) ** -0.0755
+        b = 255.0
+    rgb = np.clip([r, g, b], 1.0, 255.0)
+    return rgb / rgb.mean()
 
 
 def build(spec: SceneSpec) -> Scene:

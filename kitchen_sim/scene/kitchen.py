@@ -22,6 +22,7 @@ from kitchen_sim.scene.sampling import (
     outlets_and_switches,
     place_objects_and_distractors,
     place_robot,
+    sample_lighting,
     sample_lights,
     sample_sensor,
     sample_style,
@@ -260,5 +261,6 @@ def sample_kitchen(
         devices=tuple(devices),
         objects=objects,
         robot=robot,
+        lighting=sample_lighting(seed, rand),
         sensor=sample_sensor(seed, rand),
     )

@@ -20,6 +20,7 @@ from kitchen_sim.scene.objects import CATALOGUE
 from kitchen_sim.scene.spec import (
     DeviceSpec,
     FurnitureSpec,
+    Lighting,
     LightSpec,
     ObjectSpec,
     Palette,
@@ -106,6 +107,7 @@ def sample_style(
 
 TEXTURE_STREAM = 7  # sample_textures' generator: default_rng([scene seed, TEXTURE_STREAM])
 SENSOR_STREAM = 11  # sample_sensor's generator: default_rng([scene seed, SENSOR_STREAM])
+LIGHTING_STREAM = 13  # sample_lighting's generator
 
 
 def sample_textures(rng: np.random.Generator, rand: Randomization) -> tuple[tuple[str, str], ...]:
@@ -298,16 +300,27 @@ def sample_sensor(seed: int, rand: Randomization) -> SensorSpec:
     room does not change with them)."""
     rng = np.random.default_rng([seed, SENSOR_STREAM])
 
-    def draw(lo_hi: tuple[float, float]) -> float:
-        lo, hi = lo_hi
-        return float(rng.uniform(lo, hi)) if hi > lo else float(lo)
-
-    spread = draw(rand.white_balance)
+    spread = _draw(rng, rand.white_balance)
     gains = 1.0 + spread * rng.uniform(-1.0, 1.0, 3)
     return SensorSpec(
-        exposure_stops=draw(rand.exposure_stops),
+        exposure_stops=_draw(rng, rand.exposure_stops),
         white_balance=tuple(float(g) for g in gains / gains.mean()),  # type: ignore[arg-type]
-        noise_std=draw(rand.sensor_noise),
-        blur_sigma=draw(rand.blur_sigma),
-        jpeg_quality=round(draw(rand.jpeg_quality)),
+        noise_std=_draw(rng, rand.sensor_noise),
+        blur_sigma=_draw(rng, rand.blur_sigma),
+        jpeg_quality=round(_draw(rng, rand.jpeg_quality)),
     )
+
+
+def sample_lighting(seed: int, rand: Randomization) -> Lighting:
+    """Ambient light, highlights and colour temperature drawn uniformly from `rand`'s
+    ranges, from `seed`'s own stream (the room does not change with them)."""
+    rng = np.random.default_rng([seed, LIGHTING_STREAM])
+    return Lighting(
+        _draw(rng, rand.ambient), _draw(rng, rand.specular), _draw(rng, rand.light_temperature_k)
+    )
+
+
+def _draw(rng: np.random.Generator, lo_hi: tuple[float, float]) -> float:
+    """Uniform in [lo, hi]; a degenerate range draws nothing (a default that stays put)."""
+    lo, hi = lo_hi
+    return float(rng.uniform(lo, hi)) if hi > lo else float(lo)

@@ -230,6 +230,21 @@ class ObjectSpec:
 
 
 @dataclass(frozen=True)
+class Lighting:
+    """The room's light beyond its lamps' positions and levels.
+
+    Attributes:
+        ambient: ambient light, as a grey level in [0, 1].
+        specular: the lamps' specular intensity (highlights on glossy surfaces).
+        temperature_k: the lamps' colour temperature, kelvin; 0 keeps their drawn tint.
+    """
+
+    ambient: float = 0.35
+    specular: float = 0.15
+    temperature_k: float = 0.0
+
+
+@dataclass(frozen=True)
 class SensorSpec:
     """One image's camera settings after the optics (`kitchen_sim.sensor` applies them).
 
@@ -278,9 +293,13 @@ class Randomization:
         sensor_noise: standard deviation of the sensor's Gaussian noise, 8-bit levels.
         blur_sigma: Gaussian blur of the image, pixels.
         jpeg_quality: JPEG compression quality (100: none).
+        ambient: the room's ambient light level.
+        specular: the lamps' specular intensity.
+        light_temperature_k: the lamps' colour temperature, kelvin ((0, 0): their tint).
 
-    Textures and the camera settings (the last six) are drawn from random streams of their
-    own: the same seed gives the same room, and the same labels, whatever they are.
+    Textures, camera settings and the last three lighting knobs are drawn from random
+    streams of their own: the same seed gives the same room, and the same labels, whatever
+    they are.
     """
 
     camera_pitch_deg: tuple[float, float] = (17.0, 24.0)
@@ -301,6 +320,9 @@ class Randomization:
     sensor_noise: tuple[float, float] = (0.0, 0.0)
     blur_sigma: tuple[float, float] = (0.0, 0.0)
     jpeg_quality: tuple[float, float] = (100.0, 100.0)
+    ambient: tuple[float, float] = (0.35, 0.35)
+    specular: tuple[float, float] = (0.15, 0.15)
+    light_temperature_k: tuple[float, float] = (0.0, 0.0)
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -339,6 +361,7 @@ class SceneSpec:
     devices: tuple[DeviceSpec, ...]
     objects: tuple[ObjectSpec, ...]
     robot: RobotPlacement
+    lighting: Lighting = field(default_factory=Lighting)
     sensor: SensorSpec = field(default_factory=SensorSpec)  # after the optics
 
     def to_dict(self) -> dict[str, Any]:
@@ -387,5 +410,6 @@ class SceneSpec:
                 head_pan=robot["head_pan"],
                 camera=HeadCamera(**robot["camera"]),
             ),
+            lighting=Lighting(**d.get("lighting", {})),
             sensor=SensorSpec(**{k: tup(v) for k, v in d.get("sensor", {}).items()}),
         )
