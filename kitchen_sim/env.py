@@ -726,8 +726,11 @@ class KitchenFindEnv(KitchenReachEnv):
         if not turned or self.detector_calls >= self.detector_budget:
             return
         assert self.scene is not None and self._renderer is not None
-        view = render_labelled(self.scene, self.data, self._renderer, VIEW_LABELS)
-        self._frame_labels, self._head = view.labels, view.frame
+        if self.detector is None:  # the true labels of the new view
+            view = render_labelled(self.scene, self.data, self._renderer, VIEW_LABELS)
+            self._frame_labels, self._head = view.labels, view.frame
+        else:
+            self._head = self.head_frame()
         self._detect()
         self.detector_calls += 1
         self._looked_at = self.head_pan

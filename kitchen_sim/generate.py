@@ -77,7 +77,8 @@ class GenerateConfig:
             raise GenerateError(f"image size must be positive, got {self.width}x{self.height}")
 
     def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
+        """As JSON holds it (tuples as lists), so a stored config compares equal."""
+        return json.loads(json.dumps(asdict(self)))
 
 
 @dataclass
