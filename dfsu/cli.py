@@ -91,6 +91,12 @@ def get_parser() -> argparse.ArgumentParser:
         help="multiply the preset's learning rates (0.2 for --backbone efficientnet_lite0 "
         "--mode shared, as the reproduction trains it)",
     )
+    train.add_argument(
+        "--backbone-lr",
+        type=float,
+        help="--arch rcnn: the trunk's learning rate as a fraction of the preset's (0 freezes "
+        "its ImageNet features)",
+    )
     train.add_argument("--quiet", action="store_true")
 
     detect = sub.add_parser("detect", help="detect functional areas in images")
@@ -163,6 +169,8 @@ def get_parser() -> argparse.ArgumentParser:
 def _train_config(args: argparse.Namespace) -> Any:
     from dfsu.train import PRESETS
 
+    if args.backbone_lr is not None:
+        raise CliError("--backbone-lr belongs to --arch rcnn")
     config = PRESETS[args.preset]
     changes: dict[str, Any] = {}
     if args.backbone:
@@ -240,6 +248,10 @@ def _train_rcnn(args: argparse.Namespace, data: Any) -> str:
     config = RCNN_PRESETS[args.preset]
     if args.epochs:
         config = dataclasses.replace(config, epochs=args.epochs)
+    if args.backbone_lr is not None:
+        if args.backbone_lr < 0:
+            raise CliError(f"--backbone-lr must be >= 0, got {args.backbone_lr}")
+        config = dataclasses.replace(config, backbone_lr=args.backbone_lr)
     start = time.perf_counter()
     try:
         checkpoint = train_rcnn(data, args.out, config, _progress(args.quiet))

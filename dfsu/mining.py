@@ -66,14 +66,15 @@ def hard_examples(
     return out
 
 
-def claim_run(run: Path, config: dict[str, Any]) -> None:
+def claim_run(run: Path, config: dict[str, Any], added: dict[str, Any] | None = None) -> None:
     """Make `run` the folder of a run of `config` (`RUN/config.json`); a folder that holds a
-    run of another configuration raises `RunMismatch`."""
+    run of another configuration raises `RunMismatch`. `added` names fields that came after
+    runs were recorded, with the value such a run had."""
     run.mkdir(parents=True, exist_ok=True)
     config_path = run / "config.json"
     if not config_path.is_file():
         write_json(config_path, config)
-    elif json.loads(config_path.read_text()) != json.loads(json.dumps(config)):
+    elif {**(added or {}), **json.loads(config_path.read_text())} != json.loads(json.dumps(config)):
         raise RunMismatch(
             f"{str(run)!r} holds a run of another configuration; use a new --out folder"
         )

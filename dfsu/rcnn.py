@@ -175,6 +175,8 @@ class RcnnTrainConfig:
         val_images: training images held out to choose the operating threshold (the
             score of best F1 on them; at most a quarter of the images; 0 keeps
             `detector.score_threshold`).
+        backbone_lr: the EfficientNet trunk's learning rate, as a fraction of `lr` (the
+            pyramid, RPN and heads keep `lr`); 0 freezes the trunk's ImageNet features.
     """
 
     epochs: int = 8
@@ -186,12 +188,16 @@ class RcnnTrainConfig:
     zoom: float = 1.0
     val_images: int = 12
     seed: int = 0
+    backbone_lr: float = 1.0
     params: RcnnParams = field(default_factory=RcnnParams)
     detector: DetectorConfig = field(default_factory=DetectorConfig)
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
 
+
+# RcnnTrainConfig fields added after runs were recorded, with the value those runs had
+ADDED_FIELDS: dict[str, Any] = {"backbone_lr": 1.0}
 
 RCNN_PRESETS = {
     "quick": RcnnTrainConfig(epochs=8),  # about 7.5 minutes on 2 cores (150 images)
@@ -246,7 +252,7 @@ def train_rcnn(
     from dfsu.mining import claim_run
     from dfsu.train import check_finite, load_epoch_state, save_epoch_state, write_log
 
-    claim_run(run, config.to_dict())
+    claim_run(run, config.to_dict(), ADDED_FIELDS)
     checkpoint = run / "model.safetensors"
     if checkpoint.is_file():
         return checkpoint
@@ -256,11 +262,25 @@ def train_rcnn(
     shuffled = np.random.default_rng(config.seed).permutation(len(data))
     n_val = min(config.val_images, len(data) // 4)
     val, train = np.sort(shuffled[:n_val]), np.sort(shuffled[n_val:])
+    backbone: Any = model.backbone
+    trunk = list(backbone.body.parameters())
+    if config.backbone_lr == 0:
+        for p in trunk:
+            p.requires_grad_(False)
+    in_trunk = {id(p) for p in trunk}
     params = [p for p in model.parameters() if p.requires_grad]
-    opt = torch.optim.AdamW(params, lr=config.lr, weight_decay=config.weight_decay)
+    groups: list[dict[str, Any]] = [
+        {"params": [p for p in params if id(p) not in in_trunk], "lr": config.lr},
+        {"params": [p for p in params if id(p) in in_trunk], "lr": config.lr * config.backbone_lr},
+    ]
+    groups = [g for g in groups if g["params"]]
+    opt = torch.optim.AdamW(groups, weight_decay=config.weight_decay)
     steps_per_epoch = math.ceil(len(train) / config.batch_size)
     sched = torch.optim.lr_scheduler.OneCycleLR(
-        opt, config.lr, total_steps=config.epochs * steps_per_epoch, pct_start=0.1
+        opt,
+        [g["lr"] for g in groups],
+        total_steps=config.epochs * steps_per_epoch,
+        pct_start=0.1,
     )
     history: list[dict[str, float]] = []
     start = 0

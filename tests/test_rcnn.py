@@ -154,6 +154,29 @@ def test_training_resumes_from_its_last_finished_epoch(tiny_dataset, tmp_path):
         train_rcnn(data, tmp_path / "run", dataclasses.replace(config, lr=1e-3))
 
 
+def test_a_frozen_trunk_keeps_its_imagenet_weights(tiny_dataset, tmp_path):
+    from dfsu.checkpoint import load_checkpoint
+    from dfsu.mining import claim_run
+    from dfsu.rcnn import ADDED_FIELDS, build_rcnn
+
+    data = load_detection_data(tiny_dataset, limit=2)
+    config = dataclasses.replace(TINY, epochs=1, val_images=0, backbone_lr=0.0)
+    model, _ = load_checkpoint(train_rcnn(data, tmp_path / "frozen", config))
+    with torch.random.fork_rng():
+        torch.manual_seed(config.seed)
+        start = build_rcnn(config.params)  # the run's own initial weights
+    trunk, trunk0 = model.backbone.body.state_dict(), start.backbone.body.state_dict()
+    assert all(torch.equal(trunk[k], trunk0[k]) for k in trunk0)
+    head, head0 = model.roi_heads.state_dict(), start.roi_heads.state_dict()
+    assert not all(torch.equal(head[k], head0[k]) for k in head0)
+    # a run recorded before the field existed still claims its folder
+    old = {k: v for k, v in dataclasses.replace(TINY).to_dict().items() if k != "backbone_lr"}
+    claim_run(tmp_path / "old", old)
+    claim_run(tmp_path / "old", TINY.to_dict(), ADDED_FIELDS)
+    with pytest.raises(RunMismatch):
+        claim_run(tmp_path / "old", config.to_dict(), ADDED_FIELDS)
+
+
 def _straight(data, config, run):
     train_rcnn(data, run, config)
     return run / "log.csv"
@@ -172,6 +195,10 @@ def test_cli_trains_the_learned_detector_and_refuses_mixed_arguments(
     regions = ["train", "--data", str(tiny_dataset), "--out", str(tmp_path / "s")]
     assert main([*regions, "--lr-scale", "0"]) == 2
     assert "--lr-scale must be positive" in capsys.readouterr().err
+    assert main([*regions, "--backbone-lr", "0"]) == 2
+    assert "--backbone-lr belongs to --arch rcnn" in capsys.readouterr().err
+    assert main([*args, "--backbone-lr", "-1"]) == 2
+    assert "--backbone-lr must be >= 0" in capsys.readouterr().err
 
 
 def test_a_foreign_coco_dataset_scores_as_the_categories_it_maps_to(
