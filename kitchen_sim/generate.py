@@ -81,6 +81,10 @@ class GenerateConfig:
         return json.loads(json.dumps(asdict(self)))
 
 
+# GenerateConfig fields added after datasets were written, with the value those datasets had
+ADDED_FIELDS: dict[str, Any] = {"randomize": []}
+
+
 @dataclass
 class Item:
     """One generated image and what goes with it."""
@@ -222,13 +226,13 @@ def _prepare(out: Path, config: GenerateConfig, resume: bool, overwrite: bool) -
     wanted = config.to_dict()
     if entries:
         if (out / "annotations.json").is_file() and not progress.is_dir():
-            existing = dataset.read_annotations(out)["info"].get("generate")
+            existing = {**ADDED_FIELDS, **dataset.read_annotations(out)["info"]["generate"]}
             if existing != wanted:
                 raise GenerateError(f"{str(out)!r} holds a finished dataset of other arguments")
             return set(range(config.num_images))
         if not progress.is_dir():
             raise GenerateError(f"{str(out)!r} is not a kitchen-sim dataset; cannot resume it")
-        existing = json.loads((progress / "config.json").read_text())
+        existing = {**ADDED_FIELDS, **json.loads((progress / "config.json").read_text())}
         if existing != wanted:
             diff = sorted(k for k in wanted if wanted[k] != existing.get(k))
             raise GenerateError(

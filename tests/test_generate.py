@@ -170,6 +170,17 @@ def test_randomized_datasets_record_their_knobs_and_regenerate(tmp_path):
     assert (again / "rgb.png").read_bytes() == (out / "images/000000.png").read_bytes()
 
 
+def test_a_dataset_written_before_the_randomize_field_is_still_finished(tmp_path):
+    config = dataclasses.replace(CONFIG, num_images=1)
+    out = tmp_path / "old"
+    generate(out, config, progress=False)
+    coco = json.loads((out / "annotations.json").read_text())
+    del coco["info"]["generate"]["randomize"]  # as the last version wrote it
+    (out / "annotations.json").write_text(json.dumps(coco))
+    report = generate(out, config, resume=True, progress=False)
+    assert report.generated == 0
+
+
 def test_gallery_shows_the_spread_of_a_randomisation(tmp_path, capsys):
     out = tmp_path / "gallery.png"
     args = ["gallery", "--out", str(out), "--count", "3", "--columns", "2"]
