@@ -30,7 +30,8 @@ import numpy as np
 import torch
 
 import kitchen_sim  # noqa: F401  (sets MUJOCO_GL, registers the envs)
-from kitchen_sim.dataset import write_bytes, write_json
+from kitchen_sim.dataset import write_json
+from kitchen_sim.visualize import pyplot, save_figure
 
 HELD_OUT = 1_000_000  # first held-out episode seed
 
@@ -52,14 +53,7 @@ def success_rate(model: Any, env: gym.Env, episodes: int) -> tuple[float, float]
 
 
 def plot(curve: list[dict[str, float]], path: Path, title: str) -> None:
-    import io
-
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(6, 3.6))
+    fig, ax = pyplot().subplots(figsize=(6, 3.6))
     steps = [c["steps"] for c in curve]
     ax.plot(steps, [100 * c["success_rate"] for c in curve], marker="o")
     ax.axhline(80, color="grey", linestyle="--", linewidth=1, label="target 80%")
@@ -67,10 +61,7 @@ def plot(curve: list[dict[str, float]], path: Path, title: str) -> None:
     ax.grid(alpha=0.3)
     ax.legend(loc="lower right")
     fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=100)
-    plt.close(fig)
-    write_bytes(path, buf.getvalue())
+    save_figure(fig, path)
 
 
 def main() -> None:

@@ -12,28 +12,13 @@ import numpy as np
 
 from kitchen_sim.dataset import write_bytes
 from kitchen_sim.ontology import CATEGORIES
-
-
-def _plt() -> Any:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def _save(fig: Any, path: Path) -> None:
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=100)
-    _plt().close(fig)
-    write_bytes(path, buf.getvalue())
+from kitchen_sim.visualize import pyplot, save_figure
 
 
 def pr_and_roc(curves: dict[str, dict[str, list[float]]], path: Path, title: str = "") -> None:
     """Left: precision against recall; right (the paper's ROC figure): recall against false
     positives per image, on a log axis. One line per model or round."""
-    plt = _plt()
+    plt = pyplot()
     fig, (pr, roc) = plt.subplots(1, 2, figsize=(11, 4.2))
     for name, c in curves.items():
         pr.plot(c["recall"], c["precision"], label=name)
@@ -59,13 +44,13 @@ def pr_and_roc(curves: dict[str, dict[str, list[float]]], path: Path, title: str
     if title:
         fig.suptitle(title)
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path)
 
 
 def confusion(cm: np.ndarray, path: Path, title: str, classes: Sequence[str] | None = None) -> None:
     """Row-normalised confusion matrix (truth rows, prediction columns, background first)
     over the ontology's categories, or `classes`."""
-    plt = _plt()
+    plt = pyplot()
     names = ["background", *(classes or [c.name for c in CATEGORIES])]
     rows = cm / np.maximum(cm.sum(axis=1, keepdims=True), 1)
     fig, ax = plt.subplots(figsize=(8.5, 7.5))
@@ -87,7 +72,7 @@ def confusion(cm: np.ndarray, path: Path, title: str, classes: Sequence[str] | N
     ax.set(xlabel="predicted", ylabel="labelled", title=f"confusion: {title}")
     fig.colorbar(im, fraction=0.046)
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path)
 
 
 def samples(
@@ -131,7 +116,7 @@ def samples(
 
 def loss_curves(rows: list[dict[str, float]], path: Path, title: str) -> None:
     """Each loss term and their sum against the epoch (the learned detector's training)."""
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(6.5, 4))
     epochs = [r["epoch"] for r in rows]
     for key in [k for k in rows[0] if k.startswith("loss_")] + ["train_loss"]:
@@ -139,4 +124,4 @@ def loss_curves(rows: list[dict[str, float]], path: Path, title: str) -> None:
     ax.set(xlabel="epoch", ylabel="loss", title=title, yscale="log")
     ax.legend(fontsize=8)
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path)

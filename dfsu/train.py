@@ -352,12 +352,9 @@ def read_log(path: Path) -> list[dict[str, Any]]:
 def plot_training_curves(run: Path, rounds: int, out: Path) -> None:
     """The paper's training-curve figure: loss and validation top-1 / top-5 error per
     epoch, one line per round."""
-    import matplotlib
+    from kitchen_sim.visualize import pyplot, save_figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, (ax_loss, ax_err) = plt.subplots(1, 2, figsize=(11, 4))
+    fig, (ax_loss, ax_err) = pyplot().subplots(1, 2, figsize=(11, 4))
     for r in range(1, rounds + 1):
         log = run / f"round{r}" / "log.csv"
         if not log.is_file():
@@ -372,7 +369,4 @@ def plot_training_curves(run: Path, rounds: int, out: Path) -> None:
     ax_loss.legend()
     ax_err.legend(fontsize=8)
     fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=100)
-    plt.close(fig)
-    write_bytes(out, buf.getvalue())
+    save_figure(fig, out)

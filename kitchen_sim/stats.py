@@ -3,14 +3,13 @@ table and as a figure."""
 
 from __future__ import annotations
 
-import io
 from collections import Counter
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from kitchen_sim.dataset import read_annotations, write_bytes
+from kitchen_sim.dataset import read_annotations
 from kitchen_sim.ontology import CATEGORIES
 
 
@@ -64,10 +63,9 @@ def stats_table(stats: dict[str, Any]) -> str:
 
 def stats_figure(folder: Path, path: Path) -> None:
     """Four panels: areas per category, areas per image, box sizes, visibility."""
-    import matplotlib
+    from kitchen_sim.visualize import pyplot, save_figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     coco = read_annotations(folder)
     anns = coco["annotations"]
@@ -92,7 +90,4 @@ def stats_figure(folder: Path, path: Path) -> None:
     ax.set_title("visible fraction of each labelled area")
     fig.suptitle(f"{Path(folder).name}: {len(coco['images'])} images, {len(anns)} areas")
     fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=100)
-    plt.close(fig)
-    write_bytes(path, buf.getvalue())
+    save_figure(fig, path)

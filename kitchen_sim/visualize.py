@@ -1,16 +1,39 @@
-"""Pictures people look at: colour-coded box overlays with a legend, segmentation maps."""
+"""Pictures people look at: colour-coded box overlays with a legend, segmentation maps, and
+the two steps every matplotlib figure here shares (`pyplot`, `save_figure`)."""
 
 from __future__ import annotations
 
+import io
 from collections import Counter
 from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
+from kitchen_sim.dataset import write_bytes
 from kitchen_sim.ontology import CATEGORIES, category
 
 BoxLike = Sequence[float]
+
+
+def pyplot() -> Any:
+    """`matplotlib.pyplot` on the off-screen Agg backend (no display needed)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def save_figure(fig: Any, path: Path) -> None:
+    """Write a matplotlib figure as a PNG (100 dpi), atomically, and close it."""
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=100)
+    pyplot().close(fig)
+    write_bytes(path, buf.getvalue())
 
 
 def _font(size: int) -> ImageFont.FreeTypeFont:
