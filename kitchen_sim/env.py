@@ -255,9 +255,6 @@ class KitchenReachEnv(gym.Env):
         """The episode's targets and arm, from the areas labelled in the first view: a
         visible instance drawn at random among those an arm can reach (of the `target`
         category, if named); every reachable instance of its category counts, for its arm."""
-        return self._draw(labels)
-
-    def _draw(self, labels: Sequence[AreaLabel]) -> tuple[list[AreaLabel], str] | None:
         assert self.scene is not None
         candidates = []
         for lb in labels:
@@ -469,17 +466,16 @@ class KitchenReachEnv(gym.Env):
                     f"{type(found).__name__}"
                 )
             self.detections = found.sorted()
-        self._detections = self.detections.to_array(self.top_k)
+        self._detections = self.detections.to_array(self.top_k).reshape(-1)
 
     def observation(self) -> dict[str, Any]:
         """The observation now (see the class docstring)."""
-        assert self._renderer is not None and self.scene is not None
         obs = {
             "joint_pos": self.data.qpos[self._qadr].copy(),
             "joint_vel": self.data.qvel[self._dadr].copy(),
             "gripper_pos": self.to_frame(self.tip_position),
             "target_category": int(self.target_category),
-            "detections": self._detections.reshape(-1).copy(),
+            "detections": self._detections.copy(),
         }
         self._add_images(obs)
         return obs
@@ -597,13 +593,14 @@ class KitchenReachGoalEnv(KitchenReachEnv):
     def observation(self) -> dict[str, Any]:
         """The goal-conditioned observation now (see the class docstring)."""
         tip = self.tip_position
+        achieved = self.to_frame(tip)
         velocity = np.zeros(6)
         mujoco.mj_objectVelocity(
             self.model, self.data, mujoco.mjtObj.mjOBJ_SITE, self._tip_site, velocity, 0
         )
         lead = self._tip_goal - tip if self.control == "ee" else np.zeros(3)
         state = [
-            self.to_frame(tip),
+            achieved,
             self.to_frame(velocity[3:], vector=True),
             self.to_frame(lead, vector=True),
             self.data.qpos[self._qadr],
@@ -612,7 +609,7 @@ class KitchenReachGoalEnv(KitchenReachEnv):
         ]
         obs: dict[str, Any] = {
             "observation": np.concatenate(state),
-            "achieved_goal": self.to_frame(tip),
+            "achieved_goal": achieved,
             "desired_goal": self.to_frame(self._desired),
         }
         self._add_images(obs)
@@ -675,15 +672,17 @@ class KitchenFindEnv(KitchenReachEnv):
         side = 1.0 if self.np_random.random() < 0.5 else -1.0
         lo, hi = self.pan_range
         angle = float(np.clip(side * self.np_random.uniform(*self.start_pan), lo, hi))
-        self.data.qpos[self.model.joint("baxter/head_pan").qposadr[0]] = angle
-        self.data.ctrl[self.model.actuator("baxter/head_pan").id] = angle
+        self._pan_adr = self.model.joint("baxter/head_pan").qposadr[0]
+        self._pan_act = self.model.actuator("baxter/head_pan").id
+        self.data.qpos[self._pan_adr] = angle
+        self.data.ctrl[self._pan_act] = angle
 
     def _choose_targets(self, labels: Sequence[AreaLabel]) -> tuple[list[AreaLabel], str] | None:
         """A category absent from the first view, drawn among the reachable instances that
         the views across `pan_range` show (one every 0.3 rad)."""
         assert self.scene is not None and self._renderer is not None
         first = {lb.category_id for lb in labels}
-        pan = self.model.joint("baxter/head_pan").qposadr[0]
+        pan = self._pan_adr
         start = self.data.qpos[pan]
         around: dict[int, AreaLabel] = {}
         lo, hi = self.pan_range
@@ -697,11 +696,9 @@ class KitchenFindEnv(KitchenReachEnv):
                     around.setdefault(lb.instance_id, lb)
         self.data.qpos[pan] = start
         mujoco.mj_forward(self.model, self.data)
-        return self._draw(sorted(around.values(), key=lambda lb: lb.instance_id))
+        return super()._choose_targets(sorted(around.values(), key=lambda lb: lb.instance_id))
 
     def _begin(self) -> None:
-        self._pan_adr = self.model.joint("baxter/head_pan").qposadr[0]
-        self._pan_act = self.model.actuator("baxter/head_pan").id
         self._pan_goal = float(self.data.qpos[self._pan_adr])
         self._looked_at = self._pan_goal
         self.detector_calls = 1  # the first view's
