@@ -36,7 +36,6 @@ from kitchen_sim.labels import LabelledFrame, LabelParams, render_labelled
 from kitchen_sim.render import DATASET_RENDER, RenderSettings
 from kitchen_sim.scene.builder import Scene
 from kitchen_sim.scene.spec import SceneSpec
-from kitchen_sim.sensor import NOISE_STREAM as NOISE
 
 PROGRESS = ".progress"
 # Dataset frames: shadows on, no multisampling (4x MSAA costs ~40% more on the CPU).
@@ -62,9 +61,9 @@ class GenerateConfig:
     randomize: tuple[tuple[str, Any], ...] = ()
 
     def __post_init__(self) -> None:
-        dataset.split(self.split)  # raises for an unknown split
+        split = dataset.split(self.split)  # raises for an unknown split
         try:
-            dataset.split(self.split).randomization(0, self.randomize)
+            split.randomization(0, self.randomize)
         except (TypeError, ValueError) as exc:
             raise GenerateError(str(exc)) from None
         if self.num_images <= 0:
@@ -142,7 +141,8 @@ def item_from_spec(
     with Renderer(scene.model, config.width, config.height, config.render) as renderer:
         view = render_labelled(scene, data, renderer, config.labels)
     t3 = time.perf_counter()
-    rgb = sensor.apply(view.frame.rgb, spec.sensor, np.random.default_rng([spec.seed, NOISE]))
+    noise = np.random.default_rng([spec.seed, sensor.NOISE_STREAM])
+    rgb = sensor.apply(view.frame.rgb, spec.sensor, noise)
     buf = io.BytesIO()
     Image.fromarray(rgb).save(buf, format="PNG")
     t4 = time.perf_counter()

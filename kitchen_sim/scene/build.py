@@ -10,7 +10,7 @@ import numpy as np
 
 from kitchen_sim.robot.baxter import HeadCamera, baxter_spec
 from kitchen_sim.scene.builder import OBJECT, PART, ROBOT, STRUCTURE, Scene, SceneBuilder, yaw_quat
-from kitchen_sim.scene.fixtures import WHITE, FixtureFactory
+from kitchen_sim.scene.fixtures import FixtureFactory
 from kitchen_sim.scene.furniture import build_furniture
 from kitchen_sim.scene.modules import build_module
 from kitchen_sim.scene.objects import build_object
@@ -29,20 +29,14 @@ def _room(b: SceneBuilder, spec: SceneSpec) -> None:
     style = spec.style
     p = style.palette
     world = b.spec.worldbody
-    floor_texture, wall_texture = style.texture("floor"), style.texture("wall")
-    if floor_texture is not None:
-        floor = b.material(WHITE, texture=floor_texture, repeat=2.0)
-    elif style.floor_texture == "checker":
-        floor = b.material(p.floor, checker=p.floor_alt, repeat=w * 2)
+    floor_texture = style.texture("floor")  # the library's, 2 tiles per metre, else builtin
+    if style.floor_texture == "checker":
+        floor = b.surface(floor_texture, p.floor, 2.0, checker=p.floor_alt, repeat=w * 2)
     else:
-        floor = b.material(
-            p.floor, speckle=0.3 if style.floor_texture == "speckle" else 0.0, repeat=w
-        )
+        speckle = 0.3 if style.floor_texture == "speckle" else 0.0
+        floor = b.surface(floor_texture, p.floor, 2.0, speckle=speckle, repeat=w)
     b.box(world, (w / 2 + WALL, d / 2 + WALL, 0.05), (w / 2, d / 2, -0.05), material=floor)
-    if wall_texture is not None:
-        wall = b.material(WHITE, texture=wall_texture, repeat=2.0)
-    else:
-        wall = b.material(p.wall)
+    wall = b.surface(style.texture("wall"), p.wall, 2.0)
     for x in (-WALL / 2, w + WALL / 2):
         b.box(world, (WALL / 2, d / 2, h / 2), (x, d / 2, h / 2), material=wall)
     for y in (-WALL / 2, d + WALL / 2):

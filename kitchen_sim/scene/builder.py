@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import TypeAlias
+from typing import Any, TypeAlias
 
 import mujoco
 import numpy as np
@@ -19,6 +19,8 @@ from kitchen_sim.ontology import category
 from kitchen_sim.scene import meshes
 from kitchen_sim.scene.spec import RGBA, SceneSpec
 from kitchen_sim.scene.styles import texture_file
+
+WHITE: RGBA = (1.0, 1.0, 1.0, 1.0)  # a textured surface shows its texture's own colours
 
 # Collision bits: structure and articulated parts never collide with each other (a door
 # touching its carcass would fight its hinge); objects and the robot collide with all.
@@ -177,6 +179,18 @@ class SceneBuilder:
             mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = texture
         self._materials[key] = name
         return name
+
+    def surface(
+        self, texture: str | None, rgba: RGBA, tiles_per_metre: float, **kwargs: Any
+    ) -> str:
+        """A surface's material: the library `texture` where there is one (its own colours,
+        `tiles_per_metre`, `kwargs`' reflectance), else `rgba` with `kwargs`."""
+        if texture is None:
+            return self.material(rgba, **kwargs)
+        reflectance = kwargs.get("reflectance", 0.0)
+        return self.material(
+            WHITE, texture=texture, repeat=tiles_per_metre, reflectance=reflectance
+        )
 
     def mesh(self, key: tuple, data: meshes.Mesh, scale: Sequence[float] = (1, 1, 1)) -> str:
         full = (key, tuple(round(s, 5) for s in scale))

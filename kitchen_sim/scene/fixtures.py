@@ -17,8 +17,6 @@ from typing import Any
 from kitchen_sim.scene.builder import PART, Body, SceneBuilder, yaw_quat
 from kitchen_sim.scene.spec import RGBA, DeviceSpec, ModuleSpec, RunSpec, Style, door_openings
 
-WHITE: RGBA = (1.0, 1.0, 1.0, 1.0)  # a textured surface shows its texture's own colours
-
 PANEL = 0.018  # carcass panel thickness
 DOOR = 0.02  # door and drawer-front thickness
 TOE = 0.1  # toe-kick height
@@ -92,13 +90,8 @@ class FixtureFactory:
 
     def surface(self, role: str, rgba: RGBA, **kwargs: Any) -> str:
         """The material of a surface role (`styles.ROLES`): its library texture where the
-        style draws one (its own colours, 4 tiles per metre), else `rgba` with `kwargs`."""
-        texture = self.style.texture(role)
-        if texture is None:
-            return self.b.material(rgba, **kwargs)
-        return self.b.material(
-            WHITE, texture=texture, repeat=4.0, reflectance=kwargs.get("reflectance", 0.0)
-        )
+        style draws one (4 tiles per metre), else `rgba` with `kwargs`."""
+        return self.b.surface(self.style.texture(role), rgba, 4.0, **kwargs)
 
     # -- handles ----------------------------------------------------------------------
     def knob(self, body: Body, pos: tuple[float, float, float], fixture: str) -> None:

@@ -322,5 +322,4 @@ def sample_lighting(seed: int, rand: Randomization) -> Lighting:
 
 def _draw(rng: np.random.Generator, lo_hi: tuple[float, float]) -> float:
     """Uniform in [lo, hi]; a degenerate range draws nothing (a default that stays put)."""
-    lo, hi = lo_hi
-    return float(rng.uniform(lo, hi)) if hi > lo else float(lo)
+    return uniform(rng, lo_hi) if lo_hi[1] > lo_hi[0] else float(lo_hi[0])
