@@ -31,25 +31,31 @@ import torch
 
 import kitchen_sim  # noqa: F401  (sets MUJOCO_GL, registers the envs)
 from kitchen_sim.dataset import write_json
+from kitchen_sim.policies import evaluate_policy
 from kitchen_sim.visualize import pyplot, save_figure
 
 HELD_OUT = 1_000_000  # first held-out episode seed
 
 
-def success_rate(model: Any, env: gym.Env, episodes: int) -> tuple[float, float]:
+class Agent:
+    """A trained SB3 model's deterministic policy behind `kitchen_sim.policies.Policy`, so
+    that `evaluate_policy` runs its held-out episodes as it runs the scripted ones."""
+
+    def __init__(self, model: Any) -> None:
+        self.model = model
+
+    def reset(self, env: Any, obs: dict[str, Any]) -> None:
+        pass
+
+    def act(self, obs: dict[str, Any]) -> np.ndarray:
+        return self.model.predict(obs, deterministic=True)[0]
+
+
+def success_rate(model: Any, env: Any, episodes: int) -> tuple[float, float]:
     """The deterministic policy's success rate over `episodes` held-out seeded episodes, and
     the mean final distance to the target surface (metres)."""
-    successes, distances = 0, []
-    for k in range(episodes):
-        obs, info = env.reset(seed=HELD_OUT + k)
-        done = False
-        while not done:
-            action, _ = model.predict(obs, deterministic=True)
-            obs, _, terminated, truncated, info = env.step(action)
-            done = terminated or truncated
-        successes += bool(info["is_success"])
-        distances.append(info["distance"])
-    return successes / episodes, float(np.mean(distances))
+    summary = evaluate_policy(env, Agent(model), episodes, HELD_OUT)["summary"]["all"]
+    return summary["success_rate"], summary["final_distance"]
 
 
 def plot(curve: list[dict[str, float]], path: Path, title: str) -> None:
