@@ -21,7 +21,7 @@ from typing import Any
 
 from kitchen_sim.labels import AreaLabel
 from kitchen_sim.ontology import coco_categories
-from kitchen_sim.scene.spec import CLOSE_VIEW, Randomization, SceneSpec
+from kitchen_sim.scene.spec import CLOSE_VIEW, PHOTO_VIEW, Randomization, SceneSpec
 
 FORMAT_VERSION = 1
 
@@ -171,7 +171,8 @@ class Split:
     Scene seeds are `seed_offset + base_seed * SEEDS_PER_BASE + index`; the offsets keep the
     splits' seeds disjoint for any base seed. With `close_every` = n, every n-th image is a
     close view (`CLOSE_VIEW`: Baxter at the counter, about to act), the others are drawn
-    from the default `Randomization`.
+    from the default `Randomization`, of which a `photo_view_probability` share (drawn from
+    the scene seed's own stream) take `PHOTO_VIEW`'s camera ranges.
     """
 
     name: str
@@ -191,8 +192,11 @@ class Split:
         """The ranges image `index` is drawn from, with `overrides` ((knob, value) pairs)
         replacing the split's own (`ValueError` for an unknown knob or a value of the
         wrong form)."""
-        close = self.close_every and index % self.close_every == self.close_every - 1
-        return override(CLOSE_VIEW if close else Randomization(), overrides)
+        return override(CLOSE_VIEW if self.close(index) else Randomization(), overrides)
+
+    def close(self, index: int) -> bool:
+        """Whether image `index` is a close view."""
+        return bool(self.close_every) and index % self.close_every == self.close_every - 1
 
     def randomization_info(self, overrides: Overrides = ()) -> dict[str, Any]:
         """What the dataset records of its randomisation."""
@@ -200,6 +204,8 @@ class Split:
         if self.close_every:
             close = override(CLOSE_VIEW, overrides).to_dict()
             info |= {"close_view": close, "close_every": self.close_every}
+        if info["default"]["photo_view_probability"]:
+            info["photo_view"] = PHOTO_VIEW
         if overrides:
             info["overrides"] = dict(overrides)
         return info
@@ -207,12 +213,15 @@ class Split:
     def sample(self, base_seed: int, index: int, overrides: Overrides = ()) -> SceneSpec:
         """The scene of image `index` (rooms take turns, so indoor-test is balanced)."""
         from kitchen_sim.scene import ROOMS
+        from kitchen_sim.scene.sampling import photo_view
         from kitchen_sim.scene.styles import palette
 
         seed = self.scene_seed(base_seed, index)
         room = self.rooms[index % len(self.rooms)]
         palettes = [palette(p) for p in self.palettes]
         rand = self.randomization(index, overrides)
+        if not self.close(index) and photo_view(seed, rand.photo_view_probability):
+            rand = override(rand, tuple(PHOTO_VIEW.items()))
         if room == "kitchen":
             return ROOMS[room](seed, layouts=self.layouts, palettes=palettes, rand=rand)
         return ROOMS[room](seed, palettes=palettes, rand=rand)

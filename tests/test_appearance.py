@@ -144,3 +144,92 @@ def test_lighting_knobs_warm_the_room_and_leave_it_alone():
         with Renderer(scene.model, 96, 72, FAST_RENDER) as renderer:
             means.append(renderer.rgb(data, scene.camera).reshape(-1, 3).mean(axis=0))
     assert means[1][0] / means[1][2] > 1.1 * means[0][0] / means[0][2]
+
+
+def test_distractor_shapes_are_drawn_without_physics_and_hide_what_they_cover():
+    from kitchen_sim.scene.spec import SHAPES
+
+    shaped = sample_kitchen(4, rand=Randomization(shapes=(12, 12)))
+    plain = sample_kitchen(4)
+    assert plain.shapes == () and len(shaped.shapes) == 12
+    assert dataclasses.replace(shaped, shapes=()) == plain  # same room
+    assert SceneSpec.from_dict(json.loads(json.dumps(shaped.to_dict()))) == shaped
+    assert {s.texture != "" for s in shaped.shapes} == {True, False}
+    assert all(s.kind in SHAPES for s in shaped.shapes)
+    robot = np.array(shaped.robot.pos)
+    assert all(np.hypot(*(np.array(s.pos[:2]) - robot)) >= 0.9 for s in shaped.shapes)
+    # every kind builds, and none touches anything
+    one_of_each = tuple(
+        dataclasses.replace(shaped.shapes[0], kind=kind, pos=(1.0 + i * 0.3, 1.0, 1.0))
+        for i, kind in enumerate(SHAPES)
+    )
+    scenes = [build(plain), build(dataclasses.replace(plain, shapes=one_of_each))]
+    assert scenes[1].model.ngeom == scenes[0].model.ngeom + len(SHAPES)
+    model = scenes[1].model
+    added = [model.geom(f"shape{i}").id for i in range(len(SHAPES))]
+    assert not model.geom_contype[added].any() and not model.geom_conaffinity[added].any()
+    assert sorted(model.geom_type[added]) == sorted(set(model.geom_type[added]))  # 5 kinds
+    # a shape in front of the camera hides areas: the labels follow what is visible
+    from kitchen_sim.camera import camera_pose
+
+    scene = scenes[0]
+    data = scene.make_data()
+    mujoco.mj_forward(scene.model, data)
+    pose = camera_pose(scene.model, data, scene.camera)
+    ahead = tuple(float(v) for v in pose.position + 1.0 * pose.rotation[:, 2])
+    screen = dataclasses.replace(one_of_each[0], pos=ahead, size=(0.2, 0.2, 0.2))
+    pixels = []
+    for spec in (plain, dataclasses.replace(plain, shapes=(screen,))):
+        scene = build(spec)
+        data = scene.make_data()
+        mujoco.mj_forward(scene.model, data)
+        with Renderer(scene.model, 160, 120, FAST_RENDER) as renderer:
+            pixels.append(sum(lb.pixels for lb in render_labelled(scene, data, renderer).labels))
+    assert pixels[1] < pixels[0]
+
+
+def test_photo_views_take_their_camera_ranges_from_the_scene_seeds_own_stream():
+    from kitchen_sim.dataset import split
+    from kitchen_sim.scene.spec import PHOTO_VIEW
+
+    train = split("kitchen-train")
+    overrides = [("photo_view_probability", 0.5)]
+    specs = [train.sample(0, i, overrides) for i in range(40)]
+    plain = [train.sample(0, i) for i in range(40)]
+    photo = [
+        i
+        for i, s in enumerate(specs)
+        if not train.close(i) and s.robot.camera.pitch_deg < 17.0  # below the default's range
+    ]
+    lo, hi = PHOTO_VIEW["camera_pitch_deg"]
+    assert 5 <= len(photo) <= 22 and not any(train.close(i) for i in photo)
+    assert all(lo <= specs[i].robot.camera.pitch_deg <= hi for i in photo)
+    others = [i for i in range(40) if specs[i].robot != plain[i].robot]
+    assert set(others) <= set(photo)  # only photo views move the camera
+    # the same kitchen: a photo view moves the robot and what is sampled after it
+    for i in range(40):
+        assert (specs[i].layout, specs[i].size, specs[i].runs) == (
+            plain[i].layout,
+            plain[i].size,
+            plain[i].runs,
+        )
+    info = train.randomization_info(overrides)
+    assert info["photo_view"] == PHOTO_VIEW and "photo_view" not in train.randomization_info()
+    # never behind the back wall, however far back a view stands
+    assert all(s.robot.pos[1] >= 0.0 for s in specs)
+
+
+def test_the_room_has_a_ceiling_that_level_views_see():
+    spec = sample_kitchen(6)
+    level = dataclasses.replace(
+        spec,
+        robot=dataclasses.replace(
+            spec.robot, camera=dataclasses.replace(spec.robot.camera, pitch_deg=-20.0)
+        ),
+    )
+    scene = build(level)
+    data = scene.make_data()
+    mujoco.mj_forward(scene.model, data)
+    with Renderer(scene.model, 96, 72, FAST_RENDER) as renderer:
+        top = renderer.rgb(data, scene.camera)[:8]
+    assert top.mean() > 40  # the ceiling, not the black of empty space

@@ -9,12 +9,21 @@ import mujoco
 import numpy as np
 
 from kitchen_sim.robot.baxter import HeadCamera, baxter_spec
-from kitchen_sim.scene.builder import OBJECT, PART, ROBOT, STRUCTURE, Scene, SceneBuilder, yaw_quat
+from kitchen_sim.scene.builder import (
+    OBJECT,
+    PART,
+    ROBOT,
+    STRUCTURE,
+    VISUAL,
+    Scene,
+    SceneBuilder,
+    yaw_quat,
+)
 from kitchen_sim.scene.fixtures import FixtureFactory
 from kitchen_sim.scene.furniture import build_furniture
 from kitchen_sim.scene.modules import build_module
 from kitchen_sim.scene.objects import build_object
-from kitchen_sim.scene.spec import SceneSpec
+from kitchen_sim.scene.spec import SceneSpec, ShapeSpec
 
 WALL = 0.1  # wall thickness, metres
 
@@ -22,6 +31,9 @@ WALL = 0.1  # wall thickness, metres
 @functools.lru_cache(maxsize=4)
 def _robot(camera: HeadCamera) -> mujoco.MjSpec:
     return baxter_spec(camera, collide_with=STRUCTURE | PART | OBJECT | ROBOT)
+
+
+CEILING = (0.93, 0.93, 0.91, 1.0)
 
 
 def _room(b: SceneBuilder, spec: SceneSpec) -> None:
@@ -36,11 +48,36 @@ def _room(b: SceneBuilder, spec: SceneSpec) -> None:
         speckle = 0.3 if style.floor_texture == "speckle" else 0.0
         floor = b.surface(floor_texture, p.floor, 2.0, speckle=speckle, repeat=w)
     b.box(world, (w / 2 + WALL, d / 2 + WALL, 0.05), (w / 2, d / 2, -0.05), material=floor)
+    ceiling = b.material(CEILING)  # above the lamps, which hang 5 cm below it
+    b.box(world, (w / 2 + WALL, d / 2 + WALL, 0.05), (w / 2, d / 2, h + 0.05), material=ceiling)
     wall = b.surface(style.texture("wall"), p.wall, 2.0)
     for x in (-WALL / 2, w + WALL / 2):
         b.box(world, (WALL / 2, d / 2, h / 2), (x, d / 2, h / 2), material=wall)
     for y in (-WALL / 2, d + WALL / 2):
         b.box(world, (w / 2, WALL / 2, h / 2), (w / 2, y, h / 2), material=wall)
+
+
+_SHAPE_TYPES = {  # kind -> (geom type, how many of its size parameters MuJoCo reads)
+    "box": (mujoco.mjtGeom.mjGEOM_BOX, 3),
+    "sphere": (mujoco.mjtGeom.mjGEOM_SPHERE, 1),
+    "cylinder": (mujoco.mjtGeom.mjGEOM_CYLINDER, 2),
+    "capsule": (mujoco.mjtGeom.mjGEOM_CAPSULE, 2),
+    "ellipsoid": (mujoco.mjtGeom.mjGEOM_ELLIPSOID, 3),
+}
+
+
+def _shape(b: SceneBuilder, shape: ShapeSpec) -> mujoco.MjsGeom:
+    gtype, n = _SHAPE_TYPES[shape.kind]
+    material = b.surface(shape.texture or None, shape.rgba, 4.0)
+    return b.geom(
+        b.spec.worldbody,
+        gtype,
+        shape.size[:n],
+        shape.pos,
+        quat=shape.quat,
+        material=material,
+        collision=VISUAL,
+    )
 
 
 def _lights(mj: mujoco.MjSpec, spec: SceneSpec) -> None:
@@ -104,6 +141,8 @@ def build(spec: SceneSpec) -> Scene:
         build_furniture(factory, mj.worldbody, f, f"{f.kind}{i}")
     for i, obj in enumerate(spec.objects):
         build_object(b, mj.worldbody, obj, f"{obj.kind}{i}")
+    for i, shape in enumerate(spec.shapes):
+        _shape(b, shape).name = f"shape{i}"
     robot = spec.robot
     frame = mj.worldbody.add_frame(pos=[*robot.pos, 0.0], quat=yaw_quat(robot.yaw))
     # attaching consumes a spec; the cached one is copied

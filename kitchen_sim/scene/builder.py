@@ -25,7 +25,9 @@ WHITE: RGBA = (1.0, 1.0, 1.0, 1.0)  # a textured surface shows its texture's own
 # Collision bits: structure and articulated parts never collide with each other (a door
 # touching its carcass would fight its hinge); objects and the robot collide with all.
 STRUCTURE, PART, OBJECT, ROBOT = 1, 2, 4, 8
+VISUAL = 0  # drawn, never touched (distractor shapes)
 CONAFFINITY = {
+    VISUAL: 0,
     STRUCTURE: OBJECT | ROBOT,
     PART: OBJECT | ROBOT,
     OBJECT: STRUCTURE | PART | OBJECT | ROBOT,

@@ -25,6 +25,7 @@ from kitchen_sim.scene.sampling import (
     sample_lighting,
     sample_lights,
     sample_sensor,
+    sample_shapes,
     sample_style,
     to_world,
     uniform,
@@ -263,4 +264,5 @@ def sample_kitchen(
         robot=robot,
         lighting=sample_lighting(seed, rand),
         sensor=sample_sensor(seed, rand),
+        shapes=sample_shapes(seed, rand, (width, depth, ROOM_HEIGHT), robot.pos),
     )

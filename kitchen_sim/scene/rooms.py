@@ -24,6 +24,7 @@ from kitchen_sim.scene.sampling import (
     sample_lighting,
     sample_lights,
     sample_sensor,
+    sample_shapes,
     sample_style,
     uniform,
     wall_picture,
@@ -150,6 +151,7 @@ class _Room:
             robot=robot,
             lighting=sample_lighting(seed, rand),
             sensor=sample_sensor(seed, rand),
+            shapes=sample_shapes(seed, rand, (self.width, self.depth, ROOM_HEIGHT), robot.pos),
         )
 
 

@@ -18,6 +18,7 @@ from kitchen_sim.scene.fixtures import Surface, module_surfaces
 from kitchen_sim.scene.furniture import furniture_surfaces
 from kitchen_sim.scene.objects import CATALOGUE
 from kitchen_sim.scene.spec import (
+    SHAPES,
     DeviceSpec,
     FurnitureSpec,
     Lighting,
@@ -28,9 +29,10 @@ from kitchen_sim.scene.spec import (
     RobotPlacement,
     RunSpec,
     SensorSpec,
+    ShapeSpec,
     Style,
 )
-from kitchen_sim.scene.styles import ROLES, role_textures
+from kitchen_sim.scene.styles import ROLES, role_textures, textures
 
 ROOM_HEIGHT = 2.6
 OBJECT_COLOURS = (
@@ -108,6 +110,13 @@ def sample_style(
 TEXTURE_STREAM = 7  # sample_textures' generator: default_rng([scene seed, TEXTURE_STREAM])
 SENSOR_STREAM = 11  # sample_sensor's generator: default_rng([scene seed, SENSOR_STREAM])
 LIGHTING_STREAM = 13  # sample_lighting's generator
+PHOTO_STREAM = 17  # photo_view's generator
+SHAPE_STREAM = 19  # sample_shapes' generator
+
+
+def photo_view(seed: int, probability: float) -> bool:
+    """Whether scene `seed` is seen as a photo (`PHOTO_VIEW`), from the seed's own stream."""
+    return probability > 0 and np.random.default_rng([seed, PHOTO_STREAM]).random() < probability
 
 
 def sample_textures(rng: np.random.Generator, rand: Randomization) -> tuple[tuple[str, str], ...]:
@@ -157,7 +166,7 @@ def place_robot(
     """Baxter facing +y, `base_distance` in front of the line y = `front_y`."""
     camera = sample_camera(rng, rand)
     x = uniform(rng, x_range)
-    y = front_y - uniform(rng, rand.base_distance)
+    y = max(front_y - uniform(rng, rand.base_distance), 0.0)  # never behind the back wall
     yaw = math.pi / 2 + uniform(rng, rand.base_heading)
     return RobotPlacement((x, y), yaw, uniform(rng, rand.head_pan) if pan is None else pan, camera)
 
@@ -318,6 +327,35 @@ def sample_lighting(seed: int, rand: Randomization) -> Lighting:
     return Lighting(
         _draw(rng, rand.ambient), _draw(rng, rand.specular), _draw(rng, rand.light_temperature_k)
     )
+
+
+def sample_shapes(
+    seed: int, rand: Randomization, size: tuple[float, float, float], robot: tuple[float, float]
+) -> tuple[ShapeSpec, ...]:
+    """`rand.shapes` distractor shapes anywhere in a room of `size`, none within 0.9 m of
+    the robot's base at `robot` (so that none fills the camera's view), from `seed`'s own
+    stream; half of them with a library texture, the others a random colour."""
+    rng = np.random.default_rng([seed, SHAPE_STREAM])
+    n = int(rng.integers(rand.shapes[0], rand.shapes[1] + 1))
+    names = sorted(textures())
+    shapes: list[ShapeSpec] = []
+    while len(shapes) < n:
+        pos = rng.uniform((0.15, 0.15, 0.05), (size[0] - 0.15, size[1] - 0.15, size[2] - 0.2))
+        if math.dist(pos[:2], robot) < 0.9:
+            continue
+        quat = rng.normal(size=4)
+        texture = names[int(rng.integers(len(names)))] if rng.random() < 0.5 else ""
+        shapes.append(
+            ShapeSpec(
+                SHAPES[int(rng.integers(len(SHAPES)))],
+                tuple(round(float(v), 4) for v in pos),  # type: ignore[arg-type]
+                tuple(float(v) for v in quat / np.linalg.norm(quat)),  # type: ignore[arg-type]
+                tuple(round(float(v), 4) for v in rng.uniform(0.03, 0.2, 3)),  # type: ignore[arg-type]
+                (*(float(c) for c in rng.uniform(0.0, 1.0, 3)), 1.0),  # type: ignore[arg-type]
+                texture,
+            )
+        )
+    return tuple(shapes)
 
 
 def _draw(rng: np.random.Generator, lo_hi: tuple[float, float]) -> float:

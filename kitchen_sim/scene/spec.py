@@ -230,6 +230,23 @@ class ObjectSpec:
 
 
 @dataclass(frozen=True)
+class ShapeSpec:
+    """A distractor shape, drawn but without physics: a primitive `kind` (one of `SHAPES`)
+    with MuJoCo's `size` parameters at `pos`, turned by the quaternion `quat` (w, x, y, z),
+    showing the library `texture`, or colour `rgba` where `texture` is empty."""
+
+    kind: str
+    pos: Vec3
+    quat: tuple[float, float, float, float]
+    size: Vec3
+    rgba: RGBA
+    texture: str = ""
+
+
+SHAPES = ("box", "sphere", "cylinder", "capsule", "ellipsoid")
+
+
+@dataclass(frozen=True)
 class Lighting:
     """The room's light beyond its lamps' positions and levels.
 
@@ -296,10 +313,16 @@ class Randomization:
         ambient: the room's ambient light level.
         specular: the lamps' specular intensity.
         light_temperature_k: the lamps' colour temperature, kelvin ((0, 0): their tint).
+        photo_view_probability: chance that an image other than a close view is seen as a
+            person photographs doors, cabinets and fridges (`PHOTO_VIEW`'s camera ranges).
+        shapes: number of distractor shapes (`ShapeSpec`: boxes, spheres, cylinders...,
+            with random library textures or colours) floating about the room.
 
-    Textures, camera settings and the last three lighting knobs are drawn from random
-    streams of their own: the same seed gives the same room, and the same labels, whatever
-    they are.
+    Textures, camera settings, the last three lighting knobs and shapes are drawn from
+    random streams of their own: the same seed gives the same room, and the same labels
+    but where a shape hides a part, whatever they are. Whether an image is a photo view is
+    drawn from a stream of its own too; a photo view keeps the room's size and fixtures, and
+    redraws the robot's placement and what is placed after it.
     """
 
     camera_pitch_deg: tuple[float, float] = (17.0, 24.0)
@@ -323,6 +346,8 @@ class Randomization:
     ambient: tuple[float, float] = (0.35, 0.35)
     specular: tuple[float, float] = (0.15, 0.15)
     light_temperature_k: tuple[float, float] = (0.0, 0.0)
+    photo_view_probability: float = 0.0
+    shapes: tuple[int, int] = (0, 0)
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -334,6 +359,18 @@ class Randomization:
 CLOSE_VIEW = Randomization(
     camera_pitch_deg=(40.0, 46.0), base_distance=(0.55, 0.68), head_pan=(-0.15, 0.15)
 )
+
+# A person's photo of doors, cabinets and fridges (the views of real photos such as Open
+# Images'): the camera about level, standing further back, turned further, wider or
+# narrower lenses. These camera knobs replace an image's own where
+# `photo_view_probability` draws a photo view.
+PHOTO_VIEW: dict[str, tuple[float, float]] = {
+    "camera_pitch_deg": (-4.0, 12.0),
+    "camera_fovy_deg": (45.0, 72.0),
+    "head_pan": (-0.6, 0.6),
+    "base_distance": (1.3, 3.2),
+    "base_heading": (-0.3, 0.3),
+}
 
 
 @dataclass(frozen=True)
@@ -363,6 +400,7 @@ class SceneSpec:
     robot: RobotPlacement
     lighting: Lighting = field(default_factory=Lighting)
     sensor: SensorSpec = field(default_factory=SensorSpec)  # after the optics
+    shapes: tuple[ShapeSpec, ...] = ()
 
     def to_dict(self) -> dict[str, Any]:
         """A JSON-ready dict (tuples become lists); `from_dict` inverts it."""
@@ -412,4 +450,7 @@ class SceneSpec:
             ),
             lighting=Lighting(**d.get("lighting", {})),
             sensor=SensorSpec(**{k: tup(v) for k, v in d.get("sensor", {}).items()}),
+            shapes=tuple(
+                ShapeSpec(**{k: tup(v) for k, v in x.items()}) for x in d.get("shapes", [])
+            ),
         )
