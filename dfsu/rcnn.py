@@ -201,7 +201,9 @@ ADDED_FIELDS: dict[str, Any] = {"backbone_lr": 1.0}
 
 RCNN_PRESETS = {
     "quick": RcnnTrainConfig(epochs=8),  # about 7.5 minutes on 2 cores (150 images)
-    "paper": RcnnTrainConfig(epochs=24, params=RcnnParams(min_size=480, max_size=640)),
+    "paper": RcnnTrainConfig(
+        epochs=24, params=RcnnParams(min_size=480, max_size=640, train_sizes=(416, 480, 544))
+    ),
 }
 
 

@@ -233,3 +233,21 @@ def test_the_room_has_a_ceiling_that_level_views_see():
     with Renderer(scene.model, 96, 72, FAST_RENDER) as renderer:
         top = renderer.rgb(data, scene.camera)[:8]
     assert top.mean() > 40  # the ceiling, not the black of empty space
+
+
+def test_kitchens_may_have_a_door_to_the_next_room_on_a_free_wall():
+    rand = Randomization(room_door_probability=1.0)
+    for layout in ("straight", "L", "galley", "island"):
+        plain = sample_kitchen(8, layout=layout)
+        with_door = sample_kitchen(8, layout=layout, rand=rand)
+        doors = [f for f in with_door.furniture if f.kind == "door"]
+        assert len(doors) == 1 and doors[0].variant in ("knob", "lever"), layout
+        x, y = doors[0].pos
+        w, d, _ = with_door.size
+        assert (y == pytest.approx(d)) if layout == "galley" else (x == pytest.approx(w))
+        assert with_door.runs == plain.runs and with_door.robot == plain.robot
+        assert SceneSpec.from_dict(json.loads(json.dumps(with_door.to_dict()))) == with_door
+    assert not [f for f in sample_kitchen(8, layout="U", rand=rand).furniture if f.kind == "door"]
+    scene = build(sample_kitchen(8, layout="galley", rand=rand))
+    handles = [a for a in scene.areas if a.fixture.startswith("door")]
+    assert len(handles) == 1 and handles[0].category_id in (1, 2)

@@ -13,7 +13,14 @@ from dfsu.data import DetectionData, load_detection_data
 from dfsu.detector import Detector
 from dfsu.evaluate import ImageResult, best_f1, detect_dataset, evaluate_results
 from dfsu.mining import RunMismatch
-from dfsu.rcnn import RcnnParams, RcnnTrainConfig, _augmented, build_rcnn, train_rcnn
+from dfsu.rcnn import (
+    RCNN_PRESETS,
+    RcnnParams,
+    RcnnTrainConfig,
+    _augmented,
+    build_rcnn,
+    train_rcnn,
+)
 from kitchen_sim.detections import Detections
 from kitchen_sim.env import KitchenReachEnv
 from kitchen_sim.generate import GenerateConfig, generate
@@ -275,3 +282,10 @@ def test_params_of_checkpoints_written_before_the_new_fields_read_as_they_were_b
     assert params.anchors() == ((8,), (16,), (32,), (64,), (128,))
     assert (params.box_head, params.roi_samples, params.rpn_train_proposals) == (1024, 256, 2000)
     assert RcnnParams().anchors()[0] == (8, 12) and RcnnParams().anchors()[-1] == (128, 192)
+
+
+@pytest.mark.parametrize("preset", sorted(RCNN_PRESETS))
+def test_presets_train_at_the_scale_they_detect_at(preset):
+    params = RCNN_PRESETS[preset].params
+    sizes = sorted(params.train_sizes)
+    assert sizes[0] < params.min_size < sizes[-1] and params.min_size in sizes

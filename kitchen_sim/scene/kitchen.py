@@ -22,6 +22,7 @@ from kitchen_sim.scene.sampling import (
     outlets_and_switches,
     place_objects_and_distractors,
     place_robot,
+    room_door,
     sample_lighting,
     sample_lights,
     sample_sensor,
@@ -213,6 +214,25 @@ def _robot(
     return place_robot(rng, rand, (spread[0] * width, spread[1] * width), front)
 
 
+DOOR_STREAM = 23  # _door's generator: default_rng([scene seed, DOOR_STREAM])
+
+
+def _door(
+    seed: int, rand: Randomization, layout: str, width: float, depth: float
+) -> tuple[FurnitureSpec, DeviceSpec] | None:
+    """With `rand.room_door_probability`, a door to the next room (and its light switch) on
+    a wall the layout leaves free: the right wall, or the back wall of a galley (a U
+    kitchen has none), from `seed`'s own stream."""
+    rng = np.random.default_rng([seed, DOOR_STREAM])
+    if layout == "U" or rng.random() >= rand.room_door_probability:
+        return None
+    if layout == "galley":  # between the two runs, the switch on the door's left
+        wall, span = walls(width, depth)["back"], (RUN_DEPTH + 0.55, width - RUN_DEPTH - 1.2)
+    else:  # clear of the back run
+        wall, span = walls(width, depth)["right"], (0.7, depth - RUN_DEPTH - 0.8)
+    return room_door(rng, rand, wall, uniform(rng, span))
+
+
 def sample_kitchen(
     seed: int,
     *,
@@ -250,6 +270,11 @@ def sample_kitchen(
     side = walls(width, depth)["right" if layout in ("straight", "island") else "front"]
     if rng.random() < 0.6:
         devices.append(wall_picture(rng, side, uniform(rng, (0.8, side.length - 0.8)), 1.6))
+    door = _door(seed, rand, layout, width, depth)
+    if door is not None:
+        furniture.append(door[0])
+        devices = [d for d in devices if d.kind != "frame" or door[0].yaw != side.yaw]
+        devices.append(door[1])
     return SceneSpec(
         seed=seed,
         room="kitchen",

@@ -21,6 +21,7 @@ from kitchen_sim.scene.sampling import (
     outlets_and_switches,
     place_objects_and_distractors,
     place_robot,
+    room_door,
     sample_lighting,
     sample_lights,
     sample_sensor,
@@ -80,23 +81,9 @@ class _Room:
         return str(self.rng.choice(list(FABRICS)))
 
     def door(self, wall: str, x: float) -> None:
-        w = self.walls[wall]
-        variant = "knob" if self.rng.random() < 0.5 else "lever"
-        self.furniture.append(
-            FurnitureSpec(
-                "door",
-                w.point(x),
-                w.yaw,
-                (0.85, 0.05, 2.0),
-                openings(self.rng, self.rand, FURNITURE_OPENINGS["door"]),
-                variant,
-            )
-        )
-        self.devices.append(
-            DeviceSpec(
-                "switch", (*w.point(x + 0.65), 1.2), w.yaw, 0.3 if self.rng.random() < 0.5 else 0.0
-            )
-        )
+        door, switch = room_door(self.rng, self.rand, self.walls[wall], x)
+        self.furniture.append(door)
+        self.devices.append(switch)
 
     def outlets(
         self, wall: str, free: Sequence[tuple[float, float]], z: tuple[float, float] = (0.3, 0.45)

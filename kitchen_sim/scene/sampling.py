@@ -18,6 +18,7 @@ from kitchen_sim.scene.fixtures import Surface, module_surfaces
 from kitchen_sim.scene.furniture import furniture_surfaces
 from kitchen_sim.scene.objects import CATALOGUE
 from kitchen_sim.scene.spec import (
+    FURNITURE_OPENINGS,
     SHAPES,
     DeviceSpec,
     FurnitureSpec,
@@ -191,6 +192,24 @@ def outlets_and_switches(
         state = 0.3 if rng.random() < 0.5 else 0.0
         devices.append(DeviceSpec("switch", (*wall.point(x), 1.25), wall.yaw, state))
     return devices
+
+
+def room_door(
+    rng: np.random.Generator, rand: Randomization, wall: Wall, x: float
+) -> tuple[FurnitureSpec, DeviceSpec]:
+    """A door to the next room centred at wall-local x, with a knob or a lever, and the light
+    switch beside it."""
+    variant = "knob" if rng.random() < 0.5 else "lever"
+    door = FurnitureSpec(
+        "door",
+        wall.point(x),
+        wall.yaw,
+        (0.85, 0.05, 2.0),
+        openings(rng, rand, FURNITURE_OPENINGS["door"]),
+        variant,
+    )
+    on = 0.3 if rng.random() < 0.5 else 0.0
+    return door, DeviceSpec("switch", (*wall.point(x + 0.65), 1.2), wall.yaw, on)
 
 
 def wall_picture(rng: np.random.Generator, wall: Wall, x: float, z: float) -> DeviceSpec:

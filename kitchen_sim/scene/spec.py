@@ -317,12 +317,14 @@ class Randomization:
             person photographs doors, cabinets and fridges (`PHOTO_VIEW`'s camera ranges).
         shapes: number of distractor shapes (`ShapeSpec`: boxes, spheres, cylinders...,
             with random library textures or colours) floating about the room.
+        room_door_probability: chance that a kitchen has a door to the next room (a knob
+            or a lever) on a wall its fixtures leave free.
 
-    Textures, camera settings, the last three lighting knobs and shapes are drawn from
-    random streams of their own: the same seed gives the same room, and the same labels
-    but where a shape hides a part, whatever they are. Whether an image is a photo view is
-    drawn from a stream of its own too; a photo view keeps the room's size and fixtures, and
-    redraws the robot's placement and what is placed after it.
+    Textures, camera settings, the last three lighting knobs, shapes and kitchen doors are
+    drawn from random streams of their own: the same seed gives the same room (but for the
+    door), and the same labels but where a shape hides a part, whatever they are. Whether
+    an image is a photo view is drawn from a stream of its own too; a photo view keeps the
+    room's size and fixtures, and redraws the robot's placement and what is placed after it.
     """
 
     camera_pitch_deg: tuple[float, float] = (17.0, 24.0)
@@ -348,6 +350,7 @@ class Randomization:
     light_temperature_k: tuple[float, float] = (0.0, 0.0)
     photo_view_probability: float = 0.0
     shapes: tuple[int, int] = (0, 0)
+    room_door_probability: float = 0.0
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -367,7 +370,7 @@ CLOSE_VIEW = Randomization(
 PHOTO_VIEW: dict[str, tuple[float, float]] = {
     "camera_pitch_deg": (-4.0, 12.0),
     "camera_fovy_deg": (45.0, 72.0),
-    "head_pan": (-0.6, 0.6),
+    "head_pan": (-0.9, 0.9),
     "base_distance": (1.3, 3.2),
     "base_heading": (-0.3, 0.3),
 }
