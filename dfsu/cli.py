@@ -6,6 +6,7 @@
     dfsu detect --checkpoint CKPT IMAGE... --out DIR
     dfsu evaluate (--checkpoint CKPT | --detections RESULTS.json) --data DIR --out REPORT
     dfsu evaluate --checkpoint CKPT --data PHOTOS --category-map NAME=CATEGORY --out REPORT
+                  [--box-scale S]
     dfsu reproduce --out DIR [--preset quick|paper] [--photos DIR --category-map NAME=CAT]
     dfsu reach-eval --checkpoint CKPT [--policy detector|find] [--episodes N]
                     [--target NAME] [--video GIF]
@@ -37,6 +38,11 @@ from kitchen_sim.cli import (
 )
 
 REACH_THRESHOLD = 0.1  # reach-eval's score threshold: the policy takes the best reachable one
+BOX_SCALE_HELP = (
+    "with --category-map: grow each detection's box about its centre by this factor before "
+    "matching, for datasets whose annotators draw looser boxes than the simulator's "
+    "pixel-tight ones (default 1)"
+)
 
 
 def get_parser() -> argparse.ArgumentParser:
@@ -121,6 +127,7 @@ def get_parser() -> argparse.ArgumentParser:
         "an ontology category, several (comma-separated) or a node of the hierarchy "
         "('handle=to open'); repeatable, or a JSON file {NAME: CATEGORY}",
     )
+    ev.add_argument("--box-scale", type=float, default=1.0, help=BOX_SCALE_HELP)
     ev.add_argument(
         "--threshold",
         type=probability,
@@ -141,6 +148,7 @@ def get_parser() -> argparse.ArgumentParser:
         metavar="NAME=CATEGORY",
         help="what the --photos categories are in the ontology (as for dfsu evaluate)",
     )
+    rep.add_argument("--box-scale", type=float, default=1.0, help=BOX_SCALE_HELP)
 
     reach = sub.add_parser(
         "reach-eval",
@@ -309,6 +317,8 @@ def cmd_evaluate(args: argparse.Namespace) -> str:
 
     if args.category_map:
         return _evaluate_photos(args)
+    if args.box_scale != 1.0:
+        raise CliError("--box-scale goes with --category-map (a dataset drawn as people draw)")
     try:
         if args.checkpoint:
             metrics = evaluate_checkpoint(args.checkpoint, args.data, args.out, _progress(False))
@@ -346,7 +356,7 @@ def _evaluate_photos(args: argparse.Namespace) -> str:
     if not args.checkpoint:
         raise CliError("--category-map needs --checkpoint (detections name our categories)")
     try:
-        cmap = CategoryMap.parse(args.category_map, dataset_categories(args.data))
+        cmap = CategoryMap.parse(args.category_map, dataset_categories(args.data), args.box_scale)
         metrics = evaluate_photos(args.checkpoint, args.data, cmap, args.out, _progress(False))
     except (CategoryMapError, CheckpointError, FileNotFoundError) as exc:
         raise CliError(str(exc)) from None
@@ -374,7 +384,9 @@ def cmd_reproduce(args: argparse.Namespace) -> str:
         raise CliError("--photos and --category-map go together")
     if args.photos:
         try:
-            cmap = CategoryMap.parse(args.category_map, dataset_categories(args.photos))
+            cmap = CategoryMap.parse(
+                args.category_map, dataset_categories(args.photos), args.box_scale
+            )
         except (CategoryMapError, FileNotFoundError) as exc:
             raise CliError(str(exc)) from None
         photos = (args.photos, cmap)

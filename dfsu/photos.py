@@ -8,6 +8,11 @@ counts as a detection of that class; detections of categories that no class cove
 dataset's unmapped categories, are left out. Photos may be JPEG or PNG of any size; the
 dataset needs only `annotations.json` (file names relative to its folder, or to its
 `images/`).
+
+Annotators draw boxes looser than the simulator's pixel-tight ones (real handle boxes take
+in the rosette, the backplate and a margin); a map's `box_scale` grows every detection about
+its centre by that factor (clipped to the photo) before it is matched, so that a detector
+is scored on what it found rather than on the two conventions' difference.
 """
 
 from __future__ import annotations
@@ -35,11 +40,16 @@ class CategoryMap:
 
     names: tuple[str, ...]
     covers: tuple[tuple[int, ...], ...]
+    box_scale: float = 1.0
 
     @classmethod
-    def parse(cls, items: list[str], dataset_names: list[str]) -> CategoryMap:
+    def parse(
+        cls, items: list[str], dataset_names: list[str], box_scale: float = 1.0
+    ) -> CategoryMap:
         """From `NAME=WHAT[,WHAT...]` items (WHAT: a category or a hierarchy node) or paths
         of JSON files `{"NAME": "WHAT" or ["WHAT", ...]}`."""
+        if not 0.5 <= box_scale <= 3.0:
+            raise CategoryMapError(f"box scale must be in [0.5, 3], got {box_scale}")
         pairs: dict[str, list[str]] = {}
         for item in items:
             if "=" in item:
@@ -83,16 +93,23 @@ class CategoryMap:
                     )
                 owner[i] = name
             covers.append(tuple(ids))
-        return cls(tuple(pairs), tuple(covers))
+        return cls(tuple(pairs), tuple(covers), box_scale)
 
-    def relabel(self, det: Detections) -> Detections:
-        """`det` in the dataset's class ids; detections that no class covers are dropped."""
+    def relabel(self, det: Detections, width: int, height: int) -> Detections:
+        """`det`, on a `width` x `height` photo, in the dataset's class ids and box scale;
+        detections that no class covers are dropped."""
         to_class = np.zeros(NUM_CLASSES, np.int64)  # ontology id -> class id (0: none)
         for k, ids in enumerate(self.covers, 1):
             to_class[list(ids)] = k
         labels = to_class[det.labels]
         keep = labels > 0
-        return Detections(det.boxes[keep], labels[keep], det.scores[keep])
+        boxes = det.boxes[keep]
+        if self.box_scale != 1.0:
+            centre = (boxes[:, :2] + boxes[:, 2:]) / 2
+            half = (boxes[:, 2:] - boxes[:, :2]) * (self.box_scale / 2)
+            boxes = np.concatenate([centre - half, centre + half], axis=1)
+            boxes = np.clip(boxes, 0, [width, height, width, height]).astype(det.boxes.dtype)
+        return Detections(boxes, labels[keep], det.scores[keep])
 
     def colours(self) -> list[tuple[int, int, int]]:
         """Each class drawn in the colour of the first category it covers."""
@@ -148,15 +165,23 @@ def evaluate_photos(
     from dfsu.detector import curve_detector
     from dfsu.evaluate import coco_ap50, detect_dataset, evaluate_results, write_report
 
-    if (out / "metrics.json").is_file():
-        return json.loads((out / "metrics.json").read_text())
+    done = out / "metrics.json"
+    if done.is_file():
+        metrics = json.loads(done.read_text())
+        if (metrics["category_map"], metrics.get("box_scale", 1.0)) == (
+            cmap.describe(),
+            cmap.box_scale,
+        ):
+            return metrics
     data = load_photos(folder, cmap)
     if not len(data):
         raise CategoryMapError(f"{folder}: the dataset has no images")
     with tempfile.TemporaryDirectory() as cache:
         detector, meta = curve_detector(checkpoint, Path(cache))
         start = time.perf_counter()
-        results = detect_dataset(lambda rgb: cmap.relabel(detector(rgb)), data, progress)
+        results = detect_dataset(
+            lambda rgb: cmap.relabel(detector(rgb), rgb.shape[1], rgb.shape[0]), data, progress
+        )
         seconds = (time.perf_counter() - start) / len(data)
     threshold = meta.detector.score_threshold
     h, w = data.images[0].shape[1:]
@@ -164,8 +189,14 @@ def evaluate_photos(
     for k, name in enumerate(cmap.names, 1):  # AP@0.5 of each class on its own
         alone = [_only(r, k) for r in results]
         metrics["operating_point"]["per_category"][name]["ap50"] = coco_ap50(alone, classes=k)
-    metrics |= {"category_map": cmap.describe(), "seconds_per_image": seconds}
+    metrics |= {
+        "category_map": cmap.describe(),
+        "box_scale": cmap.box_scale,
+        "seconds_per_image": seconds,
+    }
     title = f"{Path(checkpoint).name} on {Path(folder).name} ({', '.join(cmap.names)})"
+    if cmap.box_scale != 1.0:
+        title += f", detections' boxes x {cmap.box_scale:g}"
     write_report(out, title, metrics, data, results, threshold, cmap.colours())
     return metrics
 

@@ -2,6 +2,7 @@
 
 import csv
 import dataclasses
+import json
 
 import numpy as np
 import pytest
@@ -254,6 +255,24 @@ def test_bad_category_maps_are_refused_with_the_names_expected(items, message):
         CategoryMap.parse(items, ["knob", "bar handle"])
 
 
+def test_a_box_scale_grows_detections_about_their_centres_within_the_photo():
+    from dfsu.photos import CategoryMap, CategoryMapError
+
+    det = Detections(
+        np.array([[10, 20, 30, 30], [0, 0, 10, 10], [5, 5, 6, 6]], np.float32),
+        np.array([2, 1, 7]),
+        np.array([0.9, 0.8, 0.7], np.float32),
+    )
+    plain = CategoryMap.parse(["handle=to open"], ["handle"])
+    loose = CategoryMap.parse(["handle=to open"], ["handle"], box_scale=1.5)
+    assert np.array_equal(plain.relabel(det, 40, 40).boxes, det.boxes[:2])
+    grown = loose.relabel(det, 40, 40)
+    assert grown.labels.tolist() == [1, 1]  # the cup (7) is no handle
+    assert grown.boxes.tolist() == [[5.0, 17.5, 35.0, 32.5], [0.0, 0.0, 12.5, 12.5]]
+    with pytest.raises(CategoryMapError, match="box scale"):
+        CategoryMap.parse(["handle=to open"], ["handle"], box_scale=0.0)
+
+
 def test_cli_evaluates_photos_and_refuses_a_bad_map_in_one_line(
     trained, held_out_folder, tmp_path, capsys, as_foreign
 ):
@@ -265,6 +284,28 @@ def test_cli_evaluates_photos_and_refuses_a_bad_map_in_one_line(
     assert main([*args, *out, "--category-map", "handle=to open"]) == 2
     err = capsys.readouterr().err
     assert "has no category ['handle']" in err and len(err.strip().splitlines()) == 1
+    # a looser box convention is a new evaluation, not the cached one
+    cmap = ["--category-map", "switch=turn_electricity", "--box-scale", "1.3"]
+    assert main([*args, *out, *cmap]) == 0
+    capsys.readouterr()
+    metrics = json.loads((tmp_path / "r" / "metrics.json").read_text())
+    assert metrics["box_scale"] == 1.3
+    assert (
+        main(
+            [
+                "evaluate",
+                "--checkpoint",
+                str(trained[1]),
+                "--data",
+                str(photos),
+                *out,
+                "--box-scale",
+                "1.3",
+            ]
+        )
+        == 2
+    )
+    assert "--box-scale goes with --category-map" in capsys.readouterr().err
 
 
 def test_params_of_checkpoints_written_before_the_new_fields_read_as_they_were_built():
