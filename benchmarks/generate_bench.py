@@ -2,8 +2,9 @@
 320x240 and 640x480, with the time split across sample, build + compile, render + label,
 encode and write; and at 320x240 with one worker, with the appearance randomisation aimed
 at transfer (`kitchen_sim.dataset.TRANSFER`: library textures, exposure, white balance,
-noise, blur, JPEG) against without, in the same run. Targets: 2 workers at least 1.7x one;
-with TRANSFER at least 80% of the images per second without.
+noise, blur, JPEG), and with it plus the scene knobs of the real-photo runs (photo views,
+distractor shapes, kitchen doors), against without, in the same run. Targets: 2 workers at
+least 1.7x one; with the randomisation at least 80% of the images per second without.
 
     python benchmarks/generate_bench.py [--images 48] [--out benchmarks/results/generate.json]
 """
@@ -21,6 +22,9 @@ from pathlib import Path
 import kitchen_sim  # noqa: F401  (sets MUJOCO_GL)
 from kitchen_sim.dataset import TRANSFER
 from kitchen_sim.generate import GenerateConfig, generate
+
+# what the README's last real-photo row adds to TRANSFER
+SCENES = (("photo_view_probability", 0.5), ("shapes", (4, 10)), ("room_door_probability", 0.5))
 
 
 def run(width: int, height: int, workers: int, images: int, randomize=()) -> dict:
@@ -81,14 +85,15 @@ def main() -> None:
             f"(steady state {entry['steady_speedup_2_over_1']:.2f}x)"
         )
     plain = results["runs"]["320x240"]["workers_1"]
-    transfer = run(320, 240, 1, args.images, randomize=TRANSFER)
-    ratio = transfer["steady_images_per_s"] / plain["steady_images_per_s"]
-    results["transfer"] = {
-        "overrides": dict(TRANSFER),
-        "320x240_workers_1": transfer,
-        "steady_ratio_to_plain": ratio,
-    }
-    print(f"320x240 with the TRANSFER randomisation: {ratio:.2f}x plain (steady state)")
+    for key, randomize in (("transfer", TRANSFER), ("transfer_and_scenes", TRANSFER + SCENES)):
+        timed = run(320, 240, 1, args.images, randomize=randomize)
+        ratio = timed["steady_images_per_s"] / plain["steady_images_per_s"]
+        results[key] = {
+            "overrides": dict(randomize),
+            "320x240_workers_1": timed,
+            "steady_ratio_to_plain": ratio,
+        }
+        print(f"320x240 with {key}: {ratio:.2f}x plain (steady state)")
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(results, indent=2))
     print(f"wrote {args.out}")
