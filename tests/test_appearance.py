@@ -251,3 +251,46 @@ def test_kitchens_may_have_a_door_to_the_next_room_on_a_free_wall():
     scene = build(sample_kitchen(8, layout="galley", rand=rand))
     handles = [a for a in scene.areas if a.fixture.startswith("door")]
     assert len(handles) == 1 and handles[0].category_id in (1, 2)
+
+
+def _extent_in_body(model: mujoco.MjModel, geom: int) -> tuple[np.ndarray, np.ndarray]:
+    """A box or cylinder geom's centre and half-extents in its body's frame."""
+    rot = np.zeros(9)
+    mujoco.mju_quat2Mat(rot, model.geom_quat[geom])
+    size = model.geom_size[geom]
+    half = size if model.geom_type[geom] == mujoco.mjtGeom.mjGEOM_BOX else size[[0, 0, 1]]
+    return model.geom_pos[geom], np.abs(rot.reshape(3, 3)) @ half
+
+
+def test_handle_hardware_comes_from_its_own_stream_and_fits_its_fronts():
+    from kitchen_sim.scene.spec import Hardware
+
+    rand = Randomization(hardware_probability=1.0)
+    seed = next(s for s in range(40) if sample_kitchen(s).style.handle == "bar")
+    plain, varied = sample_kitchen(seed), sample_kitchen(seed, rand=rand)
+    assert plain.style.hardware == Hardware() and varied.style.hardware != Hardware()
+    assert dataclasses.replace(varied, style=plain.style) == plain  # same room
+    assert SceneSpec.from_dict(json.loads(json.dumps(varied.to_dict()))) == varied
+    old = plain.to_dict()
+    del old["style"]["hardware"]  # a dataset written before handle shapes were drawn
+    assert SceneSpec.from_dict(old) == plain
+    long = Hardware(pull_length=0.34, square=True, backplate=True, fridge_pull=2.0)
+    halves = {}
+    for hardware in (Hardware(), long):
+        spec = dataclasses.replace(plain, style=dataclasses.replace(plain.style, hardware=hardware))
+        scene = build(spec)
+        model = scene.model
+        bars = [a for a in scene.areas if a.part in ("bar_handle", "fridge_handle")]
+        assert bars
+        halves[hardware] = []
+        for area in bars:
+            ids = [model.geom(name).id for name in area.geoms]
+            assert len(ids) == 3 + hardware.backplate  # bar, two standoffs (, backplate)
+            body = model.geom_bodyid[ids[0]]
+            front = int(np.flatnonzero(model.geom_bodyid == body)[0])  # the door or drawer
+            (p, half), (q, room) = _extent_in_body(model, ids[0]), _extent_in_body(model, front)
+            for axis in (0, 2):  # along the front: the bar stays on it
+                assert abs(p[axis] - q[axis]) + half[axis] <= room[axis] + 1e-9, area
+            halves[hardware].append(max(half[0], half[2]))
+    assert min(halves[long]) >= min(halves[Hardware()])
+    assert max(halves[long]) > max(halves[Hardware()]) + 0.05

@@ -95,10 +95,22 @@ class FixtureFactory:
 
     # -- handles ----------------------------------------------------------------------
     def knob(self, body: Body, pos: tuple[float, float, float], fixture: str) -> None:
-        """A round cabinet knob on a door or drawer front (spherical grasp to open)."""
+        """A round cabinet knob on a door or drawer front (spherical grasp to open), on a
+        rosette where the scene's hardware has backplates."""
         b = self.b
         x, y, z = pos
+        radius = self.style.hardware.knob_radius
         b.begin_area()
+        if self.style.hardware.backplate:
+            b.cylinder(
+                body,
+                1.5 * radius,
+                0.002,
+                (x, y + 0.002, z),
+                axis="y",
+                material=self.handle_mat,
+                collision=PART,
+            )
         b.cylinder(
             body,
             0.006,
@@ -108,7 +120,7 @@ class FixtureFactory:
             material=self.handle_mat,
             collision=PART,
         )
-        b.sphere(body, 0.017, (x, y + 0.034, z), material=self.handle_mat, collision=PART)
+        b.sphere(body, radius, (x, y + 0.017 + radius, z), material=self.handle_mat, collision=PART)
         b.end_area("spherical_grasp_open", fixture, "knob")
 
     def bar(
@@ -120,30 +132,51 @@ class FixtureFactory:
         fixture: str,
         part: str = "bar_handle",
     ) -> None:
-        """A bar handle with two standoffs (wrap grasp to open)."""
+        """A bar handle with two standoffs (wrap grasp to open), round or square, on a
+        backplate where the scene's hardware has them."""
         b = self.b
+        hw = self.style.hardware
         x, y, z = pos
+        r, out = hw.pull_radius, hw.standoff
         b.begin_area()
-        b.cylinder(
-            body,
-            0.008,
-            length / 2,
-            (x, y + 0.04, z),
-            axis=axis,
-            material=self.handle_mat,
-            collision=PART,
-        )
+        if hw.square:
+            half = (length / 2, r, r) if axis == "x" else (r, r, length / 2)
+            b.box(body, half, (x, y + out, z), material=self.handle_mat, collision=PART)
+        else:
+            b.cylinder(
+                body,
+                r,
+                length / 2,
+                (x, y + out, z),
+                axis=axis,
+                material=self.handle_mat,
+                collision=PART,
+            )
         for s in (-1, 1):
             off = s * (length / 2 - 0.015)
-            at = (x + off, y + 0.02, z) if axis == "x" else (x, y + 0.02, z + off)
-            b.cylinder(body, 0.005, 0.02, at, axis="y", material=self.handle_mat, collision=PART)
+            at = (x + off, y + out / 2, z) if axis == "x" else (x, y + out / 2, z + off)
+            b.cylinder(body, 0.005, out / 2, at, axis="y", material=self.handle_mat, collision=PART)
+        if hw.backplate:
+            margin = r + 0.012
+            half = (
+                (length / 2 + 0.008, 0.002, margin)
+                if axis == "x"
+                else (margin, 0.002, length / 2 + 0.008)
+            )
+            b.box(body, half, (x, y + 0.002, z), material=self.handle_mat, collision=PART)
         b.end_area("wrap_grasp_open", fixture, part)
 
-    def handle(self, body: Body, pos: tuple[float, float, float], axis: str, fixture: str) -> None:
+    def handle(
+        self, body: Body, pos: tuple[float, float, float], axis: str, fixture: str, room: float
+    ) -> None:
+        """The scene's cabinet handle at `pos`; a bar pull is at most 2 (`room` - 1.5 cm)
+        long, `room` being the distance from `pos` to the front's nearest edge along the
+        bar (never shorter than the usual 14 cm)."""
         if self.style.handle == "knob":
             self.knob(body, pos, fixture)
         else:
-            self.bar(body, pos, 0.14, axis, fixture)
+            length = min(self.style.hardware.pull_length, max(0.14, 2 * (room - 0.015)))
+            self.bar(body, pos, length, axis, fixture)
 
     # -- doors and drawers ------------------------------------------------------------
     def door(
@@ -170,7 +203,8 @@ class FixtureFactory:
             material=self.cabinet,
             collision=PART,
         )
-        self.handle(body, (sign * (width - 0.045), DOOR / 2, handle_z - height / 2), "z", fixture)
+        z = handle_z - height / 2
+        self.handle(body, (sign * (width - 0.045), DOOR / 2, z), "z", fixture, height / 2 - abs(z))
 
     def drawer(
         self,
@@ -211,7 +245,9 @@ class FixtureFactory:
                 collision=PART,
             )
         b.box(body, (iw, 0.006, box_h), (0, -inner, 0), material=self.interior, collision=PART)
-        self.handle(body, (0, DOOR / 2, height / 2 - min(0.06, height / 3)), "x", fixture)
+        self.handle(
+            body, (0, DOOR / 2, height / 2 - min(0.06, height / 3)), "x", fixture, width / 2
+        )
 
     # -- carcasses --------------------------------------------------------------------
     def carcass(

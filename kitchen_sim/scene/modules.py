@@ -263,10 +263,13 @@ def fridge(fx: FixtureFactory, run_body: Body, run: RunSpec, m: ModuleSpec, fixt
             material=fx.appliance,
             collision=PART,
         )
-        length = 0.45 if height > 0.8 else 0.3
+        z = handle_z - z0 - height / 2
+        usual = 0.45 if height > 0.8 else 0.3
+        room = height / 2 - abs(z) - 0.02  # half the longest bar the door holds there
+        length = max(usual, min(usual * fx.style.hardware.fridge_pull, 2 * room))
         fx.bar(
             body,
-            (-(w - 0.06), DOOR / 2, handle_z - z0 - height / 2),
+            (-(w - 0.06), DOOR / 2, z),
             length,
             "z",
             fixture,

@@ -22,6 +22,7 @@ from kitchen_sim.scene.spec import (
     SHAPES,
     DeviceSpec,
     FurnitureSpec,
+    Hardware,
     Lighting,
     LightSpec,
     ObjectSpec,
@@ -105,6 +106,7 @@ def sample_style(
         floor_texture=str(rng.choice(["checker", "speckle", "flat"])),
         counter_speckle=float(rng.choice([0.0, 0.1, 0.25])),
         textures=sample_textures(np.random.default_rng([seed, TEXTURE_STREAM]), rand),
+        hardware=sample_hardware(np.random.default_rng([seed, HARDWARE_STREAM]), rand),
     )
 
 
@@ -113,6 +115,25 @@ SENSOR_STREAM = 11  # sample_sensor's generator: default_rng([scene seed, SENSOR
 LIGHTING_STREAM = 13  # sample_lighting's generator
 PHOTO_STREAM = 17  # photo_view's generator
 SHAPE_STREAM = 19  # sample_shapes' generator
+HARDWARE_STREAM = 29  # sample_hardware's generator
+
+
+def sample_hardware(rng: np.random.Generator, rand: Randomization) -> Hardware:
+    """With probability `rand.hardware_probability`, handle shapes of the spread that
+    kitchens have: 10-34 cm bar pulls 1-2.4 cm thick, a third of them square, 2.5-4.5 cm
+    off the front, backplates and rosettes on a third of the scenes, 2.4-4.4 cm knobs and
+    fridge bars up to twice their usual length; else `Hardware()`."""
+    if rand.hardware_probability <= 0 or rng.random() >= rand.hardware_probability:
+        return Hardware()
+    return Hardware(
+        pull_length=uniform(rng, (0.10, 0.34)),
+        pull_radius=uniform(rng, (0.005, 0.012)),
+        square=bool(rng.random() < 1 / 3),
+        standoff=uniform(rng, (0.025, 0.045)),
+        backplate=bool(rng.random() < 1 / 3),
+        knob_radius=uniform(rng, (0.012, 0.022)),
+        fridge_pull=uniform(rng, (1.0, 2.0)),
+    )
 
 
 def photo_view(seed: int, probability: float) -> bool:

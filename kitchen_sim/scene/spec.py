@@ -48,6 +48,30 @@ class Palette:
 
 
 @dataclass(frozen=True)
+class Hardware:
+    """The shapes of a scene's handles (`Randomization.hardware_probability` draws them from
+    `sampling.sample_hardware`; the defaults are every other scene's).
+
+    Attributes:
+        pull_length: cabinet and drawer bar pulls' length, metres (shortened to fit a front).
+        pull_radius: a bar's radius (half its side where square).
+        square: bars of square section instead of round.
+        standoff: a bar's distance from the front it is fixed to.
+        backplate: a plate behind every knob (a rosette) and bar, part of its handle's area.
+        knob_radius: cabinet and door knobs' radius.
+        fridge_pull: fridge and freezer bars' length, a factor of their usual 0.45 and 0.3 m.
+    """
+
+    pull_length: float = 0.14
+    pull_radius: float = 0.008
+    square: bool = False
+    standoff: float = 0.04
+    backplate: bool = False
+    knob_radius: float = 0.017
+    fridge_pull: float = 1.0
+
+
+@dataclass(frozen=True)
 class Style:
     """Materials and part styles of one scene.
 
@@ -59,6 +83,7 @@ class Style:
         counter_speckle: fraction of speckled texels on counters (granite look).
         textures: (surface role, library texture) pairs: the roles (`styles.ROLES`) drawn
             with a texture of the library instead of their palette colour.
+        hardware: the handles' shapes.
     """
 
     palette: Palette
@@ -67,6 +92,7 @@ class Style:
     floor_texture: str
     counter_speckle: float
     textures: tuple[tuple[str, str], ...] = ()
+    hardware: Hardware = field(default_factory=Hardware)
 
     def texture(self, role: str) -> str | None:
         """The library texture of a surface role, or None (its palette colour)."""
@@ -319,12 +345,16 @@ class Randomization:
             with random library textures or colours) floating about the room.
         room_door_probability: chance that a kitchen has a door to the next room (a knob
             or a lever) on a wall its fixtures leave free.
+        hardware_probability: chance that a scene's handles take shapes drawn from
+            `sampling.sample_hardware` (long and short, round and square bars, backplates
+            and rosettes, knobs of other sizes, longer fridge bars) instead of `Hardware()`.
 
-    Textures, camera settings, the last three lighting knobs, shapes and kitchen doors are
-    drawn from random streams of their own: the same seed gives the same room (but for the
-    door), and the same labels but where a shape hides a part, whatever they are. Whether
-    an image is a photo view is drawn from a stream of its own too; a photo view keeps the
-    room's size and fixtures, and redraws the robot's placement and what is placed after it.
+    Textures, camera settings, the last three lighting knobs, shapes, kitchen doors and
+    handle shapes are drawn from random streams of their own: the same seed gives the same
+    room (but for the door), and the same labels but where a shape hides a part, whatever
+    they are. Whether an image is a photo view is drawn from a stream of its own too; a
+    photo view keeps the room's size and fixtures, and redraws the robot's placement and
+    what is placed after it.
     """
 
     camera_pitch_deg: tuple[float, float] = (17.0, 24.0)
@@ -351,6 +381,7 @@ class Randomization:
     photo_view_probability: float = 0.0
     shapes: tuple[int, int] = (0, 0)
     room_door_probability: float = 0.0
+    hardware_probability: float = 0.0
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -425,6 +456,7 @@ class SceneSpec:
                 **{
                     **{k: tup(v) for k, v in style.items()},
                     "palette": Palette(**{k: tup(v) for k, v in style["palette"].items()}),
+                    "hardware": Hardware(**style.get("hardware", {})),
                 }
             ),
             lights=tuple(LightSpec(**{k: tup(v) for k, v in x.items()}) for x in d["lights"]),
