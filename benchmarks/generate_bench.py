@@ -3,8 +3,9 @@
 encode and write; and at 320x240 with one worker, with the appearance randomisation aimed
 at transfer (`kitchen_sim.dataset.TRANSFER`: library textures, exposure, white balance,
 noise, blur, JPEG), and with it plus the scene knobs of the real-photo runs (photo views,
-distractor shapes, kitchen doors), against without, in the same run. Targets: 2 workers at
-least 1.7x one; with the randomisation at least 80% of the images per second without.
+distractor shapes, kitchen doors, handle shapes), against without, in the same run.
+Targets: 2 workers at least 1.7x one; with the randomisation at least 80% of the images per
+second without.
 
     python benchmarks/generate_bench.py [--images 48] [--out benchmarks/results/generate.json]
 """
@@ -23,8 +24,13 @@ import kitchen_sim  # noqa: F401  (sets MUJOCO_GL)
 from kitchen_sim.dataset import TRANSFER
 from kitchen_sim.generate import GenerateConfig, generate
 
-# what the README's last real-photo row adds to TRANSFER
-SCENES = (("photo_view_probability", 0.5), ("shapes", (4, 10)), ("room_door_probability", 0.5))
+# the scene knobs that the README's real-photo rows add to TRANSFER
+SCENES = (
+    ("photo_view_probability", 0.5),
+    ("shapes", (4, 10)),
+    ("room_door_probability", 0.5),
+    ("hardware_probability", 0.8),
+)
 
 
 def run(width: int, height: int, workers: int, images: int, randomize=()) -> dict:
