@@ -67,6 +67,12 @@ def module_surfaces(module: ModuleSpec, run: RunSpec) -> list[Surface]:
     return out
 
 
+def fitted_bar(length: float, usual: float, room: float) -> float:
+    """A bar `length` long, shortened to 2 `room` (half the stretch of front it may cover)
+    but never below the `usual` length, which always fits."""
+    return min(length, max(usual, 2 * room))
+
+
 def wall_shelf_z() -> float:
     return (WALL_BOTTOM + WALL_TOP) / 2
 
@@ -175,7 +181,7 @@ class FixtureFactory:
         if self.style.handle == "knob":
             self.knob(body, pos, fixture)
         else:
-            length = min(self.style.hardware.pull_length, max(0.14, 2 * (room - 0.015)))
+            length = fitted_bar(self.style.hardware.pull_length, 0.14, room - 0.015)
             self.bar(body, pos, length, axis, fixture)
 
     # -- doors and drawers ------------------------------------------------------------

@@ -25,6 +25,7 @@ from kitchen_sim.scene.fixtures import (
     WALL_DEPTH,
     WALL_TOP,
     FixtureFactory,
+    fitted_bar,
     wall_shelf_z,
 )
 from kitchen_sim.scene.spec import DRAWER_OPENINGS, ModuleSpec, RunSpec
@@ -266,7 +267,7 @@ def fridge(fx: FixtureFactory, run_body: Body, run: RunSpec, m: ModuleSpec, fixt
         z = handle_z - z0 - height / 2
         usual = 0.45 if height > 0.8 else 0.3
         room = height / 2 - abs(z) - 0.02  # half the longest bar the door holds there
-        length = max(usual, min(usual * fx.style.hardware.fridge_pull, 2 * room))
+        length = fitted_bar(usual * fx.style.hardware.fridge_pull, usual, room)
         fx.bar(
             body,
             (-(w - 0.06), DOOR / 2, z),
