@@ -8,11 +8,12 @@ over the first checkpoint named; selective search alone (fast and quality) for r
         --checkpoint rcnn=out/reproduce-quick/runs/rcnn/model.safetensors \\
         [--images 10] [--out benchmarks/results/detector.json]
 
-At 640x480 the images are the dataset's, upscaled (bicubic); the learned detector runs at
-that resolution too (its transform's sizes set to the image's), so every detector sees the
-same pixels. Targets (issue "Learned proposals"): the learned detector <= 0.15 s per
-320x240 image and <= 0.5 s per 640x480 image on 2 cores, >= 3x faster than fast selective
-search + classification.
+At 640x480 the images are the dataset's, upscaled (bicubic), so every detector sees the same
+pixels; the learned detector runs at its checkpoint's own scale times the upscaling (one
+that detects 320x240 renders at 400x300 detects their 640x480 upscales at 800x600).
+Targets (issue "Learned proposals"): the learned detector <= 0.15 s per 320x240 image and
+<= 0.5 s per 640x480 image on 2 cores, >= 3x faster than fast selective search +
+classification.
 """
 
 from __future__ import annotations
@@ -46,11 +47,13 @@ def seconds_per_image(detector: Detector, images: list[np.ndarray]) -> float:
     return (time.perf_counter() - start) / max(len(images) - 1, 1)
 
 
-def at_size(detector: Detector, width: int, height: int) -> Detector:
-    """The learned detector's transform set to run at `width` x `height` itself."""
+def at_scale(detector: Detector, factor: float) -> Detector:
+    """The learned detector's transform sizes times `factor`, for images `factor` times the
+    size of those it detects at its own scale."""
     if detector.mode == "rcnn":
         transform = detector.model.transform
-        transform.min_size, transform.max_size = (min(width, height),), max(width, height)
+        transform.min_size = tuple(round(s * factor) for s in transform.min_size)
+        transform.max_size = round(transform.max_size * factor)
     return detector
 
 
@@ -106,10 +109,12 @@ def main() -> None:
                 "ap50": metrics["coco"]["ap50"],
                 "threshold": threshold,
             }
-        for (width, height), (size, ims) in zip(SIZES, images.items(), strict=True):
+        for (width, _), (size, ims) in zip(SIZES, images.items(), strict=True):
             with tempfile.TemporaryDirectory() as cache:
-                detector = Detector.from_checkpoint(path, proposal_cache=Path(cache))
-                entry[f"seconds_{size}"] = seconds_per_image(at_size(detector, width, height), ims)
+                detector = at_scale(
+                    Detector.from_checkpoint(path, proposal_cache=Path(cache)), width / w
+                )
+                entry[f"seconds_{size}"] = seconds_per_image(detector, ims)
         first = first or entry
         for size in images:
             entry[f"speedup_{size}"] = first[f"seconds_{size}"] / entry[f"seconds_{size}"]

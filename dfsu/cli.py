@@ -376,6 +376,7 @@ def _evaluate_photos(args: argparse.Namespace) -> str:
 
 
 def cmd_reproduce(args: argparse.Namespace) -> str:
+    from dfsu.mining import RunMismatch
     from dfsu.photos import CategoryMap, CategoryMapError, dataset_categories
     from dfsu.reproduce import PRESETS, reproduce
 
@@ -390,7 +391,10 @@ def cmd_reproduce(args: argparse.Namespace) -> str:
         except (CategoryMapError, FileNotFoundError) as exc:
             raise CliError(str(exc)) from None
         photos = (args.photos, cmap)
-    return reproduce(args.out, PRESETS[args.preset], progress=not args.quiet, photos=photos)
+    try:
+        return reproduce(args.out, PRESETS[args.preset], progress=not args.quiet, photos=photos)
+    except (RunMismatch, FloatingPointError) as exc:
+        raise CliError(str(exc)) from None
 
 
 def cmd_reach_eval(args: argparse.Namespace) -> str:

@@ -294,13 +294,22 @@ def reproduce(
     of other categories and its map), every model is also evaluated on it."""
     from dfsu.data import load_detection_data
     from dfsu.figures import pr_and_roc
-    from dfsu.mining import train_rounds
+    from dfsu.mining import claim_run, train_rounds
     from dfsu.progress import progress_bar
-    from dfsu.rcnn import train_rcnn
+    from dfsu.rcnn import claim_rcnn_run, train_rcnn
     from dfsu.train import plot_training_curves
 
     start = time.perf_counter()
     out.mkdir(parents=True, exist_ok=True)
+    region_runs = [(b, dataclasses.replace(preset.train, backbone=b)) for b in preset.backbones]
+    if preset.shared is not None:
+        region_runs.append((f"{preset.shared.backbone}-shared", preset.shared))
+    # a run folder left by another configuration stops the reproduction now, not after
+    # the steps before it (RunMismatch)
+    for name, config in region_runs:
+        claim_run(out / "runs" / name, config.to_dict())
+    if preset.rcnn is not None:
+        claim_rcnn_run(out / "runs" / "rcnn", preset.rcnn)
     write_json(out / "preset.json", dataclasses.asdict(preset))
     folders = generate_splits(out, preset, progress)
     bar = progress_bar() if progress else None
@@ -309,9 +318,6 @@ def reproduce(
     data = load_detection_data(folders["kitchen-train"])  # once for every backbone
     # name, round, label, checkpoint, what else the row records
     trained: list[tuple[str, int, str, Path, dict[str, Any]]] = []
-    region_runs = [(b, dataclasses.replace(preset.train, backbone=b)) for b in preset.backbones]
-    if preset.shared is not None:
-        region_runs.append((f"{preset.shared.backbone}-shared", preset.shared))
     for name, config in region_runs:
         run = out / "runs" / name
         _say(f"train {name}: {config.rounds} rounds of {config.epochs} epochs")

@@ -19,7 +19,9 @@ from dfsu.rcnn import (
     RcnnParams,
     RcnnTrainConfig,
     _augmented,
+    _epoch_order,
     build_rcnn,
+    repeat_factors,
     train_rcnn,
 )
 from kitchen_sim.detections import Detections
@@ -128,6 +130,23 @@ def test_zoom_keeps_boxes_inside_the_window_and_drops_those_mostly_outside():
             # the whole-image box keeps the window's share of its area: kept iff >= half
             assert (3 in target["labels"].tolist()) == (h * w >= 0.5 * 100 * 200)
     assert seen_zoom
+
+
+def test_repeat_factor_sampling_draws_images_of_rare_categories_more_often():
+    labels = [np.array([1, 1, 2]), np.array([1]), np.array([1, 3]), np.array([1]), np.array([])]
+    factors = repeat_factors(labels, threshold=0.8)
+    # category 1 is in 4 of 5 images (factor 1), 2 and 3 in one each: sqrt(0.8 / 0.2) = 2
+    np.testing.assert_allclose(factors, [2.0, 1.0, 2.0, 1.0, 1.0])
+    np.testing.assert_allclose(repeat_factors(labels, threshold=0.0), np.ones(5))
+    train = np.array([3, 7, 8, 9, 11])
+    rng = np.random.default_rng(0)
+    drawn = np.zeros(12)
+    for _ in range(400):
+        order = _epoch_order(train, factors, rng)
+        assert len(order) == len(train) and set(order) <= set(train)
+        np.add.at(drawn, order, 1)
+    # 7 places in the pool, 5 drawn: a rare image is drawn 2 * 5 / 7 times an epoch, others 5 / 7
+    np.testing.assert_allclose(drawn[train] / 400, [10 / 7, 5 / 7, 10 / 7, 5 / 7, 5 / 7], atol=0.08)
 
 
 def test_it_drives_the_reaching_environment(trained):
@@ -322,6 +341,7 @@ def test_params_of_checkpoints_written_before_the_new_fields_read_as_they_were_b
     params = RcnnParams.from_dict(first)
     assert params.anchors() == ((8,), (16,), (32,), (64,), (128,))
     assert (params.box_head, params.roi_samples, params.rpn_train_proposals) == (1024, 256, 2000)
+    assert params.roi_sampling == 2
     assert RcnnParams().anchors()[0] == (8, 12) and RcnnParams().anchors()[-1] == (128, 192)
 
 

@@ -112,3 +112,16 @@ def test_split_proposals_time_each_split_once_even_where_file_names_repeat(tmp_p
     splits.seconds_per_image(folders["indoor-test"], indoor, params)
     assert len(list((tmp_path / "cache").glob("*.npy"))) == len(kitchen) + len(indoor)
     assert splits.seconds_per_image(folders["kitchen-test"], kitchen, params) == first
+
+
+def test_reproduce_into_a_folder_of_another_run_stops_before_any_work(tmp_path, capsys):
+    from dfsu.cli import main
+
+    out = tmp_path / "repro"
+    (out / "runs" / "rcnn").mkdir(parents=True)
+    (out / "runs" / "rcnn" / "config.json").write_text('{"epochs": 1}')
+    assert main(["reproduce", "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "runs/rcnn' holds a run of another configuration" in err
+    assert len(err.strip().splitlines()) == 1
+    assert not (out / "data").exists()  # nothing generated, nothing trained
