@@ -103,6 +103,12 @@ def get_parser() -> argparse.ArgumentParser:
         help="--arch rcnn: the trunk's learning rate as a fraction of the preset's (0 freezes "
         "its ImageNet features)",
     )
+    train.add_argument(
+        "--repeat-threshold",
+        type=float,
+        help="--arch rcnn: repeat-factor sampling's threshold (default 1: images of "
+        "categories in fewer of the images are drawn more often; 0 draws each once an epoch)",
+    )
     train.add_argument("--quiet", action="store_true")
 
     detect = sub.add_parser("detect", help="detect functional areas in images")
@@ -177,8 +183,9 @@ def get_parser() -> argparse.ArgumentParser:
 def _train_config(args: argparse.Namespace) -> Any:
     from dfsu.train import PRESETS
 
-    if args.backbone_lr is not None:
-        raise CliError("--backbone-lr belongs to --arch rcnn")
+    for name in ("backbone_lr", "repeat_threshold"):
+        if getattr(args, name) is not None:
+            raise CliError(f"--{name.replace('_', '-')} belongs to --arch rcnn")
     config = PRESETS[args.preset]
     changes: dict[str, Any] = {}
     if args.backbone:
@@ -260,6 +267,10 @@ def _train_rcnn(args: argparse.Namespace, data: Any) -> str:
         if args.backbone_lr < 0:
             raise CliError(f"--backbone-lr must be >= 0, got {args.backbone_lr}")
         config = dataclasses.replace(config, backbone_lr=args.backbone_lr)
+    if args.repeat_threshold is not None:
+        if args.repeat_threshold < 0:
+            raise CliError(f"--repeat-threshold must be >= 0, got {args.repeat_threshold}")
+        config = dataclasses.replace(config, repeat_threshold=args.repeat_threshold)
     start = time.perf_counter()
     try:
         checkpoint = train_rcnn(data, args.out, config, _progress(args.quiet))

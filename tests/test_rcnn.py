@@ -226,6 +226,10 @@ def test_cli_trains_the_learned_detector_and_refuses_mixed_arguments(
     assert "--backbone-lr belongs to --arch rcnn" in capsys.readouterr().err
     assert main([*args, "--backbone-lr", "-1"]) == 2
     assert "--backbone-lr must be >= 0" in capsys.readouterr().err
+    assert main([*regions, "--repeat-threshold", "1"]) == 2
+    assert "--repeat-threshold belongs to --arch rcnn" in capsys.readouterr().err
+    assert main([*args, "--repeat-threshold", "-0.5"]) == 2
+    assert "--repeat-threshold must be >= 0" in capsys.readouterr().err
 
 
 def test_a_foreign_coco_dataset_scores_as_the_categories_it_maps_to(
