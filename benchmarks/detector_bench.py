@@ -10,7 +10,7 @@ over the first checkpoint named; selective search alone (fast and quality) for r
 
 At 640x480 the images are the dataset's, upscaled (bicubic), so every detector sees the same
 pixels; the learned detector runs at its checkpoint's own scale times the upscaling (one
-that detects 320x240 renders at 400x300 detects their 640x480 upscales at 800x600).
+that detects 320x240 renders at 480x360 detects their 640x480 upscales at 960x720).
 Targets (issue "Learned proposals"): the learned detector <= 0.15 s per 320x240 image and
 <= 0.5 s per 640x480 image on 2 cores, >= 3x faster than fast selective search +
 classification.
