@@ -68,6 +68,7 @@ def main() -> None:
     args = parser.parse_args()
     named = dict(c.split("=", 1) for c in args.checkpoint)
     data = load_detection_data(args.data)
+    height, width = data.images[0].shape[1:]
     base = [data.rgb(i) for i in range(min(args.images + 1, len(data)))]
     images = {
         f"{w}x{h}": [np.asarray(Image.fromarray(im).resize((w, h), Image.BICUBIC)) for im in base]
@@ -100,8 +101,7 @@ def main() -> None:
             detector = Detector.from_checkpoint(
                 path, proposal_cache=Path(cache), score_threshold=min(0.05, threshold)
             )
-            h, w = data.images[0].shape[1:]
-            metrics = evaluate_results(detect_dataset(detector, data), threshold, w, h)
+            metrics = evaluate_results(detect_dataset(detector, data), threshold, width, height)
             entry = {
                 "checkpoint": path,
                 "mode": detector.mode,
@@ -109,10 +109,10 @@ def main() -> None:
                 "ap50": metrics["coco"]["ap50"],
                 "threshold": threshold,
             }
-        for (width, _), (size, ims) in zip(SIZES, images.items(), strict=True):
+        for (size_width, _), (size, ims) in zip(SIZES, images.items(), strict=True):
             with tempfile.TemporaryDirectory() as cache:
                 detector = at_scale(
-                    Detector.from_checkpoint(path, proposal_cache=Path(cache)), width / w
+                    Detector.from_checkpoint(path, proposal_cache=Path(cache)), size_width / width
                 )
                 entry[f"seconds_{size}"] = seconds_per_image(detector, ims)
         first = first or entry

@@ -38,6 +38,9 @@ from kitchen_sim.cli import (
 )
 
 REACH_THRESHOLD = 0.1  # reach-eval's score threshold: the policy takes the best reachable one
+
+# `dfsu train` options of the learned detector alone (RcnnTrainConfig fields, each >= 0)
+RCNN_OPTIONS = ("backbone_lr", "repeat_threshold")
 BOX_SCALE_HELP = (
     "with --category-map: grow each detection's box about its centre by this factor before "
     "matching, for datasets whose annotators draw looser boxes than the simulator's "
@@ -183,7 +186,7 @@ def get_parser() -> argparse.ArgumentParser:
 def _train_config(args: argparse.Namespace) -> Any:
     from dfsu.train import PRESETS
 
-    for name in ("backbone_lr", "repeat_threshold"):
+    for name in RCNN_OPTIONS:
         if getattr(args, name) is not None:
             raise CliError(f"--{name.replace('_', '-')} belongs to --arch rcnn")
     config = PRESETS[args.preset]
@@ -263,14 +266,12 @@ def _train_rcnn(args: argparse.Namespace, data: Any) -> str:
     config = RCNN_PRESETS[args.preset]
     if args.epochs:
         config = dataclasses.replace(config, epochs=args.epochs)
-    if args.backbone_lr is not None:
-        if args.backbone_lr < 0:
-            raise CliError(f"--backbone-lr must be >= 0, got {args.backbone_lr}")
-        config = dataclasses.replace(config, backbone_lr=args.backbone_lr)
-    if args.repeat_threshold is not None:
-        if args.repeat_threshold < 0:
-            raise CliError(f"--repeat-threshold must be >= 0, got {args.repeat_threshold}")
-        config = dataclasses.replace(config, repeat_threshold=args.repeat_threshold)
+    for name in RCNN_OPTIONS:
+        value = getattr(args, name)
+        if value is not None:
+            if value < 0:
+                raise CliError(f"--{name.replace('_', '-')} must be >= 0, got {value}")
+            config = dataclasses.replace(config, **{name: value})
     start = time.perf_counter()
     try:
         checkpoint = train_rcnn(data, args.out, config, _progress(args.quiet))
