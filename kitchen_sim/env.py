@@ -268,11 +268,11 @@ class KitchenReachEnv(gym.Env):
         same = [c[0] for c in candidates if c[0].category_id == lb.category_id and c[1] == side]
         return same, side
 
-    def reachable(self, point: np.ndarray, side: str | None = None) -> bool:
+    def reachable(self, point: np.ndarray, side: str | None = None, margin: float = 0.0) -> bool:
         """Whether a world point lies within the reach of an arm (default: the active one):
-        `REACH` from its shoulder and above `MIN_HEIGHT`."""
+        `REACH - margin` from its shoulder and above `MIN_HEIGHT`."""
         shoulder = self.data.xpos[self.model.body(f"baxter/{side or self.side}_lower_shoulder").id]
-        return bool(np.linalg.norm(point - shoulder) < REACH and point[2] > MIN_HEIGHT)
+        return bool(np.linalg.norm(point - shoulder) < REACH - margin and point[2] > MIN_HEIGHT)
 
     def _area_centre(self, geoms: Sequence[str]) -> np.ndarray:
         ids = [self.model.geom(g).id for g in geoms]
@@ -389,16 +389,22 @@ class KitchenReachEnv(gym.Env):
 
     # -- goals --------------------------------------------------------------------------
     def detection_goal(
-        self, detections: Detections | None = None, depth_percentile: float = 25.0
+        self,
+        detections: Detections | None = None,
+        depth_percentile: float = 25.0,
+        reach_margin: float = 0.05,
     ) -> np.ndarray | None:
         """Where the detections (default: this episode's) say the target is: the world point
-        that the best-scoring detection of the target category lifts to and that the active
-        arm can reach, or None.
+        that the best-scoring detection of the target category lifts to among those the
+        active arm reaches with `reach_margin` metres to spare, else among those it
+        reaches at all, or None.
 
         A box lifts through the self-filtered depth of the view the detector saw: its
         centre, at a low percentile of the depths in the box's central third (functional
         parts stand out from the surfaces behind them, and a thin handle's box holds some of
-        the door behind it).
+        the door behind it). That is the part's front, and the part's centre, which decides
+        what counts as a target, lies behind it: the margin passes over a part at the edge
+        of reach, whose centre may lie beyond it, for one well within it.
         """
         mine = (self.detections if detections is None else detections).of_category(
             self.target_category
@@ -408,6 +414,7 @@ class KitchenReachEnv(gym.Env):
         seen = self._head
         depth = np.where(self.robot_pixels(seen.segmentation), np.inf, seen.depth)
         k, pose = seen.intrinsics, seen.pose
+        edge = None
         for x0, y0, x1, y1 in mine.sorted().boxes:
             cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
             w, h = max(1.0, (x1 - x0) / 3), max(1.0, (y1 - y0) / 3)
@@ -419,9 +426,11 @@ class KitchenReachEnv(gym.Env):
                 continue
             z = np.percentile(patch, depth_percentile)
             point = backproject(np.array([[cx, cy]]), np.array([z]), pose, k)[0]
-            if self.reachable(point):
+            if self.reachable(point, margin=reach_margin):
                 return point
-        return None
+            if edge is None and self.reachable(point):
+                edge = point
+        return edge
 
     # -- observations -------------------------------------------------------------------
     def head_view(

@@ -8,7 +8,7 @@ from gymnasium.utils.env_checker import check_env
 import kitchen_sim  # noqa: F401  (registers the environments)
 from kitchen_sim.camera import backproject, project
 from kitchen_sim.detections import Detections
-from kitchen_sim.env import KitchenFindEnv, KitchenReachEnv
+from kitchen_sim.env import REACH, KitchenFindEnv, KitchenReachEnv
 from kitchen_sim.policies import (
     DetectionPolicy,
     FindPolicy,
@@ -73,6 +73,35 @@ def test_oracle_reaches_and_random_rarely_does(env):
 def test_detection_guided_policy_lifts_boxes_to_targets(env):
     results = [run_episode(env, DetectionPolicy(), s) for s in range(6)]
     assert sum(r["success"] for r in results) >= 5, results
+
+
+def test_the_goal_passes_over_a_part_at_the_edge_of_reach_for_one_well_within_it(env):
+    """Two true boxes of the target category lift to points at different distances from
+    the arm; the farther scores higher. With a margin between the two, the goal is the
+    nearer; without one, or with one that leaves neither, it is the farther."""
+    for seed in range(40):
+        env.reset(seed=seed)
+        lifted = []  # (distance from the shoulder, box, point)
+        shoulder = env.data.xpos[env.model.body(f"baxter/{env.side}_lower_shoulder").id]
+        for lb in env._frame_labels:
+            if lb.category_id == env.target_category:
+                one = Detections.from_labels([lb])
+                point = env.detection_goal(one, reach_margin=0.0)
+                if point is not None:
+                    lifted.append((float(np.linalg.norm(point - shoulder)), one.boxes[0], point))
+        if len(lifted) >= 2:
+            break
+    else:
+        pytest.fail("no episode in 40 seeds sees two reachable instances of its target")
+    (d_far, far_box, far), (d_near, near_box, near) = sorted(lifted, key=lambda x: -x[0])[:2]
+    assert d_far > d_near + 1e-3
+    two = Detections(
+        np.stack([far_box, near_box]), np.full(2, env.target_category), np.array([0.9, 0.5])
+    )
+    between = REACH - (d_far + d_near) / 2
+    assert np.allclose(env.detection_goal(two, reach_margin=between), near)
+    assert np.allclose(env.detection_goal(two, reach_margin=0.0), far)
+    assert np.allclose(env.detection_goal(two, reach_margin=REACH), far)
 
 
 def test_self_filter_masks_baxter_and_nothing_else(env):
