@@ -271,8 +271,13 @@ class KitchenReachEnv(gym.Env):
     def reachable(self, point: np.ndarray, side: str | None = None, margin: float = 0.0) -> bool:
         """Whether a world point lies within the reach of an arm (default: the active one):
         `REACH - margin` from its shoulder and above `MIN_HEIGHT`."""
-        shoulder = self.data.xpos[self.model.body(f"baxter/{side or self.side}_lower_shoulder").id]
+        shoulder = self.shoulder(side)
         return bool(np.linalg.norm(point - shoulder) < REACH - margin and point[2] > MIN_HEIGHT)
+
+    def shoulder(self, side: str | None = None) -> np.ndarray:
+        """The shoulder (s1) of an arm (default: the active one) that `reachable` measures
+        reach from, now (world frame, metres)."""
+        return self.data.xpos[self.model.body(f"baxter/{side or self.side}_lower_shoulder").id]
 
     def _area_centre(self, geoms: Sequence[str]) -> np.ndarray:
         ids = [self.model.geom(g).id for g in geoms]

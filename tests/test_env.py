@@ -82,7 +82,7 @@ def test_the_goal_passes_over_a_part_at_the_edge_of_reach_for_one_well_within_it
     for seed in range(40):
         env.reset(seed=seed)
         lifted = []  # (distance from the shoulder, box, point)
-        shoulder = env.data.xpos[env.model.body(f"baxter/{env.side}_lower_shoulder").id]
+        shoulder = env.shoulder()
         for lb in env._frame_labels:
             if lb.category_id == env.target_category:
                 one = Detections.from_labels([lb])
