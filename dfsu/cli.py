@@ -40,7 +40,7 @@ from kitchen_sim.cli import (
 REACH_THRESHOLD = 0.1  # reach-eval's score threshold: the policy takes the best reachable one
 
 # `dfsu train` options of the learned detector alone (RcnnTrainConfig fields, each >= 0)
-RCNN_OPTIONS = ("backbone_lr", "repeat_threshold")
+RCNN_OPTIONS = ("backbone_lr", "repeat_threshold", "threshold_tolerance")
 BOX_SCALE_HELP = (
     "with --category-map: grow each detection's box about its centre by this factor before "
     "matching, for datasets whose annotators draw looser boxes than the simulator's "
@@ -111,6 +111,13 @@ def get_parser() -> argparse.ArgumentParser:
         type=float,
         help="--arch rcnn: repeat-factor sampling's threshold (default 1: images of "
         "categories in fewer of the images are drawn more often; 0 draws each once an epoch)",
+    )
+    train.add_argument(
+        "--threshold-tolerance",
+        type=float,
+        help="--arch rcnn: the operating threshold is the middle of the scores whose F1 on "
+        "the held-out training images is within this of the best (default 0.02; 0: the "
+        "best's own)",
     )
     train.add_argument("--quiet", action="store_true")
 

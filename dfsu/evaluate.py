@@ -127,6 +127,18 @@ def best_f1(
     return {k: curves[k][best] for k in ("threshold", "f1", "precision", "recall")}
 
 
+def steady_threshold(curves: dict[str, list[float]], tolerance: float) -> float | None:
+    """The middle of the score thresholds whose F1 is within `tolerance` of the best (None
+    without detections): on a few held-out images the best F1's own threshold is a noisy
+    estimate, the middle of its near-best range a steadier one; tolerance 0 gives the
+    best's (the middle of the thresholds sharing it)."""
+    if not curves["f1"]:
+        return None
+    thresholds, f1 = np.asarray(curves["threshold"]), np.asarray(curves["f1"])
+    near = thresholds[f1 >= f1.max() - tolerance]
+    return float(near.min() + near.max()) / 2
+
+
 def confusion_matrix(
     results: Sequence[ImageResult], threshold: float, classes: int = len(ONTOLOGY)
 ) -> np.ndarray:

@@ -14,7 +14,7 @@ gradient clipping, horizontal flips (the ontology has no left or right: a flippe
 still a handle), scale jitter (the transform's short side drawn per batch), optional zoom-in
 windows, colour jitter and repeat-factor sampling of the images that show rare categories
 (chairs, tools, pinch grasps). A few training images are held out; the checkpoint's operating
-threshold is the score of best F1 on them. Run folder::
+threshold is the middle of the scores of near-best F1 on them. Run folder::
 
     RUN/config.json  log.csv  state.pt (while training)  model.safetensors (written last)
 """
@@ -35,7 +35,7 @@ from torch import nn
 
 from dfsu.data import DetectionData
 from dfsu.detector import Detector, DetectorConfig
-from dfsu.evaluate import ImageResult, best_f1
+from dfsu.evaluate import ImageResult, score_curves, steady_threshold
 from kitchen_sim.ontology import NUM_CLASSES
 
 
@@ -179,9 +179,13 @@ class RcnnTrainConfig:
         zoom: smallest side fraction of the zoom-in windows (1: no zoom; 0.5 cost 0.02
             kitchen-test F1 and 0.015 AP@0.5 in 8 quick epochs: small parts are then
             smaller at test time than in half the training views).
-        val_images: training images held out to choose the operating threshold (the
-            score of best F1 on them; at most a quarter of the images; 0 keeps
-            `detector.score_threshold`).
+        val_images: training images held out to choose the operating threshold (at
+            most a quarter of the images; 0 keeps `detector.score_threshold`).
+        threshold_tolerance: the operating threshold is the middle of the scores whose F1
+            on the held-out images is within this of the best (`steady_threshold`; 0: the
+            best's own). Over eight quick runs, 0.02 instead of 0 gave indoor-test F1 0.508
+            instead of 0.502 on average and 0.476 instead of 0.467 at worst, kitchen-test
+            0.813 and 0.812.
         backbone_lr: the EfficientNet trunk's learning rate, as a fraction of `lr` (the
             pyramid, RPN and heads keep `lr`); 0 freezes the trunk's ImageNet features.
         repeat_threshold: repeat-factor sampling (LVIS, Gupta et al. 2019): images holding
@@ -199,6 +203,7 @@ class RcnnTrainConfig:
     colour: float = 0.3
     zoom: float = 1.0
     val_images: int = 12
+    threshold_tolerance: float = 0.02
     seed: int = 0
     backbone_lr: float = 1.0
     repeat_threshold: float = 1.0
@@ -210,16 +215,23 @@ class RcnnTrainConfig:
 
 
 # RcnnTrainConfig fields added after runs were recorded, with the value those runs had
-ADDED_FIELDS: dict[str, Any] = {"backbone_lr": 1.0, "repeat_threshold": 0.0}
+ADDED_FIELDS: dict[str, Any] = {
+    "backbone_lr": 1.0,
+    "repeat_threshold": 0.0,
+    "threshold_tolerance": 0.0,
+}
 
 RCNN_PRESETS = {
-    # 150 images: about 9 minutes on this project's 2-core Xeon (AVX-512). lr 1e-3 instead of
-    # 3e-4 raised kitchen-test AP@0.5 from 0.542 / 0.537 to 0.627 / 0.602 (seeds 0 / 1); 16
+    # 150 images: about 12 minutes on this project's 2-core Xeon (AVX-512). lr 1e-3 instead
+    # of 3e-4 raised kitchen-test AP@0.5 from 0.542 / 0.537 to 0.627 / 0.602 (seeds 0 / 1); 16
     # epochs at 1.5x scale (320x240 renders detected at 480x360) instead of 8 at 1.25x, with
-    # repeat-factor sampling, from 0.638 to 0.780 (20 epochs at 1.25x, the same time: 0.775)
+    # repeat-factor sampling, from 0.638 to 0.780 (20 epochs at 1.25x, the same time: 0.775);
+    # 20 epochs with the trunk at 0.3x the rate instead of 16 at 1x: indoor-test F1 0.491 ->
+    # 0.527 (0.534 at the steady threshold), kitchen-test F1 0.818 -> 0.825
     "quick": RcnnTrainConfig(
-        epochs=16,
+        epochs=20,
         lr=1e-3,
+        backbone_lr=0.3,
         params=RcnnParams(min_size=360, max_size=480, train_sizes=(312, 360, 408)),
     ),
     "paper": RcnnTrainConfig(
@@ -381,7 +393,7 @@ def train_rcnn(
         save_epoch_state(state_path, epoch + 1, history, model, opt, sched)
     detector = config.detector
     if n_val:
-        detector = _operating_point(model, data, val, detector)
+        detector = _operating_point(model, data, val, detector, config.threshold_tolerance)
     meta = CheckpointMeta(
         "efficientnet_lite0",
         0,
@@ -397,15 +409,21 @@ def train_rcnn(
 
 
 def _operating_point(
-    model: nn.Module, data: DetectionData, images: np.ndarray, config: DetectorConfig
+    model: nn.Module,
+    data: DetectionData,
+    images: np.ndarray,
+    config: DetectorConfig,
+    tolerance: float,
 ) -> DetectorConfig:
-    """`config` with the score threshold of best F1 on the held-out `images`."""
+    """`config` with the steady threshold (`steady_threshold`) of F1 on the held-out
+    `images`."""
     detector = Detector(model, "rcnn", config=replace(config, score_threshold=0.05))
     results = [
         ImageResult(data.image_ids[i], data.gt_boxes[i], data.gt_labels[i], detector(data.rgb(i)))
         for i in images
     ]
-    best = best_f1(results)
-    threshold = config.score_threshold if best is None else best["threshold"]
+    threshold = steady_threshold(score_curves(results), tolerance)
     configure_inference(model, config)
-    return replace(config, score_threshold=threshold)
+    return replace(
+        config, score_threshold=config.score_threshold if threshold is None else threshold
+    )

@@ -10,6 +10,7 @@ from dfsu.evaluate import (
     precision_recall_f1,
     pycocotools_ap,
     score_curves,
+    steady_threshold,
 )
 from kitchen_sim.detections import Detections
 
@@ -64,6 +65,19 @@ def test_curves_agree_with_thresholded_counts():
         m = precision_recall_f1(results, t)
         assert (m["precision"], m["recall"]) == pytest.approx((p, r))
     assert c["fp_per_image"][-1] == 1.0
+
+
+def test_the_steady_threshold_is_the_middle_of_the_near_best_scores():
+    gt = [[20 * k, 0, 20 * k + 10, 10] for k in range(4)]
+    far = [[20 * k, 50, 20 * k + 10, 60] for k in range(3)]  # false positives
+    boxes = [gt[0], gt[1], far[0], gt[2], gt[3], far[1], far[2]]
+    scores = [0.9, 0.8, 0.7, 0.6, 0.5, 0.4, 0.3]
+    curves = score_curves([_img(1, gt, [1] * 4, boxes, [1] * 7, scores)])
+    # F1 by threshold: 0.9 .40, 0.8 .67, 0.7 .57, 0.6 .75, 0.5 .89, 0.4 .80, 0.3 .73
+    assert steady_threshold(curves, 0.0) == pytest.approx(0.5)
+    assert steady_threshold(curves, 0.1) == pytest.approx(0.45)  # 0.5 and 0.4
+    assert steady_threshold(curves, 0.2) == pytest.approx(0.45)  # 0.6 down to 0.3
+    assert steady_threshold(score_curves([_img(1, gt, [1] * 4, [], [], [])]), 0.1) is None
 
 
 def test_confusion_rule():

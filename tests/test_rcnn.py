@@ -12,7 +12,14 @@ from dfsu.checkpoint import CheckpointError, load_checkpoint
 from dfsu.cli import main
 from dfsu.data import DetectionData, load_detection_data
 from dfsu.detector import Detector
-from dfsu.evaluate import ImageResult, best_f1, detect_dataset, evaluate_results
+from dfsu.evaluate import (
+    ImageResult,
+    best_f1,
+    detect_dataset,
+    evaluate_results,
+    score_curves,
+    steady_threshold,
+)
 from dfsu.mining import RunMismatch
 from dfsu.rcnn import (
     RCNN_PRESETS,
@@ -97,7 +104,9 @@ def test_the_checkpoint_round_trips_and_refuses_damaged_files(trained, tmp_path)
         load_checkpoint(damaged)
 
 
-def test_the_operating_threshold_is_best_f1_on_held_out_training_images(trained, tiny_dataset):
+def test_the_operating_threshold_is_the_steady_one_of_held_out_training_images(
+    trained, tiny_dataset
+):
     _, checkpoint = trained
     data = load_detection_data(tiny_dataset)
     held = np.sort(np.random.default_rng(TINY.seed).permutation(len(data))[: TINY.val_images])
@@ -109,7 +118,8 @@ def test_the_operating_threshold_is_best_f1_on_held_out_training_images(trained,
     best = best_f1(results)
     assert best is not None and best["f1"] > 0
     chosen = load_checkpoint(checkpoint)[1].detector.score_threshold
-    assert chosen == pytest.approx(best["threshold"])
+    steady = steady_threshold(score_curves(results), TINY.threshold_tolerance)
+    assert TINY.threshold_tolerance > 0 and chosen == pytest.approx(steady)
 
 
 def test_zoom_keeps_boxes_inside_the_window_and_drops_those_mostly_outside():
