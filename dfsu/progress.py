@@ -1,5 +1,5 @@
 """One progress display for the long stages (epochs, mining, detection): a tqdm bar per
-stage, replaced when the stage changes."""
+stage, closed when the stage is done or replaced when the stage changes."""
 
 from __future__ import annotations
 
@@ -24,5 +24,8 @@ def progress_bar() -> Progress:
             unit = "sample" if "epoch" in stage else "img"
             bar = bars[stage] = tqdm(total=total, desc=stage, unit=unit, dynamic_ncols=True)
         bar.update(done - bar.n)
+        if done >= total:  # close now: a bar left to the garbage collector closes, and
+            bar.close()  # writes to stderr, whenever that runs, in the middle of later output
+            del bars[stage]
 
     return update

@@ -114,3 +114,16 @@ def test_our_ap50_equals_pycocotools(seed):
     if theirs < 0:  # pycocotools' -1: nothing to score
         return
     assert ours == pytest.approx(theirs, abs=1e-6)
+
+
+def test_a_finished_stage_closes_its_progress_bar_and_the_next_job_starts_afresh(capsys):
+    from dfsu.progress import progress_bar
+
+    update = progress_bar()
+    update("detecting", 1, 2)
+    update("detecting", 2, 2)
+    err = capsys.readouterr().err
+    # closed now, not when the garbage collector gets to it amid later output
+    assert "2/2" in err and err.endswith("\n")
+    update("detecting", 1, 3)  # the next dataset's detection: a bar of its own
+    assert "0/3" in capsys.readouterr().err
