@@ -115,10 +115,11 @@ def test_the_operating_threshold_is_the_steady_one_of_held_out_training_images(
         ImageResult(data.image_ids[i], data.gt_boxes[i], data.gt_labels[i], detector(data.rgb(i)))
         for i in held
     ]
-    best = best_f1(results)
+    curves = score_curves(results)
+    best = best_f1(results, curves)
     assert best is not None and best["f1"] > 0
     chosen = load_checkpoint(checkpoint)[1].detector.score_threshold
-    steady = steady_threshold(score_curves(results), TINY.threshold_tolerance)
+    steady = steady_threshold(curves, TINY.threshold_tolerance)
     assert TINY.threshold_tolerance > 0 and chosen == pytest.approx(steady)
 
 
