@@ -66,25 +66,38 @@ def hard_examples(
     return out
 
 
-def claim_run(run: Path, config: dict[str, Any], added: dict[str, Any] | None = None) -> None:
+def claim_run(
+    run: Path,
+    config: dict[str, Any],
+    added: dict[str, Any] | None = None,
+    extensible: tuple[str, ...] = (),
+) -> None:
     """Make `run` the folder of a run of `config` (`RUN/config.json`); a folder that holds a
     run of another configuration raises `RunMismatch`. `added` names fields that came after
-    runs were recorded, with the value such a run had."""
+    runs were recorded, with the value such a run had; `extensible` names fields whose value
+    may change without making it another run (the number of rounds: a round does not depend
+    on how many follow), and the record takes the new value."""
     run.mkdir(parents=True, exist_ok=True)
     config_path = run / "config.json"
+    wanted = json.loads(json.dumps(config))
     if not config_path.is_file():
         write_json(config_path, config)
-    elif {**(added or {}), **json.loads(config_path.read_text())} != json.loads(json.dumps(config)):
+        return
+    recorded = {**(added or {}), **json.loads(config_path.read_text())}
+    if {**recorded, **{k: wanted[k] for k in extensible}} != wanted:
         raise RunMismatch(
             f"{str(run)!r} holds a run of another configuration; use a new --out folder"
         )
+    if recorded != wanted:
+        write_json(config_path, config)
 
 
 def train_rounds(
     data: DetectionData, run: Path, config: TrainConfig, progress: Progress | None = None
 ) -> list[RoundResult]:
-    """Train `config.rounds` rounds in `run`, resuming whatever was left unfinished."""
-    claim_run(run, config.to_dict())
+    """Train `config.rounds` rounds in `run`, resuming whatever was left unfinished; a run
+    of fewer rounds under the same configuration otherwise goes on to the new count."""
+    claim_run(run, config.to_dict(), extensible=("rounds",))
     results = []
     with torch.random.fork_rng():  # the new layers' initial weights follow config.seed
         torch.manual_seed(config.seed)

@@ -10,7 +10,7 @@ import torch
 from dfsu.cli import main
 from dfsu.data import HARD_NEGATIVE, HARD_POSITIVE, load_detection_data
 from dfsu.detector import DetectorConfig, crop_regions, image_tensor
-from dfsu.mining import RunMismatch, train_rounds
+from dfsu.mining import RunMismatch, claim_run, train_rounds
 from dfsu.proposals import ProposalParams
 from dfsu.train import TrainConfig, read_log
 
@@ -117,6 +117,18 @@ def test_a_run_refuses_another_configuration(data, one_round):
     run, _ = one_round
     with pytest.raises(RunMismatch):
         train_rounds(data, run, dataclasses.replace(TINY, epochs=3))
+
+
+def test_a_run_of_fewer_rounds_takes_more(tmp_path):
+    run = tmp_path / "run"
+    claim_run(run, TINY.to_dict(), extensible=("rounds",))
+    more = dataclasses.replace(TINY, rounds=TINY.rounds + 2).to_dict()
+    claim_run(run, more, extensible=("rounds",))
+    assert json.loads((run / "config.json").read_text())["rounds"] == TINY.rounds + 2
+    with pytest.raises(RunMismatch):  # rounds are not all that may change
+        claim_run(run, {**more, "epochs": TINY.epochs + 1}, extensible=("rounds",))
+    with pytest.raises(RunMismatch):  # and only where the caller says so
+        claim_run(run, TINY.to_dict())
 
 
 def test_shared_feature_mode_trains(data, tmp_path):
