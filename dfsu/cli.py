@@ -119,6 +119,12 @@ def get_parser() -> argparse.ArgumentParser:
         "the held-out training images is within this of the best (default 0.02; 0: the "
         "best's own)",
     )
+    train.add_argument(
+        "--seed",
+        type=int,
+        default=None,
+        help="override the preset's seed (new layers' weights, sample order, held-out split)",
+    )
     train.add_argument("--quiet", action="store_true")
 
     detect = sub.add_parser("detect", help="detect functional areas in images")
@@ -208,6 +214,8 @@ def _train_config(args: argparse.Namespace) -> Any:
         changes["crop_size"] = args.crop_size
     if args.proposal_positives:
         changes["proposal_positives"] = True
+    if args.seed is not None:
+        changes["seed"] = args.seed
     if args.lr_scale is not None:
         if args.lr_scale <= 0:
             raise CliError(f"--lr-scale must be positive, got {args.lr_scale}")
@@ -273,6 +281,8 @@ def _train_rcnn(args: argparse.Namespace, data: Any) -> str:
     config = RCNN_PRESETS[args.preset]
     if args.epochs:
         config = dataclasses.replace(config, epochs=args.epochs)
+    if args.seed is not None:
+        config = dataclasses.replace(config, seed=args.seed)
     for name in RCNN_OPTIONS:
         value = getattr(args, name)
         if value is not None:

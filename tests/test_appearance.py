@@ -264,6 +264,7 @@ def _extent_in_body(model: mujoco.MjModel, geom: int) -> tuple[np.ndarray, np.nd
 
 def test_handle_hardware_comes_from_its_own_stream_and_fits_its_fronts():
     from kitchen_sim.scene.spec import Hardware
+    from kitchen_sim.scene.styles import finishes
 
     rand = Randomization(hardware_probability=1.0)
     seed = next(s for s in range(40) if sample_kitchen(s).style.handle == "bar")
@@ -274,8 +275,15 @@ def test_handle_hardware_comes_from_its_own_stream_and_fits_its_fronts():
     old = plain.to_dict()
     del old["style"]["hardware"]  # a dataset written before handle shapes were drawn
     assert SceneSpec.from_dict(old) == plain
-    long = Hardware(pull_length=0.34, square=True, backplate=True, fridge_pull=2.0)
-    halves = {}
+    long = Hardware(
+        pull_length=0.34,
+        square=True,
+        backplate=True,
+        fridge_pull=2.0,
+        door_axis="x",
+        finish="brass",
+    )
+    halves, across = {}, {}
     for hardware in (Hardware(), long):
         spec = dataclasses.replace(plain, style=dataclasses.replace(plain.style, hardware=hardware))
         scene = build(spec)
@@ -292,5 +300,44 @@ def test_handle_hardware_comes_from_its_own_stream_and_fits_its_fronts():
             for axis in (0, 2):  # along the front: the bar stays on it
                 assert abs(p[axis] - q[axis]) + half[axis] <= room[axis] + 1e-9, area
             halves[hardware].append(max(half[0], half[2]))
+            hinged = model.jnt_type[model.body_jntadr[body]] == mujoco.mjtJoint.mjJNT_HINGE
+            if area.part == "bar_handle" and hinged:  # a cabinet door's
+                across.setdefault(hardware, []).append(half[0] > half[2])
+            colour = model.mat_rgba[model.geom_matid[ids[0]]][:3]
+            assert (hardware.finish is None) != np.allclose(colour, finishes()["brass"][:3])
     assert min(halves[long]) >= min(halves[Hardware()])
     assert max(halves[long]) > max(halves[Hardware()]) + 0.05
+    assert not any(across[Hardware()]) and all(across[long])
+
+
+@pytest.mark.parametrize("door_axis", ["z", "x"])
+def test_bow_pulls_arc_from_their_fronts(door_axis):
+    from kitchen_sim.scene.spec import Hardware
+
+    seed = next(s for s in range(40) if sample_kitchen(s).style.handle == "bar")
+    plain = sample_kitchen(seed)
+    hardware = Hardware(bow=True, standoff=0.03, pull_radius=0.005, door_axis=door_axis)
+    scene = build(
+        dataclasses.replace(plain, style=dataclasses.replace(plain.style, hardware=hardware))
+    )
+    model = scene.model
+    pulls = [a for a in scene.areas if a.part == "bar_handle"]
+    assert pulls
+    for area in pulls:
+        (grip,) = [model.geom(name).id for name in area.geoms]  # one arc, no standoffs
+        assert model.geom_type[grip] == mujoco.mjtGeom.mjGEOM_MESH
+        mesh = model.geom_dataid[grip]
+        start, count = model.mesh_vertadr[mesh], model.mesh_vertnum[mesh]
+        rot = np.zeros(9)
+        mujoco.mju_quat2Mat(rot, model.geom_quat[grip])
+        verts = model.mesh_vert[start : start + count] @ rot.reshape(3, 3).T + model.geom_pos[grip]
+        body = model.geom_bodyid[grip]
+        front = int(np.flatnonzero(model.geom_bodyid == body)[0])  # the door or drawer
+        face = model.geom_pos[front][1] + model.geom_size[front][1]
+        out = verts[:, 1] - face
+        assert out.max() == pytest.approx(0.03 + 0.005, abs=1e-3)  # the middle stands off
+        assert out.min() == pytest.approx(-0.005, abs=2e-3)  # the ends meet the front
+        drawer = model.jnt_type[model.body_jntadr[body]] == mujoco.mjtJoint.mjJNT_SLIDE
+        across = drawer or door_axis == "x"
+        along, thick = np.ptp(verts[:, [0, 2]], axis=0)[:: 1 if across else -1]
+        assert along >= 0.14 - 1e-3 and thick <= 0.011  # a 14 cm arc, 1 cm thick

@@ -224,8 +224,9 @@ def test_cli_trains_the_learned_detector_and_refuses_mixed_arguments(
     tiny_dataset, tmp_path, capsys
 ):
     args = ["train", "--arch", "rcnn", "--data", str(tiny_dataset), "--out", str(tmp_path / "r")]
-    assert main([*args, "--epochs", "1", "--num-images", "2", "--quiet"]) == 0
+    assert main([*args, "--epochs", "1", "--num-images", "2", "--seed", "3", "--quiet"]) == 0
     assert "learned detector" in capsys.readouterr().out
+    assert json.loads((tmp_path / "r" / "config.json").read_text())["seed"] == 3
     assert main([*args, "--backbone", "small"]) == 2
     assert "belong to --arch regions" in capsys.readouterr().err
     assert main([*args, "--lr-scale", "0.2"]) == 2

@@ -165,12 +165,15 @@ def test_cli_train_then_detect(tiny_dataset, tmp_path, capsys, monkeypatch):
                 "4",
                 "--crop-size",
                 "32",
+                "--seed",
+                "5",
                 "--quiet",
             ]
         )
         == 0
     )
     assert "round 1" in capsys.readouterr().out
+    assert json.loads((run / "config.json").read_text())["seed"] == 5
     assert (run / "training_curves.png").is_file()
     image = tiny_dataset / "images" / "000000.png"
     out = tmp_path / "det"

@@ -10,12 +10,15 @@ real joints, closed at 0.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
+from kitchen_sim.scene import meshes
 from kitchen_sim.scene.builder import PART, Body, SceneBuilder, yaw_quat
 from kitchen_sim.scene.spec import RGBA, DeviceSpec, ModuleSpec, RunSpec, Style, door_openings
+from kitchen_sim.scene.styles import finishes
 
 PANEL = 0.018  # carcass panel thickness
 DOOR = 0.02  # door and drawer-front thickness
@@ -87,7 +90,12 @@ class FixtureFactory:
         self.cabinet = self.surface("cabinet", p.cabinet)
         self.counter = self.surface("counter", p.counter, speckle=style.counter_speckle)
         self.metal = self.surface("metal", p.metal, reflectance=0.3)
-        self.handle_mat = self.surface("handle", p.handle, reflectance=0.2)
+        finish = style.hardware.finish
+        self.handle_mat = (
+            self.surface("handle", p.handle, reflectance=0.2)
+            if finish is None
+            else b.material(finishes()[finish], reflectance=0.3)
+        )
         self.appliance = self.surface("appliance", p.appliance, reflectance=0.15)
         self.dark = b.material((0.08, 0.08, 0.09, 1.0), reflectance=0.3)
         r, g, bl, _ = (min(1.0, c * 0.85 + 0.1) for c in p.cabinet)
@@ -145,7 +153,9 @@ class FixtureFactory:
         x, y, z = pos
         r, out = hw.pull_radius, hw.standoff
         b.begin_area()
-        if hw.square:
+        if hw.bow and part == "bar_handle":
+            self.bow(body, pos, length, axis)
+        elif hw.square:
             half = (length / 2, r, r) if axis == "x" else (r, r, length / 2)
             b.box(body, half, (x, y + out, z), material=self.handle_mat, collision=PART)
         else:
@@ -159,6 +169,8 @@ class FixtureFactory:
                 collision=PART,
             )
         for s in (-1, 1):
+            if hw.bow and part == "bar_handle":
+                break
             off = s * (length / 2 - 0.015)
             at = (x + off, y + out / 2, z) if axis == "x" else (x, y + out / 2, z + off)
             b.cylinder(body, 0.005, out / 2, at, axis="y", material=self.handle_mat, collision=PART)
@@ -171,6 +183,28 @@ class FixtureFactory:
             )
             b.box(body, half, (x, y + 0.002, z), material=self.handle_mat, collision=PART)
         b.end_area("wrap_grasp_open", fixture, part)
+
+    def bow(self, body: Body, pos: tuple[float, float, float], length: float, axis: str) -> None:
+        """A bow pull's grip: an arc `length` across whose ends meet the front at `pos` and
+        whose middle stands the scene's standoff off it."""
+        hw = self.style.hardware
+        half, out = length / 2, hw.standoff
+        major = (half**2 + out**2) / (2 * out)
+        angle = 2 * math.asin(half / major)
+        x, y, z = pos
+        # the section's chord lies along its z and it bulges along its x: turn x onto the
+        # front's outward y, and z onto the bar's axis
+        quat = [0.5, 0.5, 0.5, 0.5] if axis == "x" else [math.sqrt(0.5), 0.0, 0.0, math.sqrt(0.5)]
+        shape = (round(major, 4), round(hw.pull_radius, 4), round(angle, 3))
+        self.b.mesh_geom(
+            body,
+            ("bow", *shape),
+            meshes.torus_section(*shape),
+            pos=(x, y + out - major, z),
+            quat=quat,
+            material=self.handle_mat,
+            collision=PART,
+        )
 
     def handle(
         self, body: Body, pos: tuple[float, float, float], axis: str, fixture: str, room: float
@@ -210,7 +244,14 @@ class FixtureFactory:
             collision=PART,
         )
         z = handle_z - height / 2
-        self.handle(body, (sign * (width - 0.045), DOOR / 2, z), "z", fixture, height / 2 - abs(z))
+        hw = self.style.hardware
+        if self.style.handle == "bar" and hw.door_axis == "x":  # across, 3.5 cm from the edge
+            length = fitted_bar(hw.pull_length, 0.14, (width - 0.07) / 2)
+            self.bar(body, (sign * (width - 0.035 - length / 2), DOOR / 2, z), length, "x", fixture)
+        else:
+            self.handle(
+                body, (sign * (width - 0.045), DOOR / 2, z), "z", fixture, height / 2 - abs(z)
+            )
 
     def drawer(
         self,

@@ -34,7 +34,7 @@ from kitchen_sim.scene.spec import (
     ShapeSpec,
     Style,
 )
-from kitchen_sim.scene.styles import ROLES, role_textures, textures
+from kitchen_sim.scene.styles import ROLES, finishes, role_textures, textures
 
 ROOM_HEIGHT = 2.6
 OBJECT_COLOURS = (
@@ -120,19 +120,25 @@ HARDWARE_STREAM = 29  # sample_hardware's generator
 
 def sample_hardware(rng: np.random.Generator, rand: Randomization) -> Hardware:
     """With probability `rand.hardware_probability`, handle shapes of the spread that
-    kitchens have: 10-34 cm bar pulls 1-2.4 cm thick, a third of them square, 2.5-4.5 cm
-    off the front, backplates and rosettes on a third of the scenes, 2.4-4.4 cm knobs and
-    fridge bars up to twice their usual length; else `Hardware()`."""
+    kitchens have: 10-34 cm bar pulls 0.6-2.4 cm thick, a third of them square, 2.5-4.5 cm
+    off the front, backplates and rosettes on a third of the scenes, 2.4-4.4 cm knobs,
+    fridge bars up to twice their usual length, bars across the cabinet doors in a third of
+    the scenes and a metal, black or white finish (`styles.finishes()`) in 70%; else
+    `Hardware()`."""
     if rand.hardware_probability <= 0 or rng.random() >= rand.hardware_probability:
         return Hardware()
+    names = list(finishes())
     return Hardware(
-        pull_length=uniform(rng, (0.10, 0.34)),
-        pull_radius=uniform(rng, (0.005, 0.012)),
+        pull_length=uniform(rng, (0.08, 0.34)),
+        pull_radius=uniform(rng, (0.003, 0.012)),
         square=bool(rng.random() < 1 / 3),
         standoff=uniform(rng, (0.025, 0.045)),
         backplate=bool(rng.random() < 1 / 3),
         knob_radius=uniform(rng, (0.012, 0.022)),
         fridge_pull=uniform(rng, (1.0, 2.0)),
+        door_axis="x" if rng.random() < 0.35 else "z",
+        finish=names[int(rng.integers(len(names)))] if rng.random() < 0.7 else None,
+        bow=bool(rng.random() < 0.4),
     )
 
 

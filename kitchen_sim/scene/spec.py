@@ -60,6 +60,11 @@ class Hardware:
         backplate: a plate behind every knob (a rosette) and bar, part of its handle's area.
         knob_radius: cabinet and door knobs' radius.
         fridge_pull: fridge and freezer bars' length, a factor of their usual 0.45 and 0.3 m.
+        door_axis: cabinet doors' bars upright ("z") or across ("x"; drawers' are always
+            across).
+        finish: a handle finish of `styles.finishes()` for every knob and bar instead of the
+            palette's handle colour (or texture), or None.
+        bow: cabinet and drawer bars are bow pulls, arcs whose ends meet the front.
     """
 
     pull_length: float = 0.14
@@ -69,6 +74,9 @@ class Hardware:
     backplate: bool = False
     knob_radius: float = 0.017
     fridge_pull: float = 1.0
+    door_axis: str = "z"
+    finish: str | None = None
+    bow: bool = False
 
 
 @dataclass(frozen=True)
@@ -346,8 +354,9 @@ class Randomization:
         room_door_probability: chance that a kitchen has a door to the next room (a knob
             or a lever) on a wall its fixtures leave free.
         hardware_probability: chance that a scene's handles take shapes drawn from
-            `sampling.sample_hardware` (long and short, round and square bars, backplates
-            and rosettes, knobs of other sizes, longer fridge bars) instead of `Hardware()`.
+            `sampling.sample_hardware` (long and short, thin and thick, round and square
+            bars, backplates and rosettes, knobs of other sizes, longer fridge bars, bars
+            across doors, metal, black and white finishes) instead of `Hardware()`.
 
     Textures, camera settings, the last three lighting knobs, shapes, kitchen doors and
     handle shapes are drawn from random streams of their own: the same seed gives the same

@@ -1,7 +1,7 @@
 """The scene's appearance, read as data from `kitchen_sim/assets`: named palettes (dataset
 splits hold out whole palettes, so each name is stable), the texture library that
-`kitchen_sim/assets/make_textures.py` made, and the texture families each surface role
-may draw from (`materials.json`)."""
+`kitchen_sim/assets/make_textures.py` made, the texture families each surface role
+may draw from (`materials.json`) and the handles' finishes (`finishes.json`)."""
 
 from __future__ import annotations
 
@@ -45,6 +45,14 @@ def palette(name: str) -> Palette:
         if p.name == name:
             return p
     raise KeyError(f"unknown palette {name!r}; expected one of {[p.name for p in PALETTES]}")
+
+
+@functools.cache
+def finishes() -> dict[str, tuple[float, float, float, float]]:
+    """Handle finishes: name -> colour (`kitchen_sim/assets/finishes.json`)."""
+    rows = _read("finishes.json")
+    assert isinstance(rows, dict)
+    return {name: _rgba(hex_) for name, hex_ in rows.items() if name != "_"}
 
 
 @functools.cache
