@@ -6,7 +6,8 @@ thresholds), so the output is the same whatever the number of workers or the bac
 On disk, while a run is in progress::
 
     DIR/images/000123.png      written atomically
-    DIR/.progress/config.json  the run's arguments (a resumed run must match them)
+    DIR/.progress/config.json  the run's arguments (a resumed run must match them, and
+                               draw the first done image's scene as it was drawn)
     DIR/.progress/000123.json  the image's labels and manifest row, written after its PNG
 
 An image counts as done once its progress file exists, so a run killed at any moment
@@ -252,7 +253,20 @@ def _prepare(out: Path, config: GenerateConfig, resume: bool, overwrite: bool) -
         index = int(part.stem)
         if index < config.num_images and (out / file_name(index)).is_file():
             done.add(index)
+    if done and not _draws_as_before(out, config, min(done)):
+        raise GenerateError(
+            f"cannot resume {str(out)!r}: this kitchen_sim draws image {min(done)}'s scene "
+            "differently from the version that started it; pass --overwrite to start again"
+        )
     return done
+
+
+def _draws_as_before(out: Path, config: GenerateConfig, index: int) -> bool:
+    """Whether image `index`'s scene, as sampled now, is the one its progress file holds
+    (a dataset resumed under another version of the scene sampler would mix two)."""
+    written = json.loads((out / PROGRESS / f"{index:06d}.json").read_text())["manifest"]["scene"]
+    spec = dataset.split(config.split).sample(config.seed, index, config.randomize)
+    return bool(written == json.loads(json.dumps(spec.to_dict())))
 
 
 def _save(out: Path, item: Item) -> None:

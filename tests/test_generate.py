@@ -1,6 +1,7 @@
 import dataclasses
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -61,7 +62,7 @@ def test_ray_backend_writes_the_same_bytes(reference, tmp_path):
     assert _files(tmp_path) == _files(reference)
 
 
-def test_killed_run_resumes_to_the_same_dataset(reference, tmp_path):
+def test_killed_run_resumes_to_the_same_dataset(reference, tmp_path, capsys):
     out = tmp_path / "killed"
     args = [
         "generate",
@@ -98,6 +99,14 @@ def test_killed_run_resumes_to_the_same_dataset(reference, tmp_path):
     assert not (out / "annotations.json").exists()  # an unfinished dataset never looks done
     done = len(list((out / PROGRESS).glob("0*.json")))
     assert 2 <= done < 6
+    older = tmp_path / "older"  # as if started by a version that drew other scenes
+    shutil.copytree(out, older)
+    first = min((older / PROGRESS).glob("0*.json"))
+    part = json.loads(first.read_text())
+    part["manifest"]["scene"]["style"]["handle"] = "other"
+    first.write_text(json.dumps(part))
+    assert main([*args[:-2], str(older), "--resume", "--quiet"]) == 2
+    assert f"draws image {int(first.stem)}'s scene differently" in capsys.readouterr().err
     assert main([*args[:-1], "--resume", "--quiet"]) == 0
     assert _files(out) == _files(reference)
 
