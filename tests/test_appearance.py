@@ -326,14 +326,8 @@ def test_bow_pulls_arc_from_their_fronts(door_axis):
     for area in pulls:
         (grip,) = [model.geom(name).id for name in area.geoms]  # one arc, no standoffs
         assert model.geom_type[grip] == mujoco.mjtGeom.mjGEOM_MESH
-        mesh = model.geom_dataid[grip]
-        start, count = model.mesh_vertadr[mesh], model.mesh_vertnum[mesh]
-        rot = np.zeros(9)
-        mujoco.mju_quat2Mat(rot, model.geom_quat[grip])
-        verts = model.mesh_vert[start : start + count] @ rot.reshape(3, 3).T + model.geom_pos[grip]
+        verts, face = _mesh_on_front(model, grip)
         body = model.geom_bodyid[grip]
-        front = int(np.flatnonzero(model.geom_bodyid == body)[0])  # the door or drawer
-        face = model.geom_pos[front][1] + model.geom_size[front][1]
         out = verts[:, 1] - face
         assert out.max() == pytest.approx(0.03 + 0.005, abs=1e-3)  # the middle stands off
         assert out.min() == pytest.approx(-0.005, abs=2e-3)  # the ends meet the front
@@ -341,3 +335,34 @@ def test_bow_pulls_arc_from_their_fronts(door_axis):
         across = drawer or door_axis == "x"
         along, thick = np.ptp(verts[:, [0, 2]], axis=0)[:: 1 if across else -1]
         assert along >= 0.14 - 1e-3 and thick <= 0.011  # a 14 cm arc, 1 cm thick
+
+
+def _mesh_on_front(model: mujoco.MjModel, geom: int) -> tuple[np.ndarray, float]:
+    """A mesh geom's vertices in its body's frame, and the y of the face of the front (the
+    body's first geom, a door or drawer) it is fixed to."""
+    mesh = model.geom_dataid[geom]
+    start, count = model.mesh_vertadr[mesh], model.mesh_vertnum[mesh]
+    rot = np.zeros(9)
+    mujoco.mju_quat2Mat(rot, model.geom_quat[geom])
+    verts = model.mesh_vert[start : start + count] @ rot.reshape(3, 3).T + model.geom_pos[geom]
+    front = int(np.flatnonzero(model.geom_bodyid == model.geom_bodyid[geom])[0])
+    return verts, float(model.geom_pos[front][1] + model.geom_size[front][1])
+
+
+def test_mushroom_knobs_stand_on_their_fronts():
+    from kitchen_sim.scene.spec import Hardware
+
+    seed = next(s for s in range(40) if sample_kitchen(s).style.handle == "knob")
+    plain = sample_kitchen(seed)
+    hardware = Hardware(mushroom=True, knob_radius=0.015)
+    scene = build(
+        dataclasses.replace(plain, style=dataclasses.replace(plain.style, hardware=hardware))
+    )
+    knobs = [a for a in scene.areas if a.part == "knob"]
+    assert knobs
+    for area in knobs:
+        (knob,) = [scene.model.geom(name).id for name in area.geoms]  # one mesh, no stem
+        verts, face = _mesh_on_front(scene.model, knob)
+        assert (verts[:, 1] - face).min() == pytest.approx(0.0, abs=1e-4)  # its foot
+        assert (verts[:, 1] - face).max() == pytest.approx(1.6 * 0.015, abs=1e-4)
+        assert np.ptp(verts[:, [0, 2]], axis=0) == pytest.approx([0.03, 0.03], abs=1e-3)

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from kitchen_sim.scene import meshes
-from kitchen_sim.scene.builder import PART, Body, SceneBuilder, yaw_quat
+from kitchen_sim.scene.builder import PART, Body, SceneBuilder, axis_quat, yaw_quat
 from kitchen_sim.scene.spec import RGBA, DeviceSpec, ModuleSpec, RunSpec, Style, door_openings
 from kitchen_sim.scene.styles import finishes
 
@@ -109,8 +109,9 @@ class FixtureFactory:
 
     # -- handles ----------------------------------------------------------------------
     def knob(self, body: Body, pos: tuple[float, float, float], fixture: str) -> None:
-        """A round cabinet knob on a door or drawer front (spherical grasp to open), on a
-        rosette where the scene's hardware has backplates."""
+        """A round cabinet knob on a door or drawer front (spherical grasp to open): a ball
+        on a stem, or a mushroom knob where the scene's hardware has them; on a rosette
+        where it has backplates."""
         b = self.b
         x, y, z = pos
         radius = self.style.hardware.knob_radius
@@ -125,16 +126,30 @@ class FixtureFactory:
                 material=self.handle_mat,
                 collision=PART,
             )
-        b.cylinder(
-            body,
-            0.006,
-            0.012,
-            (x, y + 0.012, z),
-            axis="y",
-            material=self.handle_mat,
-            collision=PART,
-        )
-        b.sphere(body, radius, (x, y + 0.017 + radius, z), material=self.handle_mat, collision=PART)
+        if self.style.hardware.mushroom:
+            b.mesh_geom(
+                body,
+                ("mushroom_knob",),
+                meshes.revolve(meshes.MUSHROOM_KNOB),
+                (radius, radius, radius),
+                (x, y, z),
+                quat=axis_quat("y"),
+                material=self.handle_mat,
+                collision=PART,
+            )
+        else:
+            b.cylinder(
+                body,
+                0.006,
+                0.012,
+                (x, y + 0.012, z),
+                axis="y",
+                material=self.handle_mat,
+                collision=PART,
+            )
+            b.sphere(
+                body, radius, (x, y + 0.017 + radius, z), material=self.handle_mat, collision=PART
+            )
         b.end_area("spherical_grasp_open", fixture, "knob")
 
     def bar(
@@ -146,16 +161,38 @@ class FixtureFactory:
         fixture: str,
         part: str = "bar_handle",
     ) -> None:
-        """A bar handle with two standoffs (wrap grasp to open), round or square, on a
-        backplate where the scene's hardware has them."""
+        """A bar handle (wrap grasp to open): a round or square bar on two standoffs, or
+        for cabinets and drawers a bow pull where the scene's hardware has them; on a
+        backplate where it has backplates."""
+        b = self.b
+        hw = self.style.hardware
+        x, y, z = pos
+        r = hw.pull_radius
+        b.begin_area()
+        if hw.bow and part == "bar_handle":
+            self.bow(body, pos, length, axis)
+        else:
+            self.straight_bar(body, pos, length, axis)
+        if hw.backplate:
+            margin = r + 0.012
+            half = (
+                (length / 2 + 0.008, 0.002, margin)
+                if axis == "x"
+                else (margin, 0.002, length / 2 + 0.008)
+            )
+            b.box(body, half, (x, y + 0.002, z), material=self.handle_mat, collision=PART)
+        b.end_area("wrap_grasp_open", fixture, part)
+
+    def straight_bar(
+        self, body: Body, pos: tuple[float, float, float], length: float, axis: str
+    ) -> None:
+        """A bar `length` along `axis` held the scene's standoff off the front at `pos` by
+        two posts."""
         b = self.b
         hw = self.style.hardware
         x, y, z = pos
         r, out = hw.pull_radius, hw.standoff
-        b.begin_area()
-        if hw.bow and part == "bar_handle":
-            self.bow(body, pos, length, axis)
-        elif hw.square:
+        if hw.square:
             half = (length / 2, r, r) if axis == "x" else (r, r, length / 2)
             b.box(body, half, (x, y + out, z), material=self.handle_mat, collision=PART)
         else:
@@ -169,20 +206,9 @@ class FixtureFactory:
                 collision=PART,
             )
         for s in (-1, 1):
-            if hw.bow and part == "bar_handle":
-                break
             off = s * (length / 2 - 0.015)
             at = (x + off, y + out / 2, z) if axis == "x" else (x, y + out / 2, z + off)
             b.cylinder(body, 0.005, out / 2, at, axis="y", material=self.handle_mat, collision=PART)
-        if hw.backplate:
-            margin = r + 0.012
-            half = (
-                (length / 2 + 0.008, 0.002, margin)
-                if axis == "x"
-                else (margin, 0.002, length / 2 + 0.008)
-            )
-            b.box(body, half, (x, y + 0.002, z), material=self.handle_mat, collision=PART)
-        b.end_area("wrap_grasp_open", fixture, part)
 
     def bow(self, body: Body, pos: tuple[float, float, float], length: float, axis: str) -> None:
         """A bow pull's grip: an arc `length` across whose ends meet the front at `pos` and

@@ -123,8 +123,8 @@ def sample_hardware(rng: np.random.Generator, rand: Randomization) -> Hardware:
     kitchens have: 10-34 cm bar pulls 0.6-2.4 cm thick, a third of them square, 2.5-4.5 cm
     off the front, backplates and rosettes on a third of the scenes, 2.4-4.4 cm knobs,
     fridge bars up to twice their usual length, bars across the cabinet doors in a third of
-    the scenes and a metal, black or white finish (`styles.finishes()`) in 70%; else
-    `Hardware()`."""
+    the scenes, a metal, black or white finish (`styles.finishes()`) in 70%, bow pulls in
+    40% and mushroom knobs in 60%; else `Hardware()`."""
     if rand.hardware_probability <= 0 or rng.random() >= rand.hardware_probability:
         return Hardware()
     names = list(finishes())
@@ -139,6 +139,7 @@ def sample_hardware(rng: np.random.Generator, rand: Randomization) -> Hardware:
         door_axis="x" if rng.random() < 0.35 else "z",
         finish=names[int(rng.integers(len(names)))] if rng.random() < 0.7 else None,
         bow=bool(rng.random() < 0.4),
+        mushroom=bool(rng.random() < 0.6),
     )
 
 

@@ -65,6 +65,8 @@ class Hardware:
         finish: a handle finish of `styles.finishes()` for every knob and bar instead of the
             palette's handle colour (or texture), or None.
         bow: cabinet and drawer bars are bow pulls, arcs whose ends meet the front.
+        mushroom: knobs are mushroom knobs (`meshes.MUSHROOM_KNOB`, 1.6 radii deep) instead
+            of balls on 2.4 cm stems.
     """
 
     pull_length: float = 0.14
@@ -77,6 +79,7 @@ class Hardware:
     door_axis: str = "z"
     finish: str | None = None
     bow: bool = False
+    mushroom: bool = False
 
 
 @dataclass(frozen=True)
