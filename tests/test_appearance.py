@@ -308,6 +308,9 @@ def test_handle_hardware_comes_from_its_own_stream_and_fits_its_fronts():
     assert min(halves[long]) >= min(halves[Hardware()])
     assert max(halves[long]) > max(halves[Hardware()]) + 0.05
     assert not any(across[Hardware()]) and all(across[long])
+    gold = dataclasses.replace(plain.style, hardware=Hardware(finish="gold"))
+    with pytest.raises(KeyError, match="unknown handle finish 'gold'; expected one of"):
+        build(dataclasses.replace(plain, style=gold))
 
 
 @pytest.mark.parametrize("door_axis", ["z", "x"])

@@ -15,10 +15,9 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from kitchen_sim.scene import meshes
+from kitchen_sim.scene import meshes, styles
 from kitchen_sim.scene.builder import PART, Body, SceneBuilder, axis_quat, yaw_quat
 from kitchen_sim.scene.spec import RGBA, DeviceSpec, ModuleSpec, RunSpec, Style, door_openings
-from kitchen_sim.scene.styles import finishes
 
 PANEL = 0.018  # carcass panel thickness
 DOOR = 0.02  # door and drawer-front thickness
@@ -94,7 +93,7 @@ class FixtureFactory:
         self.handle_mat = (
             self.surface("handle", p.handle, reflectance=0.2)
             if finish is None
-            else b.material(finishes()[finish], reflectance=0.3)
+            else b.material(styles.finish(finish), reflectance=0.3)
         )
         self.appliance = self.surface("appliance", p.appliance, reflectance=0.15)
         self.dark = b.material((0.08, 0.08, 0.09, 1.0), reflectance=0.3)

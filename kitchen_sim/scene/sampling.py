@@ -120,7 +120,7 @@ HARDWARE_STREAM = 29  # sample_hardware's generator
 
 def sample_hardware(rng: np.random.Generator, rand: Randomization) -> Hardware:
     """With probability `rand.hardware_probability`, handle shapes of the spread that
-    kitchens have: 10-34 cm bar pulls 0.6-2.4 cm thick, a third of them square, 2.5-4.5 cm
+    kitchens have: 8-34 cm bar pulls 0.6-2.4 cm thick, a third of them square, 2.5-4.5 cm
     off the front, backplates and rosettes on a third of the scenes, 2.4-4.4 cm knobs,
     fridge bars up to twice their usual length, bars across the cabinet doors in a third of
     the scenes, a metal, black or white finish (`styles.finishes()`) in 70%, bow pulls in

@@ -358,8 +358,9 @@ class Randomization:
             or a lever) on a wall its fixtures leave free.
         hardware_probability: chance that a scene's handles take shapes drawn from
             `sampling.sample_hardware` (long and short, thin and thick, round and square
-            bars, backplates and rosettes, knobs of other sizes, longer fridge bars, bars
-            across doors, metal, black and white finishes) instead of `Hardware()`.
+            bars, bow pulls, backplates and rosettes, ball and mushroom knobs of other
+            sizes, longer fridge bars, bars across doors, metal, black and white finishes)
+            instead of `Hardware()`.
 
     Textures, camera settings, the last three lighting knobs, shapes, kitchen doors and
     handle shapes are drawn from random streams of their own: the same seed gives the same

@@ -55,6 +55,13 @@ def finishes() -> dict[str, tuple[float, float, float, float]]:
     return {name: _rgba(hex_) for name, hex_ in rows.items() if name != "_"}
 
 
+def finish(name: str) -> tuple[float, float, float, float]:
+    """A handle finish's colour; `KeyError` naming the library's for an unknown one."""
+    if name not in finishes():
+        raise KeyError(f"unknown handle finish {name!r}; expected one of {sorted(finishes())}")
+    return finishes()[name]
+
+
 @functools.cache
 def textures() -> dict[str, str]:
     """The texture library: name -> family (`kitchen_sim/assets/textures.json`)."""
