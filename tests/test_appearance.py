@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from kitchen_sim.labels import LabelParams, render_labelled
+from kitchen_sim.labels import LabelParams, geom_surface_points, render_labelled
 from kitchen_sim.render import FAST_RENDER, Renderer
 from kitchen_sim.scene.build import build
 from kitchen_sim.scene.kitchen import sample_kitchen
@@ -343,11 +343,9 @@ def test_bow_pulls_arc_from_their_fronts(door_axis):
 def _mesh_on_front(model: mujoco.MjModel, geom: int) -> tuple[np.ndarray, float]:
     """A mesh geom's vertices in its body's frame, and the y of the face of the front (the
     body's first geom, a door or drawer) it is fixed to."""
-    mesh = model.geom_dataid[geom]
-    start, count = model.mesh_vertadr[mesh], model.mesh_vertnum[mesh]
     rot = np.zeros(9)
     mujoco.mju_quat2Mat(rot, model.geom_quat[geom])
-    verts = model.mesh_vert[start : start + count] @ rot.reshape(3, 3).T + model.geom_pos[geom]
+    verts = geom_surface_points(model, geom) @ rot.reshape(3, 3).T + model.geom_pos[geom]
     front = int(np.flatnonzero(model.geom_bodyid == model.geom_bodyid[geom])[0])
     return verts, float(model.geom_pos[front][1] + model.geom_size[front][1])
 
