@@ -3,10 +3,10 @@
     dfsu train --data DIR --out RUN [--backbone B] [--mode crop|shared] [--rounds 3]
                [--preset quick|paper] [--epochs N]
     dfsu train --arch rcnn --data DIR --out RUN [--preset quick|paper] [--epochs N]
-    dfsu detect --checkpoint CKPT IMAGE... --out DIR
+    dfsu detect --checkpoint CKPT IMAGE... --out DIR [--extra-proposals N]
     dfsu evaluate (--checkpoint CKPT | --detections RESULTS.json) --data DIR --out REPORT
     dfsu evaluate --checkpoint CKPT --data PHOTOS --category-map NAME=CATEGORY --out REPORT
-                  [--box-scale S]
+                  [--box-scale S] [--extra-proposals N]
     dfsu reproduce --out DIR [--preset quick|paper] [--photos DIR --category-map NAME=CAT]
     dfsu reach-eval --checkpoint CKPT [--policy detector|find] [--episodes N]
                     [--target NAME] [--video GIF]
@@ -31,6 +31,7 @@ from kitchen_sim.cli import (
     CliError,
     Parser,
     add_reach_arguments,
+    non_negative_int,
     positive_int,
     probability,
     reach_eval,
@@ -45,6 +46,11 @@ BOX_SCALE_HELP = (
     "with --category-map: grow each detection's box about its centre by this factor before "
     "matching, for datasets whose annotators draw looser boxes than the simulator's "
     "pixel-tight ones (default 1)"
+)
+EXTRA_PROPOSALS_HELP = (
+    "a learned detector's checkpoint (--arch rcnn) also classifies this many fast "
+    "selective-search proposals per image beside its own: on real photos they box parts "
+    "that a proposal network trained on renders misses (default 0: none)"
 )
 
 
@@ -132,6 +138,9 @@ def get_parser() -> argparse.ArgumentParser:
     detect.add_argument("images", type=Path, nargs="+")
     detect.add_argument("--out", type=Path, required=True)
     detect.add_argument("--threshold", type=probability, default=None, help="score threshold")
+    detect.add_argument(
+        "--extra-proposals", type=non_negative_int, default=0, help=EXTRA_PROPOSALS_HELP
+    )
 
     ev = sub.add_parser("evaluate", help="P/R/F1, curves, confusion and COCO AP on a dataset")
     source = ev.add_mutually_exclusive_group(required=True)
@@ -150,6 +159,9 @@ def get_parser() -> argparse.ArgumentParser:
         "('handle=to open'); repeatable, or a JSON file {NAME: CATEGORY}",
     )
     ev.add_argument("--box-scale", type=float, default=1.0, help=BOX_SCALE_HELP)
+    ev.add_argument(
+        "--extra-proposals", type=non_negative_int, default=0, help=EXTRA_PROPOSALS_HELP
+    )
     ev.add_argument(
         "--threshold",
         type=probability,
@@ -301,6 +313,18 @@ def _train_rcnn(args: argparse.Namespace, data: Any) -> str:
     )
 
 
+def _check_extra_proposals(args: argparse.Namespace) -> None:
+    """`--extra-proposals` only for a learned detector's checkpoint (`CheckpointError` for
+    an unreadable one)."""
+    from dfsu.checkpoint import read_meta
+
+    if args.extra_proposals and (mode := read_meta(args.checkpoint).mode) != "rcnn":
+        raise CliError(
+            f"--extra-proposals goes with a learned detector's checkpoint (--arch rcnn); "
+            f"{args.checkpoint} is the paper's pipeline (mode {mode})"
+        )
+
+
 def cmd_detect(args: argparse.Namespace) -> str:
     import numpy as np
     from PIL import Image
@@ -312,7 +336,10 @@ def cmd_detect(args: argparse.Namespace) -> str:
 
     overrides = {} if args.threshold is None else {"score_threshold": args.threshold}
     try:
-        detector = Detector.from_checkpoint(args.checkpoint, **overrides)
+        _check_extra_proposals(args)
+        detector = Detector.from_checkpoint(
+            args.checkpoint, extra_proposals=args.extra_proposals, **overrides
+        )
     except CheckpointError as exc:
         raise CliError(str(exc)) from None
     results = []
@@ -348,9 +375,14 @@ def cmd_evaluate(args: argparse.Namespace) -> str:
         return _evaluate_photos(args)
     if args.box_scale != 1.0:
         raise CliError("--box-scale goes with --category-map (a dataset drawn as people draw)")
+    if args.extra_proposals and not args.checkpoint:
+        raise CliError("--extra-proposals goes with --checkpoint (a learned detector's)")
     try:
         if args.checkpoint:
-            metrics = evaluate_checkpoint(args.checkpoint, args.data, args.out, _progress(False))
+            _check_extra_proposals(args)
+            metrics = evaluate_checkpoint(
+                args.checkpoint, args.data, args.out, _progress(False), None, args.extra_proposals
+            )
         else:
             data = load_detection_data(args.data)
             try:
@@ -386,7 +418,10 @@ def _evaluate_photos(args: argparse.Namespace) -> str:
         raise CliError("--category-map needs --checkpoint (detections name our categories)")
     try:
         cmap = CategoryMap.parse(args.category_map, dataset_categories(args.data), args.box_scale)
-        metrics = evaluate_photos(args.checkpoint, args.data, cmap, args.out, _progress(False))
+        _check_extra_proposals(args)
+        metrics = evaluate_photos(
+            args.checkpoint, args.data, cmap, args.out, _progress(False), args.extra_proposals
+        )
     except (CategoryMapError, CheckpointError, FileNotFoundError) as exc:
         raise CliError(str(exc)) from None
     op, coco = metrics["operating_point"], metrics["coco"]

@@ -97,7 +97,10 @@ class Detector:
 
     Either pipeline: the paper's (mode "crop" or "shared": selective-search `proposals`, a
     `RegionClassifier`, per-class NMS) or the learned one (mode "rcnn": `dfsu.rcnn`'s
-    Faster R-CNN proposes and classifies; `proposals` is unused).
+    Faster R-CNN proposes and classifies; `proposals` is unused). `extra_proposals` > 0
+    adds that many fast selective-search proposals per image to the learned detector's own:
+    selective search knows nothing of renders, so it boxes real photos' parts that a
+    proposal network trained on renders misses (README, "Real photos").
     """
 
     def __init__(
@@ -107,12 +110,20 @@ class Detector:
         proposals: ProposalParams = ProposalParams(),
         config: DetectorConfig = DetectorConfig(),
         proposal_cache: Path | None = None,
+        extra_proposals: int = 0,
     ) -> None:
+        if extra_proposals < 0:
+            raise ValueError(f"extra_proposals must be >= 0, got {extra_proposals}")
+        if extra_proposals and mode != "rcnn":
+            raise ValueError(
+                f"extra proposals belong to the learned detector (mode 'rcnn'), not {mode!r}"
+            )
         self.model = model.eval()
         self.mode = mode
         self.proposals = proposals
         self.config = config
         self.proposal_cache = proposal_cache  # folder; default: the user cache
+        self.extra_proposals = extra_proposals
         if mode == "rcnn":
             from dfsu.rcnn import configure_inference
 
@@ -124,15 +135,17 @@ class Detector:
         path: str | Path,
         proposals: ProposalParams | None = None,
         proposal_cache: Path | None = None,
+        extra_proposals: int = 0,
         **overrides: Any,
     ) -> Detector:
         """The detector a checkpoint describes: its model, mode, proposals and operating
         point. `proposals` replaces the proposal settings and `proposal_cache` the folder
-        that caches them; `overrides` replace fields of its `DetectorConfig` (for example
-        `score_threshold=0.1`).
+        that caches them; `extra_proposals` is the constructor's; `overrides` replace
+        fields of its `DetectorConfig` (for example `score_threshold=0.1`).
 
         Raises `dfsu.checkpoint.CheckpointError` for a missing, damaged or foreign file,
-        and `TypeError` for an override that `DetectorConfig` has no field for.
+        `TypeError` for an override that `DetectorConfig` has no field for and
+        `ValueError` for extra proposals to a checkpoint of the paper's pipeline.
         """
         from dfsu.checkpoint import load_checkpoint
 
@@ -142,12 +155,20 @@ class Detector:
             raise TypeError(f"DetectorConfig has no field {unknown}; fields: {sorted(fields)}")
         model, meta = load_checkpoint(Path(path))
         config = dataclasses.replace(meta.detector, **overrides)
-        return cls(model, meta.mode, proposals or meta.proposals, config, proposal_cache)
+        return cls(
+            model, meta.mode, proposals or meta.proposals, config, proposal_cache, extra_proposals
+        )
 
     @torch.no_grad()
     def __call__(self, rgb: np.ndarray, proposals: np.ndarray | None = None) -> Detections:
         if self.mode == "rcnn":
-            out = self.model([image_tensor(rgb)])[0]
+            from dfsu.rcnn import detect_rcnn
+
+            extra = None
+            if self.extra_proposals:
+                params = ProposalParams(mode="fast", max_proposals=self.extra_proposals)
+                extra = torch.from_numpy(cached_proposals(rgb, params, self.proposal_cache))
+            out = detect_rcnn(self.model, image_tensor(rgb), extra)
             return Detections(out["boxes"].numpy(), out["labels"].numpy(), out["scores"].numpy())
         assert isinstance(self.model, RegionClassifier)
         boxes = torch.from_numpy(
@@ -166,7 +187,9 @@ class Detector:
         return postprocess(boxes, probs, self.config)
 
 
-def curve_detector(path: str | Path, proposal_cache: Path | None = None) -> tuple[Detector, Any]:
+def curve_detector(
+    path: str | Path, proposal_cache: Path | None = None, extra_proposals: int = 0
+) -> tuple[Detector, Any]:
     """A checkpoint's detector keeping every score down to 0.05 (300 detections per image),
     for curves and AP, and its metadata, whose operating threshold (`meta.detector`) is the
     one P/R/F1 are reported at."""
@@ -176,6 +199,7 @@ def curve_detector(path: str | Path, proposal_cache: Path | None = None) -> tupl
     detector = Detector.from_checkpoint(
         path,
         proposal_cache=proposal_cache,
+        extra_proposals=extra_proposals,
         score_threshold=min(0.05, meta.detector.score_threshold),
         max_detections=300,
     )

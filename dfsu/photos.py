@@ -154,11 +154,17 @@ def load_photos(folder: Path, cmap: CategoryMap) -> DetectionData:
 
 
 def evaluate_photos(
-    checkpoint: Path, folder: Path, cmap: CategoryMap, out: Path, progress: Any = None
+    checkpoint: Path,
+    folder: Path,
+    cmap: CategoryMap,
+    out: Path,
+    progress: Any = None,
+    extra_proposals: int = 0,
 ) -> dict[str, Any]:
     """Run a checkpoint over a foreign COCO dataset and write its report to `out` (reused if
-    there): P/R/F1 at IoU > 0.5 and COCO AP@0.5 per mapped class, detections and sample
-    overlays."""
+    there, made with the same map and extra proposals): P/R/F1 at IoU > 0.5 and COCO AP@0.5
+    per mapped class, detections and sample overlays. `extra_proposals` as in
+    `dfsu.detector.Detector`."""
     import tempfile
     import time
 
@@ -168,16 +174,18 @@ def evaluate_photos(
     done = out / "metrics.json"
     if done.is_file():
         metrics = json.loads(done.read_text())
-        if (metrics["category_map"], metrics.get("box_scale", 1.0)) == (
-            cmap.describe(),
-            cmap.box_scale,
-        ):
+        made = (
+            metrics["category_map"],
+            metrics.get("box_scale", 1.0),
+            metrics.get("extra_proposals", 0),
+        )
+        if made == (cmap.describe(), cmap.box_scale, extra_proposals):
             return metrics
     data = load_photos(folder, cmap)
     if not len(data):
         raise CategoryMapError(f"{folder}: the dataset has no images")
     with tempfile.TemporaryDirectory() as cache:
-        detector, meta = curve_detector(checkpoint, Path(cache))
+        detector, meta = curve_detector(checkpoint, Path(cache), extra_proposals)
         start = time.perf_counter()
         results = detect_dataset(
             lambda rgb: cmap.relabel(detector(rgb), rgb.shape[1], rgb.shape[0]), data, progress
@@ -192,11 +200,14 @@ def evaluate_photos(
     metrics |= {
         "category_map": cmap.describe(),
         "box_scale": cmap.box_scale,
+        "extra_proposals": extra_proposals,
         "seconds_per_image": seconds,
     }
     title = f"{Path(checkpoint).name} on {Path(folder).name} ({', '.join(cmap.names)})"
     if cmap.box_scale != 1.0:
         title += f", detections' boxes x {cmap.box_scale:g}"
+    if extra_proposals:
+        title += f", {extra_proposals} selective-search proposals added"
     write_report(out, title, metrics, data, results, threshold, cmap.colours())
     return metrics
 

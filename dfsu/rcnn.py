@@ -167,6 +167,23 @@ def configure_inference(model: nn.Module, config: DetectorConfig) -> None:
     heads.detections_per_img = config.max_detections
 
 
+def detect_rcnn(
+    model: nn.Module, image: torch.Tensor, extra: torch.Tensor | None = None
+) -> dict[str, torch.Tensor]:
+    """`model([image])[0]` in eval mode, with `extra` boxes (`[N, 4]` xyxy in the image's
+    pixels) classified and refined by the RoI heads beside the RPN's proposals."""
+    m: Any = model
+    images, _ = m.transform([image])
+    features = m.backbone(images.tensors)
+    proposals, _ = m.rpn(images, features)
+    if extra is not None and len(extra):
+        (h, w), (h0, w0) = images.image_sizes[0], image.shape[-2:]
+        scale = torch.tensor([w / w0, h / h0, w / w0, h / h0])
+        proposals = [torch.cat([proposals[0], extra.float() * scale])]
+    detections, _ = m.roi_heads(features, proposals, images.image_sizes)
+    return m.transform.postprocess(detections, images.image_sizes, [image.shape[-2:]])[0]
+
+
 @dataclass(frozen=True)
 class RcnnTrainConfig:
     """Everything a run of the learned detector depends on (recorded in `RUN/config.json`).

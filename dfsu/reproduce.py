@@ -151,20 +151,25 @@ def evaluate_checkpoint(
     out: Path,
     progress: Progress | None = None,
     proposals: SplitProposals | None = None,
+    extra_proposals: int = 0,
 ) -> dict[str, Any]:
-    """Run a checkpoint over a dataset and write its report to `out` (reused if there).
-    Without `proposals`, selective search runs inside the timed detection, from an empty
-    cache."""
+    """Run a checkpoint over a dataset and write its report to `out` (reused if there, made
+    with as many extra proposals). Without `proposals`, selective search runs inside the
+    timed detection, from an empty cache. `extra_proposals` as in
+    `dfsu.detector.Detector`."""
     from dfsu.data import load_detection_data
     from dfsu.detector import curve_detector
     from dfsu.evaluate import detect_dataset, evaluate_results, write_report
 
     metrics_path = out / "metrics.json"
     if metrics_path.is_file():
-        return json.loads(metrics_path.read_text())
+        metrics = json.loads(metrics_path.read_text())
+        if metrics.get("extra_proposals", 0) == extra_proposals:
+            return metrics
     data = load_detection_data(data_dir)
     with tempfile.TemporaryDirectory() as empty:
-        detector, meta = curve_detector(checkpoint, proposals.cache if proposals else Path(empty))
+        cache = proposals.cache if proposals else Path(empty)
+        detector, meta = curve_detector(checkpoint, cache, extra_proposals)
         seconds = 0.0
         if proposals is not None and meta.mode != "rcnn":
             seconds = proposals.seconds_per_image(data_dir, data, detector.proposals)
@@ -173,10 +178,17 @@ def evaluate_checkpoint(
         seconds += (time.perf_counter() - start) / max(len(data), 1)
     threshold = meta.detector.score_threshold
     h, w = data.images[0].shape[1:]
-    metrics = {**evaluate_results(results, threshold, w, h), "seconds_per_image": seconds}
+    metrics = {
+        **evaluate_results(results, threshold, w, h),
+        "extra_proposals": extra_proposals,
+        "seconds_per_image": seconds,
+    }
+    title = f"{meta.backbone} {meta.mode} round {meta.round} on {data_dir.name}"
+    if extra_proposals:
+        title += f", {extra_proposals} selective-search proposals added"
     write_report(
         out,
-        f"{meta.backbone} {meta.mode} round {meta.round} on {data_dir.name}",
+        title,
         metrics,
         data,
         results,

@@ -99,7 +99,7 @@ def _knob(text: str) -> tuple[tuple[str, Any], ...]:
 
 positive_int = _int_at_least(1, "a positive integer")
 _seed = _int_at_least(0, "an integer seed >= 0")
-_non_negative = _int_at_least(0, "an integer >= 0")
+non_negative_int = _int_at_least(0, "an integer >= 0")
 
 
 def _size_args(p: argparse.ArgumentParser, width: int = 640, height: int = 480) -> None:
@@ -114,13 +114,13 @@ def _size_args(p: argparse.ArgumentParser, width: int = 640, height: int = 480) 
 def _render_args(p: argparse.ArgumentParser, shadow: int, samples: int) -> None:
     p.add_argument(
         "--shadow-size",
-        type=_non_negative,
+        type=non_negative_int,
         default=shadow,
         help=f"shadow map size in texels, 0 for no shadows (default {shadow})",
     )
     p.add_argument(
         "--multisamples",
-        type=_non_negative,
+        type=non_negative_int,
         default=samples,
         help=f"MSAA samples per pixel (default {samples})",
     )

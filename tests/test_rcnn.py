@@ -7,6 +7,7 @@ import json
 import numpy as np
 import pytest
 import torch
+from PIL import Image
 
 from dfsu.checkpoint import CheckpointError, load_checkpoint
 from dfsu.cli import main
@@ -170,6 +171,44 @@ def test_it_drives_the_reaching_environment(trained):
     env.close()
 
 
+def test_extra_proposals_are_classified_by_the_roi_heads_beside_the_rpns(trained, held_out):
+    from torchvision.ops import box_iou
+
+    from dfsu.rcnn import configure_inference, detect_rcnn
+
+    model, meta = load_checkpoint(trained[1])
+    configure_inference(model.eval(), dataclasses.replace(meta.detector, score_threshold=0.05))
+    i = int(np.argmax([len(b) for b in held_out.gt_boxes]))
+    image, truth = held_out.images[i].float() / 255, torch.from_numpy(held_out.gt_boxes[i])
+    with torch.no_grad():
+        plain, again = model([image])[0], detect_rcnn(model, image)
+        assert torch.equal(plain["boxes"], again["boxes"]) and len(plain["boxes"])
+        model.rpn._post_nms_top_n = {"training": 0, "testing": 0}  # the RPN proposes nothing
+        assert len(detect_rcnn(model, image)["boxes"]) == 0
+        found = detect_rcnn(model, image, truth)
+    assert len(found["boxes"]) > 0
+    assert (box_iou(found["boxes"], truth.float()).max(1).values > 0.5).all()
+
+
+def test_extra_proposals_belong_to_the_learned_detector(trained, tmp_path, capsys):
+    from dfsu.checkpoint import CheckpointMeta, save_checkpoint
+    from dfsu.models import build_model
+
+    with pytest.raises(ValueError, match="belong to the learned detector"):
+        Detector(build_model("small"), "crop", extra_proposals=10)
+    with pytest.raises(ValueError, match="must be >= 0"):
+        Detector(load_checkpoint(trained[1])[0], "rcnn", extra_proposals=-1)
+    paper = tmp_path / "paper.safetensors"
+    save_checkpoint(paper, build_model("small"), CheckpointMeta("small", 64, "crop"))
+    image = tmp_path / "a.png"
+    Image.fromarray(np.zeros((48, 64, 3), np.uint8)).save(image)
+    args = ["detect", "--checkpoint", str(paper), str(image), "--out", str(tmp_path / "d")]
+    assert main([*args, "--extra-proposals", "10"]) == 2
+    err = capsys.readouterr().err
+    assert "--extra-proposals goes with a learned detector's checkpoint" in err
+    assert len(err.strip().splitlines()) == 1
+
+
 def test_training_resumes_from_its_last_finished_epoch(tiny_dataset, tmp_path):
     data = load_detection_data(tiny_dataset, limit=4)
     config = dataclasses.replace(TINY, epochs=2)
@@ -257,6 +296,8 @@ def test_a_foreign_coco_dataset_scores_as_the_categories_it_maps_to(
     )
     foreign = evaluate_photos(checkpoint, photos, cmap, tmp_path / "foreign")
     native = evaluate_checkpoint(checkpoint, held_out_folder, tmp_path / "native")
+    added = evaluate_checkpoint(checkpoint, held_out_folder, tmp_path / "native", None, None, 20)
+    assert (native["extra_proposals"], added["extra_proposals"]) == (0, 20)  # not the cached
     ours = native["operating_point"]["per_category"]
     theirs = foreign["operating_point"]["per_category"]
     for name, cat in (("switch", "turn_electricity"), ("bar handle", "wrap_grasp_open")):
@@ -324,7 +365,13 @@ def test_cli_evaluates_photos_and_refuses_a_bad_map_in_one_line(
     assert main([*args, *out, *cmap]) == 0
     capsys.readouterr()
     metrics = json.loads((tmp_path / "r" / "metrics.json").read_text())
-    assert metrics["box_scale"] == 1.3
+    assert metrics["box_scale"] == 1.3 and metrics["extra_proposals"] == 0
+    # so are extra proposals: selective search's, classified beside the RPN's
+    assert main([*args, *out, *cmap, "--extra-proposals", "30"]) == 0
+    capsys.readouterr()
+    metrics = json.loads((tmp_path / "r" / "metrics.json").read_text())
+    assert metrics["extra_proposals"] == 30
+    assert "30 selective-search proposals added" in (tmp_path / "r" / "report.md").read_text()
     assert (
         main(
             [
