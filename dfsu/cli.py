@@ -381,7 +381,11 @@ def cmd_evaluate(args: argparse.Namespace) -> str:
         if args.checkpoint:
             _check_extra_proposals(args)
             metrics = evaluate_checkpoint(
-                args.checkpoint, args.data, args.out, _progress(False), None, args.extra_proposals
+                args.checkpoint,
+                args.data,
+                args.out,
+                _progress(False),
+                extra_proposals=args.extra_proposals,
             )
         else:
             data = load_detection_data(args.data)

@@ -296,7 +296,9 @@ def test_a_foreign_coco_dataset_scores_as_the_categories_it_maps_to(
     )
     foreign = evaluate_photos(checkpoint, photos, cmap, tmp_path / "foreign")
     native = evaluate_checkpoint(checkpoint, held_out_folder, tmp_path / "native")
-    added = evaluate_checkpoint(checkpoint, held_out_folder, tmp_path / "native", None, None, 20)
+    added = evaluate_checkpoint(
+        checkpoint, held_out_folder, tmp_path / "native", extra_proposals=20
+    )
     assert (native["extra_proposals"], added["extra_proposals"]) == (0, 20)  # not the cached
     ours = native["operating_point"]["per_category"]
     theirs = foreign["operating_point"]["per_category"]
