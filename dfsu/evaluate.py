@@ -322,9 +322,15 @@ def write_report(
     """`metrics.json`, the raw detections as COCO results (`detections.json`, every score
     the detector kept, for pycocotools or FiftyOne), `report.md` and figures (PR, ROC-style,
     confusion, samples). `metrics.json` is written last: it marks the report complete.
-    Classes other than the ontology's (`metrics["classes"]`) are drawn in `colours`."""
+    Classes other than the ontology's (`metrics["classes"]`) are drawn in `colours`. `name`
+    gains what `metrics` records of how the detections were made (a box scale, extra
+    proposals)."""
     from kitchen_sim.dataset import write_bytes, write_json
 
+    if metrics.get("box_scale", 1.0) != 1.0:
+        name += f", detections' boxes x {metrics['box_scale']:g}"
+    if metrics.get("extra_proposals"):
+        name += f", {metrics['extra_proposals']} selective-search proposals added"
     out.mkdir(parents=True, exist_ok=True)
     write_json(
         out / "detections.json", [d for r in results for d in r.det.coco_results(r.image_id)]

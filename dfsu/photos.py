@@ -204,10 +204,6 @@ def evaluate_photos(
         "seconds_per_image": seconds,
     }
     title = f"{Path(checkpoint).name} on {Path(folder).name} ({', '.join(cmap.names)})"
-    if cmap.box_scale != 1.0:
-        title += f", detections' boxes x {cmap.box_scale:g}"
-    if extra_proposals:
-        title += f", {extra_proposals} selective-search proposals added"
     write_report(out, title, metrics, data, results, threshold, cmap.colours())
     return metrics
 

@@ -184,16 +184,7 @@ def evaluate_checkpoint(
         "seconds_per_image": seconds,
     }
     title = f"{meta.backbone} {meta.mode} round {meta.round} on {data_dir.name}"
-    if extra_proposals:
-        title += f", {extra_proposals} selective-search proposals added"
-    write_report(
-        out,
-        title,
-        metrics,
-        data,
-        results,
-        threshold,
-    )
+    write_report(out, title, metrics, data, results, threshold)
     return metrics
 
 
