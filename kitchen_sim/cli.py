@@ -4,6 +4,7 @@
     kitchen-sim generate --split NAME --num-images N --out DIR [--seed S] [--workers K]
                          [--width W --height H] [--backend local|ray] [--resume|--overwrite]
                          [--randomize KNOB=VALUE | --randomize transfer ...]
+                         [--randomize-share P]
     kitchen-sim gallery --out PNG [--split NAME] [--count 12] [--randomize ...]
     kitchen-sim stats DIR [--out PNG]
     kitchen-sim regenerate DIR --image-id N --out DIR
@@ -75,6 +76,15 @@ def _randomize_arg(p: argparse.ArgumentParser) -> None:
         "texture_probability=0.8 or exposure_stops=-1,1, or 'transfer' for the set aimed at "
         "real photos (kitchen_sim.dataset.TRANSFER); knobs: "
         + ", ".join(f.name for f in dataclasses.fields(Randomization)),
+    )
+    p.add_argument(
+        "--randomize-share",
+        type=probability,
+        default=1.0,
+        metavar="P",
+        help="the share of the images that take --randomize (drawn per image from its scene "
+        "seed); the others are the split's own scenes, as a dataset without --randomize "
+        "holds them (default 1: all)",
     )
 
 
@@ -311,6 +321,7 @@ def cmd_generate(args: argparse.Namespace) -> str:
             height=args.height,
             render=RenderSettings(args.shadow_size, args.multisamples),
             randomize=sum(args.randomize, ()),
+            randomize_share=args.randomize_share,
         )
         report = generate(
             args.out,
@@ -343,6 +354,7 @@ def cmd_gallery(args: argparse.Namespace) -> str:
             width=args.width,
             height=args.height,
             randomize=sum(args.randomize, ()),
+            randomize_share=args.randomize_share,
         )
     except (ValueError, GenerateError) as exc:
         raise CliError(str(exc).strip("'\"")) from None

@@ -198,8 +198,9 @@ class Split:
         """Whether image `index` is a close view."""
         return bool(self.close_every) and index % self.close_every == self.close_every - 1
 
-    def randomization_info(self, overrides: Overrides = ()) -> dict[str, Any]:
-        """What the dataset records of its randomisation."""
+    def randomization_info(self, overrides: Overrides = (), share: float = 1.0) -> dict[str, Any]:
+        """What the dataset records of its randomisation (`share`: of the images that take
+        the overrides)."""
         info: dict[str, Any] = {"default": override(Randomization(), overrides).to_dict()}
         if self.close_every:
             close = override(CLOSE_VIEW, overrides).to_dict()
@@ -208,17 +209,25 @@ class Split:
             info["photo_view"] = PHOTO_VIEW
         if overrides:
             info["overrides"] = dict(overrides)
+            info["overrides_share"] = share
         return info
 
-    def sample(self, base_seed: int, index: int, overrides: Overrides = ()) -> SceneSpec:
-        """The scene of image `index` (rooms take turns, so indoor-test is balanced)."""
+    def sample(
+        self, base_seed: int, index: int, overrides: Overrides = (), share: float = 1.0
+    ) -> SceneSpec:
+        """The scene of image `index` (rooms take turns, so indoor-test is balanced). With
+        `share` < 1, only that share of the images (drawn from each scene seed's own
+        stream) take the `overrides`; the others are the split's own, the same scenes that
+        a dataset without overrides holds."""
         from kitchen_sim.scene import ROOMS
-        from kitchen_sim.scene.sampling import photo_view
+        from kitchen_sim.scene.sampling import photo_view, takes_overrides
         from kitchen_sim.scene.styles import palette
 
         seed = self.scene_seed(base_seed, index)
         room = self.rooms[index % len(self.rooms)]
         palettes = [palette(p) for p in self.palettes]
+        if not takes_overrides(seed, share):
+            overrides = ()
         rand = self.randomization(index, overrides)
         if not self.close(index) and photo_view(seed, rand.photo_view_probability):
             rand = override(rand, tuple(PHOTO_VIEW.items()))

@@ -60,6 +60,8 @@ class GenerateConfig:
     # (knob, value) pairs that replace the split's Randomization ranges, e.g.
     # (("texture_probability", 0.8), ("exposure_stops", (-1.0, 1.0)))
     randomize: tuple[tuple[str, Any], ...] = ()
+    # the share of the images that take `randomize`; the others are the split's own scenes
+    randomize_share: float = 1.0
 
     def __post_init__(self) -> None:
         split = dataset.split(self.split)  # raises for an unknown split
@@ -67,6 +69,10 @@ class GenerateConfig:
             split.randomization(0, self.randomize)
         except (TypeError, ValueError) as exc:
             raise GenerateError(str(exc)) from None
+        if not 0 <= self.randomize_share <= 1:
+            raise GenerateError(
+                f"--randomize-share must be a number in [0, 1], got {self.randomize_share}"
+            )
         if self.num_images <= 0:
             raise GenerateError(f"--num-images must be positive, got {self.num_images}")
         if self.num_images > dataset.SEEDS_PER_BASE:
@@ -76,13 +82,18 @@ class GenerateConfig:
         if self.width <= 0 or self.height <= 0:
             raise GenerateError(f"image size must be positive, got {self.width}x{self.height}")
 
+    def sample(self, index: int) -> SceneSpec:
+        """The scene of image `index`."""
+        split = dataset.split(self.split)
+        return split.sample(self.seed, index, self.randomize, self.randomize_share)
+
     def to_dict(self) -> dict[str, Any]:
         """As JSON holds it (tuples as lists), so a stored config compares equal."""
         return json.loads(json.dumps(asdict(self)))
 
 
 # GenerateConfig fields added after datasets were written, with the value those datasets had
-ADDED_FIELDS: dict[str, Any] = {"randomize": []}
+ADDED_FIELDS: dict[str, Any] = {"randomize": [], "randomize_share": 1.0}
 
 
 @dataclass
@@ -103,7 +114,7 @@ def file_name(index: int) -> str:
 def render_item(config: GenerateConfig, index: int) -> Item:
     """Sample, build, render and label image `index` of the configured split."""
     t0 = time.perf_counter()
-    spec = dataset.split(config.split).sample(config.seed, index, config.randomize)
+    spec = config.sample(index)
     item, _, _ = item_from_spec(spec, config, index, time.perf_counter() - t0)
     return item
 
@@ -265,7 +276,7 @@ def _draws_as_before(out: Path, config: GenerateConfig, index: int) -> bool:
     """Whether image `index`'s scene, as sampled now, is the one its progress file holds
     (a dataset resumed under another version of the scene sampler would mix two)."""
     written = json.loads((out / PROGRESS / f"{index:06d}.json").read_text())["manifest"]["scene"]
-    spec = dataset.split(config.split).sample(config.seed, index, config.randomize)
+    spec = config.sample(index)
     return bool(written == json.loads(json.dumps(spec.to_dict())))
 
 
@@ -300,7 +311,9 @@ def _finish(out: Path, config: GenerateConfig) -> None:
         "description": f"DFSU Kitchen {config.split}",
         "split": config.split,
         "generate": config.to_dict(),
-        "randomization": dataset.split(config.split).randomization_info(config.randomize),
+        "randomization": dataset.split(config.split).randomization_info(
+            config.randomize, config.randomize_share
+        ),
     }
     dataset.write_json(out / "annotations.json", dataset.coco_document(images, annotations, info))
     shutil.rmtree(out / PROGRESS)

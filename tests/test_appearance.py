@@ -219,6 +219,28 @@ def test_photo_views_take_their_camera_ranges_from_the_scene_seeds_own_stream():
     assert all(s.robot.pos[1] >= 0.0 for s in specs)
 
 
+def test_a_share_of_the_images_take_the_overrides_and_the_others_are_the_splits_own():
+    from kitchen_sim.dataset import TRANSFER, split
+
+    train = split("kitchen-train")
+    overrides = (*TRANSFER, ("photo_view_probability", 0.5), ("shapes", (4, 10)))
+
+    def specs(*args):
+        return [json.dumps(train.sample(0, i, *args).to_dict()) for i in range(40)]
+
+    plain, full, mixed = specs(), specs(overrides), specs(overrides, 0.5)
+    assert all(
+        p != f for p, f in zip(plain, full, strict=True)
+    )  # every image changes under the overrides
+    taken = [m == f for m, f in zip(mixed, full, strict=True)]
+    assert all(m == (f if t else p) for m, p, f, t in zip(mixed, plain, full, taken, strict=True))
+    assert 12 <= sum(taken) <= 28
+    assert specs(overrides, 1.0) == full and specs(overrides, 0.0) == plain
+    # a larger share keeps the images a smaller one randomised
+    assert all(m == f for m, f, t in zip(specs(overrides, 0.8), full, taken, strict=True) if t)
+    assert train.randomization_info(overrides, 0.5)["overrides_share"] == 0.5
+
+
 def test_the_room_has_a_ceiling_that_level_views_see():
     spec = sample_kitchen(6)
     level = dataclasses.replace(

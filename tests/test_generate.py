@@ -15,7 +15,13 @@ from pycocotools.coco import COCO
 
 from kitchen_sim import dataset
 from kitchen_sim.cli import main
-from kitchen_sim.generate import PROGRESS, GenerateConfig, GenerateError, generate
+from kitchen_sim.generate import (
+    ADDED_FIELDS,
+    PROGRESS,
+    GenerateConfig,
+    GenerateError,
+    generate,
+)
 from kitchen_sim.labels import LabelParams
 from kitchen_sim.render import RenderSettings
 from kitchen_sim.scene.spec import CLOSE_VIEW
@@ -153,6 +159,7 @@ def test_output_folder_safety(reference, tmp_path, capsys):
         (["--split", "kitchen-train", "--randomize", "gloss=0.5"], "unknown randomization knob"),
         (["--split", "kitchen-train", "--randomize", "blur_sigma=2"], "(low, high) pair"),
         (["--split", "kitchen-train", "--randomize", "blur_sigma"], "KNOB=NUMBER"),
+        (["--split", "kitchen-train", "--randomize-share", "1.5"], "in [0, 1]"),
     ],
 )
 def test_bad_generate_arguments(args, message, tmp_path, capsys):
@@ -171,6 +178,7 @@ def test_randomized_datasets_record_their_knobs_and_regenerate(tmp_path):
         "texture_probability": 1.0,
         "jpeg_quality": [30.0, 60.0],
     }
+    assert info["randomization"]["overrides_share"] == info["generate"]["randomize_share"] == 1
     assert info["randomization"]["close_view"]["texture_probability"] == 1.0
     rows = [json.loads(line) for line in (out / "manifest.jsonl").read_text().splitlines()]
     assert all(30 <= r["scene"]["sensor"]["jpeg_quality"] <= 60 for r in rows)
@@ -179,12 +187,13 @@ def test_randomized_datasets_record_their_knobs_and_regenerate(tmp_path):
     assert (again / "rgb.png").read_bytes() == (out / "images/000000.png").read_bytes()
 
 
-def test_a_dataset_written_before_the_randomize_field_is_still_finished(tmp_path):
+def test_a_dataset_written_before_the_randomize_fields_is_still_finished(tmp_path):
     config = dataclasses.replace(CONFIG, num_images=1)
     out = tmp_path / "old"
     generate(out, config, progress=False)
     coco = json.loads((out / "annotations.json").read_text())
-    del coco["info"]["generate"]["randomize"]  # as the last version wrote it
+    for name in ADDED_FIELDS:  # as the versions before them wrote it
+        del coco["info"]["generate"][name]
     (out / "annotations.json").write_text(json.dumps(coco))
     report = generate(out, config, resume=True, progress=False)
     assert report.generated == 0

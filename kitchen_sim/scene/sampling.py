@@ -114,6 +114,7 @@ TEXTURE_STREAM = 7  # sample_textures' generator: default_rng([scene seed, TEXTU
 SENSOR_STREAM = 11  # sample_sensor's generator: default_rng([scene seed, SENSOR_STREAM])
 LIGHTING_STREAM = 13  # sample_lighting's generator
 PHOTO_STREAM = 17  # photo_view's generator
+OVERRIDE_STREAM = 23  # takes_overrides' generator
 SHAPE_STREAM = 19  # sample_shapes' generator
 HARDWARE_STREAM = 29  # sample_hardware's generator
 
@@ -143,9 +144,20 @@ def sample_hardware(rng: np.random.Generator, rand: Randomization) -> Hardware:
     )
 
 
+def _chance(seed: int, stream: int, probability: float) -> bool:
+    """A draw with `probability` from scene `seed`'s own `stream`: it changes nothing else."""
+    return probability > 0 and np.random.default_rng([seed, stream]).random() < probability
+
+
 def photo_view(seed: int, probability: float) -> bool:
     """Whether scene `seed` is seen as a photo (`PHOTO_VIEW`), from the seed's own stream."""
-    return probability > 0 and np.random.default_rng([seed, PHOTO_STREAM]).random() < probability
+    return _chance(seed, PHOTO_STREAM, probability)
+
+
+def takes_overrides(seed: int, share: float) -> bool:
+    """Whether scene `seed`, in a dataset of which a `share` of the images take the
+    randomisation's overrides, is one of them (from the seed's own stream)."""
+    return share >= 1 or _chance(seed, OVERRIDE_STREAM, share)
 
 
 def sample_textures(rng: np.random.Generator, rand: Randomization) -> tuple[tuple[str, str], ...]:
