@@ -73,6 +73,8 @@ class GenerateConfig:
             raise GenerateError(
                 f"--randomize-share must be a number in [0, 1], got {self.randomize_share}"
             )
+        if self.randomize_share < 1 and not self.randomize:
+            raise GenerateError("--randomize-share goes with --randomize: the share that takes it")
         if self.num_images <= 0:
             raise GenerateError(f"--num-images must be positive, got {self.num_images}")
         if self.num_images > dataset.SEEDS_PER_BASE:

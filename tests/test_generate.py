@@ -160,6 +160,7 @@ def test_output_folder_safety(reference, tmp_path, capsys):
         (["--split", "kitchen-train", "--randomize", "blur_sigma=2"], "(low, high) pair"),
         (["--split", "kitchen-train", "--randomize", "blur_sigma"], "KNOB=NUMBER"),
         (["--split", "kitchen-train", "--randomize-share", "1.5"], "in [0, 1]"),
+        (["--split", "kitchen-train", "--randomize-share", "0.5"], "goes with --randomize"),
     ],
 )
 def test_bad_generate_arguments(args, message, tmp_path, capsys):
