@@ -229,9 +229,8 @@ def test_a_share_of_the_images_take_the_overrides_and_the_others_are_the_splits_
         return [json.dumps(train.sample(0, i, *args).to_dict()) for i in range(40)]
 
     plain, full, mixed = specs(), specs(overrides), specs(overrides, 0.5)
-    assert all(
-        p != f for p, f in zip(plain, full, strict=True)
-    )  # every image changes under the overrides
+    # every image changes under the overrides
+    assert all(p != f for p, f in zip(plain, full, strict=True))
     taken = [m == f for m, f in zip(mixed, full, strict=True)]
     assert all(m == (f if t else p) for m, p, f, t in zip(mixed, plain, full, taken, strict=True))
     assert 12 <= sum(taken) <= 28

@@ -114,8 +114,8 @@ TEXTURE_STREAM = 7  # sample_textures' generator: default_rng([scene seed, TEXTU
 SENSOR_STREAM = 11  # sample_sensor's generator: default_rng([scene seed, SENSOR_STREAM])
 LIGHTING_STREAM = 13  # sample_lighting's generator
 PHOTO_STREAM = 17  # photo_view's generator
-OVERRIDE_STREAM = 23  # takes_overrides' generator
 SHAPE_STREAM = 19  # sample_shapes' generator
+OVERRIDE_STREAM = 23  # takes_overrides' generator
 HARDWARE_STREAM = 29  # sample_hardware's generator
 
 
