@@ -2,7 +2,9 @@
 
     dfsu train --data DIR --out RUN [--backbone B] [--mode crop|shared] [--rounds 3]
                [--preset quick|paper] [--epochs N]
-    dfsu train --arch rcnn --data DIR --out RUN [--preset quick|paper] [--epochs N]
+    dfsu train --arch rcnn --data DIR[:WEIGHT] [--data DIR[:WEIGHT] ...] --out RUN
+               [--category-map NAME=CATEGORY] [--init CKPT] [--preset quick|paper]
+               [--epochs N] [--lr LR] [--backbone-lr F]
     dfsu detect --checkpoint CKPT IMAGE... --out DIR [--extra-proposals N]
     dfsu evaluate (--checkpoint CKPT | --detections RESULTS.json) --data DIR --out REPORT
     dfsu evaluate --checkpoint CKPT --data PHOTOS --category-map NAME=CATEGORY --out REPORT
@@ -41,7 +43,12 @@ from kitchen_sim.cli import (
 REACH_THRESHOLD = 0.1  # reach-eval's score threshold: the policy takes the best reachable one
 
 # `dfsu train` options of the learned detector alone (RcnnTrainConfig fields, each >= 0)
-RCNN_OPTIONS = ("backbone_lr", "repeat_threshold", "threshold_tolerance")
+RCNN_OPTIONS = ("lr", "backbone_lr", "repeat_threshold", "threshold_tolerance", "epoch_images")
+CATEGORY_MAP_HELP = (
+    "what the categories of a COCO dataset of other names (real photos) are in the "
+    "ontology: NAME=CATEGORY, several categories (comma-separated) or a node of the "
+    "hierarchy ('handle=to open'); repeatable, or a JSON file {NAME: CATEGORY}"
+)
 BOX_SCALE_HELP = (
     "with --category-map: grow each detection's box about its centre by this factor before "
     "matching, for datasets whose annotators draw looser boxes than the simulator's "
@@ -63,10 +70,27 @@ def get_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
     sub.add_parser("categories", help="print the ontology: ids, names, hierarchy, colours")
 
-    train = sub.add_parser("train", help="train the region classifier with hard-negative rounds")
-    train.add_argument("--data", type=Path, required=True, help="a kitchen-train dataset folder")
+    train = sub.add_parser(
+        "train",
+        help="train the paper's region classifier (hard-negative rounds) or the learned detector",
+    )
+    train.add_argument(
+        "--data",
+        type=data_source,
+        action="append",
+        required=True,
+        metavar="DIR[:WEIGHT]",
+        help="a dataset folder (kitchen-train renders, or with --category-map any COCO "
+        "dataset); --arch rcnn: repeatable, each epoch drawing from the sets in proportion to "
+        "their weights (default 1 each), e.g. --data renders --data photos:0.5",
+    )
     train.add_argument("--out", type=Path, required=True, help="run folder (resumable)")
-    train.add_argument("--preset", choices=("quick", "paper"), default="quick")
+    train.add_argument(
+        "--preset",
+        choices=("quick", "paper", "finetune"),
+        default=None,
+        help="default quick; finetune (--arch rcnn) with --init",
+    )
     train.add_argument(
         "--arch",
         choices=("regions", "rcnn"),
@@ -107,10 +131,26 @@ def get_parser() -> argparse.ArgumentParser:
         "--mode shared, as the reproduction trains it)",
     )
     train.add_argument(
+        "--category-map", action="append", metavar="NAME=CATEGORY", help=CATEGORY_MAP_HELP
+    )
+    train.add_argument(
+        "--init",
+        type=Path,
+        help="--arch rcnn: start from this learned detector's checkpoint (fine-tuning; its "
+        "architecture, the preset's scale and rates)",
+    )
+    train.add_argument(
+        "--lr", type=float, help="--arch rcnn: the heads' peak learning rate (AdamW, one cycle)"
+    )
+    train.add_argument(
         "--backbone-lr",
         type=float,
-        help="--arch rcnn: the trunk's learning rate as a fraction of the preset's (0 freezes "
-        "its ImageNet features)",
+        help="--arch rcnn: the trunk's learning rate as a fraction of --lr (0 freezes its weights)",
+    )
+    train.add_argument(
+        "--epoch-images",
+        type=int,
+        help="--arch rcnn: images drawn per epoch (default: the training images of all sets)",
     )
     train.add_argument(
         "--repeat-threshold",
@@ -151,12 +191,7 @@ def get_parser() -> argparse.ArgumentParser:
     ev.add_argument("--data", type=Path, required=True, help="a test dataset folder")
     ev.add_argument("--out", type=Path, required=True, help="report folder")
     ev.add_argument(
-        "--category-map",
-        action="append",
-        metavar="NAME=CATEGORY",
-        help="evaluate a COCO dataset of other categories (real photos): its NAME counts as "
-        "an ontology category, several (comma-separated) or a node of the hierarchy "
-        "('handle=to open'); repeatable, or a JSON file {NAME: CATEGORY}",
+        "--category-map", action="append", metavar="NAME=CATEGORY", help=CATEGORY_MAP_HELP
     )
     ev.add_argument("--box-scale", type=float, default=1.0, help=BOX_SCALE_HELP)
     ev.add_argument(
@@ -208,13 +243,29 @@ def get_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def data_source(text: str) -> tuple[Path, float]:
+    """An argument type: `DIR` or `DIR:WEIGHT` (a positive number)."""
+    folder, _, weight = text.rpartition(":")
+    if not folder:
+        return Path(text), 1.0
+    try:
+        value = float(weight)
+    except ValueError:
+        return Path(text), 1.0  # a colon of the path itself
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"expected DIR[:WEIGHT] with WEIGHT > 0, got {text!r}")
+    return Path(folder), value
+
+
 def _train_config(args: argparse.Namespace) -> Any:
     from dfsu.train import PRESETS
 
     for name in RCNN_OPTIONS:
         if getattr(args, name) is not None:
             raise CliError(f"--{name.replace('_', '-')} belongs to --arch rcnn")
-    config = PRESETS[args.preset]
+    if args.preset == "finetune":
+        raise CliError("--preset finetune belongs to --arch rcnn (with --init)")
+    config = PRESETS[args.preset or "quick"]
     changes: dict[str, Any] = {}
     if args.backbone:
         changes["backbone"] = args.backbone
@@ -256,10 +307,15 @@ def cmd_train(args: argparse.Namespace) -> str:
     from dfsu.train import plot_training_curves
 
     torch.set_num_threads(max(1, torch.get_num_threads()))
+    if args.arch == "rcnn":
+        return _train_rcnn(args)
+    if len(args.data) > 1 or args.data[0][1] != 1.0 or args.category_map or args.init:
+        raise CliError(
+            "several --data sets, weights, --category-map and --init belong to --arch rcnn"
+        )
+    args.data = args.data[0][0]
     try:
         data = load_detection_data(args.data, args.num_images)
-        if args.arch == "rcnn":
-            return _train_rcnn(args, data)
         config = _train_config(args)
     except (ValueError, FileNotFoundError) as exc:
         raise CliError(str(exc)) from None
@@ -279,9 +335,11 @@ def cmd_train(args: argparse.Namespace) -> str:
     )
 
 
-def _train_rcnn(args: argparse.Namespace, data: Any) -> str:
+def _train_rcnn(args: argparse.Namespace) -> str:
+    from dfsu.checkpoint import CheckpointError
     from dfsu.mining import RunMismatch
-    from dfsu.rcnn import RCNN_PRESETS, train_rcnn
+    from dfsu.photos import load_training_set
+    from dfsu.rcnn import RCNN_PRESETS, TrainingSet, fine_tune, train_rcnn
 
     ignored = [
         f"--{name.replace('_', '-')}"
@@ -290,7 +348,7 @@ def _train_rcnn(args: argparse.Namespace, data: Any) -> str:
     ]
     if ignored:
         raise CliError(f"{', '.join(ignored)} belong to --arch regions, not --arch rcnn")
-    config = RCNN_PRESETS[args.preset]
+    config = RCNN_PRESETS[args.preset or ("finetune" if args.init else "quick")]
     if args.epochs:
         config = dataclasses.replace(config, epochs=args.epochs)
     if args.seed is not None:
@@ -298,17 +356,35 @@ def _train_rcnn(args: argparse.Namespace, data: Any) -> str:
     for name in RCNN_OPTIONS:
         value = getattr(args, name)
         if value is not None:
-            if value < 0:
-                raise CliError(f"--{name.replace('_', '-')} must be >= 0, got {value}")
+            if value < 0 or (name == "lr" and value == 0):
+                kind = "> 0" if name == "lr" else ">= 0"
+                raise CliError(f"--{name.replace('_', '-')} must be {kind}, got {value}")
             config = dataclasses.replace(config, **{name: value})
+    sets = []
+    try:
+        if args.init is not None:
+            config = fine_tune(config, args.init)
+        for folder, weight in args.data:
+            data, unmapped = load_training_set(folder, args.category_map, args.num_images)
+            if unmapped:
+                print(
+                    f"dfsu train: {folder}: categories {unmapped} are not in the category map; "
+                    "their boxes are ignored",
+                    file=sys.stderr,
+                )
+            sets.append(TrainingSet(data, weight, str(folder)))
+    except (ValueError, FileNotFoundError, CheckpointError) as exc:
+        raise CliError(str(exc)) from None
     start = time.perf_counter()
     try:
-        checkpoint = train_rcnn(data, args.out, config, _progress(args.quiet))
-    except (RunMismatch, FloatingPointError) as exc:
+        checkpoint = train_rcnn(sets, args.out, config, _progress(args.quiet))
+    except (RunMismatch, FloatingPointError, CheckpointError) as exc:
         raise CliError(str(exc)) from None
+    images = " + ".join(str(len(ts.data)) for ts in sets)
+    start_from = f" from {args.init}" if args.init else ""
     return (
-        f"{args.out}: learned detector (Faster R-CNN, EfficientNet-Lite0 + FPN), "
-        f"{config.epochs} epochs on {len(data)} images; checkpoint {checkpoint} "
+        f"{args.out}: learned detector (Faster R-CNN, EfficientNet-Lite0 + FPN){start_from}, "
+        f"{config.epochs} epochs on {images} images; checkpoint {checkpoint} "
         f"({time.perf_counter() - start:.0f} s)"
     )
 
@@ -367,7 +443,7 @@ def cmd_evaluate(args: argparse.Namespace) -> str:
     import json
 
     from dfsu.checkpoint import CheckpointError
-    from dfsu.data import load_detection_data
+    from dfsu.data import CategoryMapError, load_detection_data
     from dfsu.evaluate import evaluate_results, results_from_coco, write_report
     from dfsu.reproduce import evaluate_checkpoint
 
@@ -404,7 +480,7 @@ def cmd_evaluate(args: argparse.Namespace) -> str:
             h, w = data.images[0].shape[1:]
             metrics = evaluate_results(results, args.threshold, w, h)
             write_report(args.out, args.detections.name, metrics, data, results, args.threshold)
-    except (CheckpointError, FileNotFoundError) as exc:
+    except (CheckpointError, CategoryMapError, FileNotFoundError) as exc:
         raise CliError(str(exc)) from None
     op = metrics["operating_point"]
     return (

@@ -1,9 +1,11 @@
-"""Detection data in memory (images and labelled areas of a `kitchen_sim` dataset), and the
-region samples a training round learns from."""
+"""Detection data in memory (images and labelled areas of a `kitchen_sim` dataset, or of a
+foreign COCO dataset mapped onto the ontology), and the region samples a training round
+learns from."""
 
 from __future__ import annotations
 
 import io
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -12,21 +14,32 @@ import torch
 
 from dfsu.sampling import proposal_positives, random_background_boxes
 from kitchen_sim.dataset import read_annotations, xywh_to_xyxy
+from kitchen_sim.ontology import CATEGORIES, NUM_CLASSES
 
 # Where a region sample came from.
 LABELLED, BACKGROUND, PROPOSAL, HARD_NEGATIVE, HARD_POSITIVE = range(5)
 ORIGINS = ("labelled", "background", "proposal", "hard_negative", "hard_positive")
 
 
+class CategoryMapError(ValueError):
+    """A dataset whose categories are not the ontology's, read without a fitting map."""
+
+
 @dataclass
 class DetectionData:
-    """Images (`[3, H, W]` uint8 tensors) with their labelled boxes (xyxy) and labels."""
+    """Images (`[3, H, W]` uint8 tensors) with their labelled boxes (xyxy) and labels.
+
+    A label is an ontology category id (1..11), or `NUM_CLASSES + k` for a box that is
+    "any of the categories `label_sets[k]`" (a foreign dataset's class mapped onto a node
+    of the hierarchy, such as a photo's handle: a knob or a bar handle).
+    """
 
     images: list[torch.Tensor]
     gt_boxes: list[np.ndarray]
     gt_labels: list[np.ndarray]
     image_ids: list[int]
     file_names: list[str]
+    label_sets: tuple[tuple[int, ...], ...] = ()
 
     def __len__(self) -> int:
         return len(self.images)
@@ -34,10 +47,45 @@ class DetectionData:
     def rgb(self, i: int) -> np.ndarray:
         return self.images[i].permute(1, 2, 0).numpy()
 
+    def subset(self, indices: Sequence[int]) -> DetectionData:
+        """The images `indices`, in that order (the tensors shared, not copied)."""
+        pick = [int(i) for i in indices]
+        return DetectionData(
+            [self.images[i] for i in pick],
+            [self.gt_boxes[i] for i in pick],
+            [self.gt_labels[i] for i in pick],
+            [self.image_ids[i] for i in pick],
+            [self.file_names[i] for i in pick],
+            self.label_sets,
+        )
+
+    def label_of_category(self) -> np.ndarray:
+        """Per ontology category id, the label that a detection of it matches here: the
+        category itself, or the set label whose set holds it."""
+        out = np.arange(NUM_CLASSES, dtype=np.int64)
+        for k, ids in enumerate(self.label_sets):
+            out[list(ids)] = NUM_CLASSES + k
+        return out
+
 
 def load_detection_data(folder: Path, limit: int | None = None) -> DetectionData:
-    """Read a finished `kitchen_sim` dataset (COCO `annotations.json` + `images/`)."""
-    return coco_detection_data(Path(folder), read_annotations(Path(folder)), limit=limit)
+    """Read a finished `kitchen_sim` dataset (COCO `annotations.json` + `images/`), or any
+    COCO dataset whose categories are the ontology's (`CategoryMapError` for another)."""
+    coco = read_annotations(Path(folder))
+    check_ontology_categories(Path(folder), coco)
+    return coco_detection_data(Path(folder), coco, limit=limit)
+
+
+def check_ontology_categories(folder: Path, coco: dict) -> None:
+    """Refuse a COCO document whose categories are not the ontology's ids and names: its
+    ids would be read as ours (DoorDetect's 2, "handle", as `wrap_grasp_open`)."""
+    ours = {c.id: c.name for c in CATEGORIES}
+    theirs = {c["id"]: c["name"] for c in coco.get("categories", [])}
+    if any(ours.get(i) != name for i, name in theirs.items()):
+        raise CategoryMapError(
+            f"{folder}: its categories {sorted(theirs.values())} are not the ontology's; map "
+            "them with --category-map NAME=CATEGORY (for example 'handle=to open')"
+        )
 
 
 def coco_detection_data(
@@ -58,8 +106,13 @@ def coco_detection_data(
     out = DetectionData([], [], [], [], [])
     for image in coco["images"][:limit]:
         path = folder / image["file_name"]
-        if not path.is_file():
+        if not path.is_file() and (folder / "images" / image["file_name"]).is_file():
             path = folder / "images" / image["file_name"]
+        if not path.is_file():
+            raise FileNotFoundError(
+                f"{folder}: image {image['file_name']!r} is missing (looked for {path} and "
+                f"{folder / 'images' / image['file_name']})"
+            )
         with Image.open(path) as im:
             rgb = np.asarray(im.convert("RGB"))
         anns = by_image.get(image["id"], [])

@@ -24,13 +24,9 @@ from typing import Any
 
 import numpy as np
 
-from dfsu.data import DetectionData, coco_detection_data
+from dfsu.data import CategoryMapError, DetectionData, coco_detection_data, load_detection_data
 from kitchen_sim.detections import Detections
 from kitchen_sim.ontology import NUM_CLASSES, category, covered
-
-
-class CategoryMapError(ValueError):
-    """A category map that does not fit the dataset or the ontology."""
 
 
 @dataclass(frozen=True)
@@ -151,6 +147,37 @@ def load_photos(folder: Path, cmap: CategoryMap) -> DetectionData:
         return coco_detection_data(Path(folder), coco, class_of)
     except OSError as exc:
         raise CategoryMapError(f"cannot read a photo of {str(folder)!r}: {exc}") from None
+
+
+def load_training_set(
+    folder: Path, cmap_items: list[str] | None, limit: int | None = None
+) -> tuple[DetectionData, list[str]]:
+    """A dataset to train on, and the names of its categories that training ignores.
+
+    A dataset whose categories are the ontology's is read as it is. Any other needs
+    `cmap_items` (`CategoryMap.parse`'s items; its box scale is 1 here: boxes are learned in
+    the dataset's own convention): a class that covers one category trains as that
+    category, one that covers several (a node such as "to open") as "any of them"
+    (`DetectionData.label_sets`); boxes of unmapped categories are dropped, and images
+    left without a box are negatives. `limit`: the first images only.
+    """
+    coco = _coco(Path(folder))
+    names = [c["name"] for c in coco["categories"]]
+    try:
+        return load_detection_data(folder, limit), []
+    except CategoryMapError:
+        if not cmap_items:
+            raise
+    cmap = CategoryMap.parse(cmap_items, names)
+    sets = tuple(ids for ids in cmap.covers if len(ids) > 1)
+    label = {
+        name: ids[0] if len(ids) == 1 else NUM_CLASSES + sets.index(ids)
+        for name, ids in zip(cmap.names, cmap.covers, strict=True)
+    }
+    labels = {c["id"]: label[c["name"]] for c in coco["categories"] if c["name"] in label}
+    data = coco_detection_data(Path(folder), coco, labels, limit)
+    data.label_sets = sets
+    return data, sorted(set(names) - set(cmap.names))
 
 
 def evaluate_photos(

@@ -14,28 +14,38 @@ gradient clipping, horizontal flips (the ontology has no left or right: a flippe
 still a handle), scale jitter (the transform's short side drawn per batch), optional zoom-in
 windows, colour jitter and repeat-factor sampling of the images that show rare categories
 (chairs, tools, pinch grasps). A few training images are held out; the checkpoint's operating
-threshold is the middle of the scores of near-best F1 on them. Run folder::
+threshold is the middle of the scores of near-best F1 on them.
+
+Beyond renders: a run may start from any learned checkpoint (`RcnnTrainConfig.init`:
+fine-tuning), train on a foreign COCO dataset mapped onto the ontology, where a label may
+name a node of the hierarchy and trains as "any of its categories" (`SetLabelRoIHeads`),
+and mix several datasets in chosen shares of every epoch (`TrainingSet`: co-training).
+Run folder::
 
     RUN/config.json  log.csv  state.pt (while training)  model.safetensors (written last)
 """
 
 from __future__ import annotations
 
+import hashlib
 import math
 import time
 from collections import OrderedDict
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
+import torch.nn.functional as F
 from torch import nn
+from torchvision.models.detection.roi_heads import RoIHeads
 
 from dfsu.data import DetectionData
 from dfsu.detector import Detector, DetectorConfig
 from dfsu.evaluate import ImageResult, score_curves, steady_threshold
+from kitchen_sim.detections import Detections
 from kitchen_sim.ontology import NUM_CLASSES
 
 
@@ -81,6 +91,23 @@ class RcnnParams:
     def anchors(self) -> tuple[tuple[int, ...], ...]:
         """Anchor sizes of every pyramid level (each level's size times every scale)."""
         return tuple(tuple(round(s * k) for k in self.anchor_scales) for s in self.anchor_sizes)
+
+    def with_architecture_of(self, other: RcnnParams) -> RcnnParams:
+        """These settings of scale and sampling with `other`'s layers and anchors (what its
+        weights fit), not pretrained: the parameters of a run that starts from `other`'s
+        checkpoint."""
+        return replace(self, **{k: getattr(other, k) for k in ARCHITECTURE}, pretrained=False)
+
+
+# RcnnParams fields that shape the weights or what they mean (the rest set scale and sampling)
+ARCHITECTURE = (
+    "fpn_channels",
+    "anchor_sizes",
+    "anchor_scales",
+    "aspect_ratios",
+    "box_head",
+    "roi_sampling",
+)
 
 
 # What checkpoints written before these fields existed were built with.
@@ -128,10 +155,93 @@ class Lite0Pyramid(nn.Module):
         return self.fpn(OrderedDict((str(i), f) for i, f in enumerate(features)))
 
 
+def set_label_loss(
+    class_logits: torch.Tensor,
+    box_regression: torch.Tensor,
+    labels: torch.Tensor,
+    regression_targets: torch.Tensor,
+    members: torch.Tensor,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """torchvision's Fast R-CNN loss for labels that may name a set of categories.
+
+    `members[label]` is the set (`[NUM_CLASSES]` bool) a label stands for: one category for
+    labels 0..11, where this is cross-entropy and the box loss exactly as torchvision's;
+    several for set labels, where the classification loss is minus the log of the summed
+    probability of the set's categories (the box may be any of them, and the heads keep
+    telling them apart as other labels taught), and the box is regressed for the set's
+    category the heads find likeliest.
+    """
+    member = members[labels]
+    log_p = class_logits.log_softmax(-1)
+    loss_classifier = -log_p.masked_fill(~member, -math.inf).logsumexp(-1).mean()
+    positive = torch.where(labels > 0)[0]
+    which = log_p.detach().masked_fill(~member, -math.inf).argmax(-1)[positive]
+    per_class = box_regression.reshape(len(labels), -1, 4)
+    loss_box = F.smooth_l1_loss(
+        per_class[positive, which], regression_targets[positive], beta=1 / 9, reduction="sum"
+    )
+    return loss_classifier, loss_box / labels.numel()
+
+
+class SetLabelRoIHeads(RoIHeads):
+    """torchvision's RoI heads, trained with `set_label_loss`: a target label `NUM_CLASSES
+    + k` means "any of `label_sets[k]`" (`set_label_sets`). The weights, inference and the
+    loss for plain labels are torchvision's."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.register_buffer("members", torch.eye(NUM_CLASSES, dtype=torch.bool), persistent=False)
+        self.members: torch.Tensor
+
+    @classmethod
+    def like(cls, heads: RoIHeads) -> SetLabelRoIHeads:
+        """Heads with `heads`' layers and settings."""
+        return cls(
+            heads.box_roi_pool,
+            heads.box_head,
+            heads.box_predictor,
+            fg_iou_thresh=heads.proposal_matcher.high_threshold,
+            bg_iou_thresh=heads.proposal_matcher.low_threshold,
+            batch_size_per_image=heads.fg_bg_sampler.batch_size_per_image,
+            positive_fraction=heads.fg_bg_sampler.positive_fraction,
+            bbox_reg_weights=heads.box_coder.weights,
+            score_thresh=heads.score_thresh,
+            nms_thresh=heads.nms_thresh,
+            detections_per_img=heads.detections_per_img,
+        )
+
+    def set_label_sets(self, label_sets: Sequence[tuple[int, ...]]) -> None:
+        rows = torch.zeros(len(label_sets), NUM_CLASSES, dtype=torch.bool)
+        for k, ids in enumerate(label_sets):
+            rows[k, list(ids)] = True
+        self.members = torch.cat([torch.eye(NUM_CLASSES, dtype=torch.bool), rows])
+
+    def forward(
+        self,
+        features: dict[str, torch.Tensor],
+        proposals: list[torch.Tensor],
+        image_shapes: list[tuple[int, int]],
+        targets: list[dict[str, torch.Tensor]] | None = None,
+    ) -> tuple[list[dict[str, torch.Tensor]], dict[str, torch.Tensor]]:
+        if not self.training:
+            return super().forward(features, proposals, image_shapes, targets)
+        proposals, _, labels, regression_targets = self.select_training_samples(proposals, targets)
+        pooled = self.box_roi_pool(features, proposals, image_shapes)
+        class_logits, box_regression = self.box_predictor(self.box_head(pooled))
+        loss_classifier, loss_box = set_label_loss(
+            class_logits,
+            box_regression,
+            torch.cat(labels),
+            torch.cat(regression_targets),
+            self.members,
+        )
+        return [], {"loss_classifier": loss_classifier, "loss_box_reg": loss_box}
+
+
 def build_rcnn(params: RcnnParams = RcnnParams()) -> nn.Module:
     """torchvision's `FasterRCNN` over `Lite0Pyramid`, 12 classes (background + 11), with a
     two-layer box head of `params.box_head` features (256 instead of torchvision's 1024
-    makes training steps 17% and inference 32% faster on 2 cores)."""
+    makes training steps 17% and inference 32% faster on 2 cores) and `SetLabelRoIHeads`."""
     from torchvision.models.detection import FasterRCNN
     from torchvision.models.detection.anchor_utils import AnchorGenerator
     from torchvision.models.detection.faster_rcnn import FastRCNNPredictor, TwoMLPHead
@@ -139,7 +249,7 @@ def build_rcnn(params: RcnnParams = RcnnParams()) -> nn.Module:
 
     backbone = Lite0Pyramid(params.fpn_channels, params.pretrained)
     pool = MultiScaleRoIAlign(["0", "1", "2", "3"], 7, params.roi_sampling)
-    return FasterRCNN(
+    model = FasterRCNN(
         backbone,
         rpn_anchor_generator=AnchorGenerator(
             params.anchors(), (params.aspect_ratios,) * len(params.anchor_sizes)
@@ -157,6 +267,8 @@ def build_rcnn(params: RcnnParams = RcnnParams()) -> nn.Module:
         rpn_post_nms_top_n_test=params.rpn_proposals,
         box_batch_size_per_image=params.roi_samples,
     )
+    model.roi_heads = SetLabelRoIHeads.like(model.roi_heads)
+    return model
 
 
 def configure_inference(model: nn.Module, config: DetectorConfig) -> None:
@@ -210,6 +322,11 @@ class RcnnTrainConfig:
             drawn more often (`repeat_factors`); an epoch keeps its number of images, so
             training time is unchanged (1 raised kitchen-test AP@0.5 by 0.035 and 0.040 on
             two seeds over 8 quick epochs). 0 draws every image once per epoch.
+        init: a learned detector's checkpoint to start from (fine-tuning): its weights
+            replace the ImageNet trunk and the new layers, and `params` must share its
+            architecture (`RcnnParams.with_architecture_of`, as `fine_tune` sets it).
+        epoch_images: images drawn per epoch (0: as many as the training images of all
+            sets), so that runs on sets of other sizes take the same steps.
     """
 
     epochs: int = 8
@@ -224,6 +341,8 @@ class RcnnTrainConfig:
     seed: int = 0
     backbone_lr: float = 1.0
     repeat_threshold: float = 1.0
+    init: str | None = None
+    epoch_images: int = 0
     params: RcnnParams = field(default_factory=RcnnParams)
     detector: DetectorConfig = field(default_factory=DetectorConfig)
 
@@ -236,7 +355,40 @@ ADDED_FIELDS: dict[str, Any] = {
     "backbone_lr": 1.0,
     "repeat_threshold": 0.0,
     "threshold_tolerance": 0.0,
+    "init": None,
+    "epoch_images": 0,
 }
+
+
+def fine_tune(config: RcnnTrainConfig, checkpoint: Path) -> RcnnTrainConfig:
+    """`config` starting from a learned detector's `checkpoint`: its architecture, this
+    config's scale, sampling and rates (`CheckpointError` for a checkpoint of the paper's
+    pipeline or an unreadable one)."""
+    from dfsu.checkpoint import CheckpointError, read_meta
+
+    meta = read_meta(checkpoint)
+    if meta.rcnn is None:
+        raise CheckpointError(
+            f"{str(checkpoint)!r} is the paper's pipeline (mode {meta.mode}); --init takes a "
+            "learned detector's checkpoint (dfsu train --arch rcnn)"
+        )
+    return replace(
+        config, init=str(checkpoint), params=config.params.with_architecture_of(meta.rcnn)
+    )
+
+
+@dataclass(frozen=True)
+class TrainingSet:
+    """One dataset of a training run and its weight: each epoch draws from the sets in
+    proportion to their weights (co-training renders and photos, say 2:1)."""
+
+    data: DetectionData
+    weight: float = 1.0
+    name: str = ""
+
+    def describe(self) -> dict[str, Any]:
+        return {"name": self.name, "weight": self.weight, "images": len(self.data)}
+
 
 RCNN_PRESETS = {
     # 150 images: about 12 minutes on this project's 2-core Xeon (AVX-512). lr 1e-3 instead
@@ -253,6 +405,14 @@ RCNN_PRESETS = {
     ),
     "paper": RcnnTrainConfig(
         epochs=24, params=RcnnParams(min_size=480, max_size=640, train_sizes=(416, 480, 544))
+    ),
+    # Fine-tuning a learned checkpoint (`dfsu train --init`, whose default this is) on a few
+    # hundred photos: the quick preset's scale and rates, fewer epochs (docs/transfer.md)
+    "finetune": RcnnTrainConfig(
+        epochs=3,
+        lr=1e-3,
+        backbone_lr=0.3,
+        params=RcnnParams(min_size=360, max_size=480, train_sizes=(312, 360, 408)),
     ),
 }
 
@@ -311,36 +471,118 @@ def _epoch_order(train: np.ndarray, factors: np.ndarray, rng: np.random.Generato
     return rng.permutation(np.repeat(train, repeats.astype(np.int64)))[: len(train)]
 
 
-def claim_rcnn_run(run: Path, config: RcnnTrainConfig) -> None:
+def claim_rcnn_run(
+    run: Path, config: RcnnTrainConfig, sets: Sequence[TrainingSet] | None = None
+) -> None:
     """Make `run` the folder of a learned-detector run of `config` (`RunMismatch` if it
-    holds another; runs recorded before `ADDED_FIELDS` existed still count)."""
+    holds another; runs recorded before `ADDED_FIELDS` existed still count); a run of
+    several sets records them (names, weights, sizes) beside the configuration."""
     from dfsu.mining import claim_run
 
-    claim_run(run, config.to_dict(), ADDED_FIELDS)
+    mix = {"data": [s.describe() for s in sets]} if sets and len(sets) > 1 else {}
+    claim_run(run, config.to_dict() | mix, ADDED_FIELDS)
+
+
+def _merge_label_sets(sets: Sequence[TrainingSet]) -> list[TrainingSet]:
+    """The sets with one table of set labels (`DetectionData.label_sets`): each set's data
+    relabelled into the union of all the sets' tables (the images are shared, not copied)."""
+    merged: list[tuple[int, ...]] = []
+    for ts in sets:
+        merged += [ids for ids in ts.data.label_sets if ids not in merged]
+    out = []
+    for ts in sets:
+        new = [NUM_CLASSES + merged.index(ids) for ids in ts.data.label_sets]
+        renumber = np.concatenate([np.arange(NUM_CLASSES), np.asarray(new, np.int64)])
+        labels = [renumber[labels] for labels in ts.data.gt_labels]
+        data = replace(ts.data, gt_labels=labels, label_sets=tuple(merged))
+        out.append(replace(ts, data=data))
+    return out
+
+
+def _shares(total: int, weights: Sequence[float]) -> np.ndarray:
+    """`total` draws split in proportion to `weights` (largest remainders)."""
+    exact = total * np.asarray(weights, float) / sum(weights)
+    counts = np.floor(exact).astype(np.int64)
+    counts[np.argsort(counts - exact, kind="stable")[: total - counts.sum()]] += 1
+    return counts
+
+
+def _mixed_order(
+    trains: Sequence[np.ndarray],
+    factors: Sequence[np.ndarray | None],
+    counts: np.ndarray,
+    rng: np.random.Generator,
+) -> np.ndarray:
+    """One epoch's draws as `[n, 2]` (set, image) rows: `counts[s]` images of set `s`, each
+    set's own epochs (`_epoch_order`, repeated as needed) spread evenly over the epoch, so
+    that every batch holds the sets in about their shares. One set whose count is its size
+    draws as a run of that set alone always has."""
+
+    def one_set(s: int) -> np.ndarray:
+        n, train = int(counts[s]), trains[s]
+        rounds = -(-n // len(train))
+        orders = [
+            _epoch_order(train, f, rng) if (f := factors[s]) is not None else rng.permutation(train)
+            for _ in range(rounds)
+        ]
+        return np.concatenate(orders)[:n]
+
+    if len(trains) == 1 and counts[0] == len(trains[0]):
+        return np.stack([np.zeros(counts[0], np.int64), one_set(0)], 1)
+    rows, places = [], []
+    for s in range(len(trains)):
+        images = one_set(s)
+        rows.append(np.stack([np.full(len(images), s), images], 1))
+        places.append((np.arange(len(images)) + rng.random(len(images))) / max(len(images), 1))
+    order = np.argsort(np.concatenate(places), kind="stable")
+    return np.concatenate(rows)[order]
 
 
 def train_rcnn(
-    data: DetectionData,
+    data: DetectionData | Sequence[TrainingSet],
     run: Path,
     config: RcnnTrainConfig,
     progress: Callable[[str, int, int], None] | None = None,
 ) -> Path:
-    """Train the learned detector in `run`, resuming from its last finished epoch; returns
-    the checkpoint (`RUN/model.safetensors`, written when training is done)."""
-    from dfsu.checkpoint import CheckpointMeta, save_checkpoint
+    """Train the learned detector in `run` on `data` (one dataset, or several mixed by
+    weight), resuming from its last finished epoch; returns the checkpoint
+    (`RUN/model.safetensors`, written when training is done)."""
+    from dfsu.checkpoint import CheckpointMeta, load_checkpoint, read_meta, save_checkpoint
     from dfsu.figures import loss_curves
     from dfsu.train import check_finite, load_epoch_state, save_epoch_state, write_log
 
-    claim_rcnn_run(run, config)
+    sets = [TrainingSet(data)] if isinstance(data, DetectionData) else list(data)
+    if not sets or any(len(ts.data) == 0 or not ts.weight > 0 for ts in sets):
+        raise ValueError("every training set needs images and a positive weight")
+    claim_rcnn_run(run, config, sets)
     checkpoint = run / "model.safetensors"
     if checkpoint.is_file():
         return checkpoint
     with torch.random.fork_rng():
         torch.manual_seed(config.seed)
         model = build_rcnn(config.params)
-    shuffled = np.random.default_rng(config.seed).permutation(len(data))
-    n_val = min(config.val_images, len(data) // 4)
-    val, train = np.sort(shuffled[:n_val]), np.sort(shuffled[n_val:])
+    origin = None
+    if config.init is not None:
+        start_from, _ = load_checkpoint(Path(config.init))
+        model.load_state_dict(start_from.state_dict())
+        origin = {
+            "checkpoint": config.init,
+            "sha256": hashlib.sha256(Path(config.init).read_bytes()).hexdigest(),
+            "init": read_meta(Path(config.init)).extra.get("init"),
+        }
+    sets = _merge_label_sets(sets)
+    heads: Any = model.roi_heads
+    heads.set_label_sets(sets[0].data.label_sets)
+    vals, trains = [], []
+    for s, ts in enumerate(sets):  # set 0 splits as a run of one set always has
+        shuffled = np.random.default_rng(config.seed if s == 0 else [config.seed, s]).permutation(
+            len(ts.data)
+        )
+        n_val = min(config.val_images, len(ts.data) // 4)
+        vals.append(np.sort(shuffled[:n_val]))
+        trains.append(np.sort(shuffled[n_val:]))
+    epoch_images = config.epoch_images or sum(len(t) for t in trains)
+    counts = _shares(epoch_images, [ts.weight for ts in sets])
     backbone: Any = model.backbone
     trunk = list(backbone.body.parameters())
     if config.backbone_lr == 0:
@@ -354,16 +596,19 @@ def train_rcnn(
     ]
     groups = [g for g in groups if g["params"]]
     opt = torch.optim.AdamW(groups, weight_decay=config.weight_decay)
-    steps_per_epoch = math.ceil(len(train) / config.batch_size)
+    steps_per_epoch = math.ceil(epoch_images / config.batch_size)
     sched = torch.optim.lr_scheduler.OneCycleLR(
         opt,
         [g["lr"] for g in groups],
         total_steps=config.epochs * steps_per_epoch,
         pct_start=0.1,
     )
-    factors = None
-    if config.repeat_threshold > 0:
-        factors = repeat_factors([data.gt_labels[i] for i in train], config.repeat_threshold)
+    factors = [
+        repeat_factors([ts.data.gt_labels[i] for i in train], config.repeat_threshold)
+        if config.repeat_threshold > 0
+        else None
+        for ts, train in zip(sets, trains, strict=True)
+    ]
     history: list[dict[str, float]] = []
     start = 0
     state_path = run / "state.pt"
@@ -376,10 +621,11 @@ def train_rcnn(
         model.train()
         t0 = time.perf_counter()
         sums: dict[str, float] = {}
-        order = _epoch_order(train, factors, rng) if factors is not None else rng.permutation(train)
+        order = _mixed_order(trains, factors, counts, rng)
         for first in range(0, len(order), config.batch_size):
             batch = [
-                _augmented(data, int(i), rng, config) for i in order[first:][: config.batch_size]
+                _augmented(sets[s].data, int(i), rng, config)
+                for s, i in order[first:][: config.batch_size]
             ]
             size = int(rng.choice(config.params.train_sizes))
             transform.min_size = (size,)
@@ -409,15 +655,16 @@ def train_rcnn(
         write_log(run / "log.csv", history)
         save_epoch_state(state_path, epoch + 1, history, model, opt, sched)
     detector = config.detector
-    if n_val:
-        detector = _operating_point(model, data, val, detector, config.threshold_tolerance)
+    held_out = [(ts.data, val) for ts, val in zip(sets, vals, strict=True) if len(val)]
+    if held_out:
+        detector = _operating_point(model, held_out, detector, config.threshold_tolerance)
+    extra: dict[str, Any] = {"train": config.to_dict()}
+    if origin is not None:
+        extra["init"] = origin
+    if len(sets) > 1 or sets[0].data.label_sets:
+        extra["data"] = [ts.describe() | {"label_sets": ts.data.label_sets} for ts in sets]
     meta = CheckpointMeta(
-        "efficientnet_lite0",
-        0,
-        "rcnn",
-        detector=detector,
-        rcnn=config.params,
-        extra={"train": config.to_dict()},
+        "efficientnet_lite0", 0, "rcnn", detector=detector, rcnn=config.params, extra=extra
     )
     save_checkpoint(checkpoint, model, meta)
     state_path.unlink(missing_ok=True)
@@ -427,18 +674,20 @@ def train_rcnn(
 
 def _operating_point(
     model: nn.Module,
-    data: DetectionData,
-    images: np.ndarray,
+    held_out: Sequence[tuple[DetectionData, np.ndarray]],
     config: DetectorConfig,
     tolerance: float,
 ) -> DetectorConfig:
-    """`config` with the steady threshold (`steady_threshold`) of F1 on the held-out
-    `images`."""
+    """`config` with the steady threshold (`steady_threshold`) of F1 on the held-out images
+    of every set (a detection matches a set label when the set holds its category)."""
     detector = Detector(model, "rcnn", config=replace(config, score_threshold=0.05))
-    results = [
-        ImageResult(data.image_ids[i], data.gt_boxes[i], data.gt_labels[i], detector(data.rgb(i)))
-        for i in images
-    ]
+    results = []
+    for data, images in held_out:
+        to_label = data.label_of_category()
+        for i in images:
+            det = detector(data.rgb(i))
+            det = Detections(det.boxes, to_label[det.labels], det.scores)
+            results.append(ImageResult(data.image_ids[i], data.gt_boxes[i], data.gt_labels[i], det))
     threshold = steady_threshold(score_curves(results), tolerance)
     configure_inference(model, config)
     return replace(
