@@ -11,8 +11,9 @@ optimiser steps:
 Each is scored on the development photos (handle AP@0.5, recall and precision at its
 operating threshold, boxes as drawn and grown x1.35 as evaluation documents for renders'
 pixel-tight boxes) and on kitchen-test renders (F1: what the photos cost in simulation).
-N = 0 is the renders-trained checkpoint itself (finetune and cotrain), and scratch has no
-N = 0 point. Every run and evaluation resumes; the JSON is rewritten after each point.
+N = 0 is the renders-trained checkpoint itself (the start of finetune and cotrain, scored
+once as "renders"); scratch has no N = 0 point. Every run and evaluation resumes; the JSON
+is rewritten after each point.
 
     python benchmarks/transfer_curve.py --renders out/quick/data/kitchen-train \\
         --checkpoint out/quick/runs/rcnn/model.safetensors \\
@@ -91,10 +92,12 @@ def train_seconds(run: Path) -> float:
 
 
 def plan(args: argparse.Namespace) -> list[tuple[str, int, int]]:
-    points = [(way, n, seed) for seed in args.seeds for n in args.sizes for way in WAYS]
+    """(way, N, seed) of every point, the first seed's curve first."""
+    points = [("renders", 0, 0)] if 0 in args.sizes else []
+    points += [(way, n, seed) for seed in args.seeds for n in args.sizes if n for way in WAYS]
     for n, seeds in args.seeds_at.items():
         points += [(way, n, s) for s in seeds for way in WAYS if s not in args.seeds]
-    return [(w, n, s) for w, n, s in points if not (w == "scratch" and n == 0)]
+    return points
 
 
 def figure(rows: list[dict[str, Any]], path: Path, scale: float) -> None:
@@ -107,7 +110,7 @@ def figure(rows: list[dict[str, Any]], path: Path, scale: float) -> None:
     for way, colour in zip(WAYS, ("tab:grey", "tab:blue", "tab:green"), strict=True):
         by_n: dict[int, list[float]] = {}
         for r in rows:
-            if r["way"] == way or (r["n"] == 0 and way != "scratch" and r["way"] == "finetune"):
+            if r["way"] == way or (r["way"] == "renders" and way != "scratch"):
                 by_n.setdefault(r["n"], []).append(r[f"dev_x{scale}"]["ap50"])
         if not by_n:
             continue
