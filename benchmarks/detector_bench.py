@@ -30,11 +30,11 @@ import numpy as np
 import torch
 from PIL import Image
 
-from dfsu.checkpoint import read_meta
-from dfsu.data import load_detection_data
-from dfsu.detector import Detector
-from dfsu.evaluate import detect_dataset, evaluate_results
-from dfsu.proposals import ProposalParams, selective_search
+from dfsu.core.checkpoint import read_meta
+from dfsu.core.data import load_detection_data
+from dfsu.core.detector import Detector
+from dfsu.core.evaluate import detect_dataset, evaluate_results
+from dfsu.core.proposals import ProposalParams, selective_search
 
 SIZES = ((320, 240), (640, 480))
 

@@ -116,7 +116,7 @@ def main() -> None:
     detector = None
     if args.checkpoint is not None:
         from dfsu.cli import REACH_THRESHOLD
-        from dfsu.detector import Detector
+        from dfsu.core.detector import Detector
 
         # a fresh proposal cache: every reset pays for its selective search, as a new
         # kitchen would (the user cache would serve these seeds' images from disk)

@@ -37,9 +37,9 @@ from typing import Any
 import numpy as np
 import torch
 
-from dfsu.data import DetectionData, load_detection_data
-from dfsu.photos import CategoryMap, dataset_categories, evaluate_photos, load_training_set
-from dfsu.rcnn import RCNN_PRESETS, RcnnTrainConfig, TrainingSet, fine_tune, train_rcnn
+from dfsu.core.data import DetectionData, load_detection_data
+from dfsu.core.photos import CategoryMap, dataset_categories, evaluate_photos, load_training_set
+from dfsu.learned.rcnn import RCNN_PRESETS, RcnnTrainConfig, TrainingSet, fine_tune, train_rcnn
 from dfsu.reproduce import evaluate_checkpoint
 from kitchen_sim.dataset import write_json
 

@@ -62,7 +62,7 @@ EXTRA_PROPOSALS_HELP = (
 
 
 def get_parser() -> argparse.ArgumentParser:
-    from dfsu.models import BACKBONES
+    from dfsu.core.checkpoint import BACKBONES
 
     parser = Parser(
         prog="dfsu", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -258,7 +258,7 @@ def data_source(text: str) -> tuple[Path, float]:
 
 
 def _train_config(args: argparse.Namespace) -> Any:
-    from dfsu.train import PRESETS
+    from dfsu.paper.train import PRESETS
 
     for name in RCNN_OPTIONS:
         if getattr(args, name) is not None:
@@ -294,7 +294,7 @@ def _train_config(args: argparse.Namespace) -> Any:
 
 
 def _progress(quiet: bool) -> Any:
-    from dfsu.progress import progress_bar
+    from dfsu.core.progress import progress_bar
 
     return None if quiet else progress_bar()
 
@@ -302,9 +302,10 @@ def _progress(quiet: bool) -> Any:
 def cmd_train(args: argparse.Namespace) -> str:
     import torch
 
-    from dfsu.data import load_detection_data
-    from dfsu.mining import RunMismatch, train_rounds
-    from dfsu.train import plot_training_curves
+    from dfsu.core.data import load_detection_data
+    from dfsu.core.runs import RunMismatch
+    from dfsu.paper.mining import train_rounds
+    from dfsu.paper.train import plot_training_curves
 
     torch.set_num_threads(max(1, torch.get_num_threads()))
     if args.arch == "rcnn":
@@ -336,10 +337,10 @@ def cmd_train(args: argparse.Namespace) -> str:
 
 
 def _train_rcnn(args: argparse.Namespace) -> str:
-    from dfsu.checkpoint import CheckpointError
-    from dfsu.mining import RunMismatch
-    from dfsu.photos import load_training_set
-    from dfsu.rcnn import RCNN_PRESETS, TrainingSet, fine_tune, train_rcnn
+    from dfsu.core.checkpoint import CheckpointError
+    from dfsu.core.photos import load_training_set
+    from dfsu.core.runs import RunMismatch
+    from dfsu.learned.rcnn import RCNN_PRESETS, TrainingSet, fine_tune, train_rcnn
 
     ignored = [
         f"--{name.replace('_', '-')}"
@@ -392,7 +393,7 @@ def _train_rcnn(args: argparse.Namespace) -> str:
 def _check_extra_proposals(args: argparse.Namespace) -> None:
     """`--extra-proposals` only for a learned detector's checkpoint (`CheckpointError` for
     an unreadable one)."""
-    from dfsu.checkpoint import read_meta
+    from dfsu.core.checkpoint import read_meta
 
     if args.extra_proposals and (mode := read_meta(args.checkpoint).mode) != "rcnn":
         raise CliError(
@@ -405,8 +406,8 @@ def cmd_detect(args: argparse.Namespace) -> str:
     import numpy as np
     from PIL import Image
 
-    from dfsu.checkpoint import CheckpointError
-    from dfsu.detector import Detector
+    from dfsu.core.checkpoint import CheckpointError
+    from dfsu.core.detector import Detector
     from kitchen_sim import dataset
     from kitchen_sim.visualize import draw_boxes
 
@@ -442,9 +443,9 @@ def cmd_detect(args: argparse.Namespace) -> str:
 def cmd_evaluate(args: argparse.Namespace) -> str:
     import json
 
-    from dfsu.checkpoint import CheckpointError
-    from dfsu.data import CategoryMapError, load_detection_data
-    from dfsu.evaluate import evaluate_results, results_from_coco, write_report
+    from dfsu.core.checkpoint import CheckpointError
+    from dfsu.core.data import CategoryMapError, load_detection_data
+    from dfsu.core.evaluate import evaluate_results, results_from_coco, write_report
     from dfsu.reproduce import evaluate_checkpoint
 
     if args.category_map:
@@ -491,8 +492,8 @@ def cmd_evaluate(args: argparse.Namespace) -> str:
 
 
 def _evaluate_photos(args: argparse.Namespace) -> str:
-    from dfsu.checkpoint import CheckpointError
-    from dfsu.photos import CategoryMap, CategoryMapError, dataset_categories, evaluate_photos
+    from dfsu.core.checkpoint import CheckpointError
+    from dfsu.core.photos import CategoryMap, CategoryMapError, dataset_categories, evaluate_photos
 
     if not args.checkpoint:
         raise CliError("--category-map needs --checkpoint (detections name our categories)")
@@ -520,8 +521,8 @@ def _evaluate_photos(args: argparse.Namespace) -> str:
 
 
 def cmd_reproduce(args: argparse.Namespace) -> str:
-    from dfsu.mining import RunMismatch
-    from dfsu.photos import CategoryMap, CategoryMapError, dataset_categories
+    from dfsu.core.photos import CategoryMap, CategoryMapError, dataset_categories
+    from dfsu.core.runs import RunMismatch
     from dfsu.reproduce import PRESETS, reproduce
 
     photos = None
@@ -542,8 +543,8 @@ def cmd_reproduce(args: argparse.Namespace) -> str:
 
 
 def cmd_reach_eval(args: argparse.Namespace) -> str:
-    from dfsu.checkpoint import CheckpointError
-    from dfsu.detector import Detector
+    from dfsu.core.checkpoint import CheckpointError
+    from dfsu.core.detector import Detector
 
     try:
         detector = Detector.from_checkpoint(args.checkpoint, score_threshold=args.threshold)
@@ -553,7 +554,7 @@ def cmd_reach_eval(args: argparse.Namespace) -> str:
 
 
 def cmd_recall(args: argparse.Namespace) -> str:
-    from dfsu.proposals import proposal_recall, recall_table
+    from dfsu.core.proposals import proposal_recall, recall_table
 
     try:
         report = proposal_recall(args.data, args.mode, args.num_images)

@@ -21,11 +21,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from dfsu.photos import CategoryMap, evaluate_photos
-from dfsu.progress import Progress
-from dfsu.rcnn import RCNN_PRESETS, RcnnTrainConfig
-from dfsu.train import PRESETS as TRAIN_PRESETS
-from dfsu.train import TrainConfig
+from dfsu.core.photos import CategoryMap, evaluate_photos
+from dfsu.core.progress import Progress
+from dfsu.learned.rcnn import RCNN_PRESETS, RcnnTrainConfig
+from dfsu.paper.train import PRESETS as TRAIN_PRESETS
+from dfsu.paper.train import TrainConfig
 from kitchen_sim.dataset import write_bytes, write_json
 from kitchen_sim.render import DATASET_RENDER, RenderSettings
 
@@ -134,7 +134,7 @@ class SplitProposals:
     def seconds_per_image(self, folder: Path, data: Any, params: Any) -> float:
         """Seconds per image of `params`' selective search over `data` (the images of
         dataset `folder`), computed on the first call for that folder and those settings."""
-        from dfsu.proposals import cached_proposals
+        from dfsu.core.proposals import cached_proposals
 
         key = (str(Path(folder).resolve()), json.dumps(dataclasses.asdict(params)))
         if key not in self._seconds:
@@ -156,10 +156,10 @@ def evaluate_checkpoint(
     """Run a checkpoint over a dataset and write its report to `out` (reused if there, made
     with as many extra proposals). Without `proposals`, selective search runs inside the
     timed detection, from an empty cache. `extra_proposals` as in
-    `dfsu.detector.Detector`."""
-    from dfsu.data import load_detection_data
-    from dfsu.detector import curve_detector
-    from dfsu.evaluate import detect_dataset, evaluate_results, write_report
+    `dfsu.core.detector.Detector`."""
+    from dfsu.core.data import load_detection_data
+    from dfsu.core.detector import curve_detector
+    from dfsu.core.evaluate import detect_dataset, evaluate_results, write_report
 
     metrics_path = out / "metrics.json"
     if metrics_path.is_file():
@@ -295,12 +295,13 @@ def reproduce(
 ) -> str:
     """The whole experiment; returns the table as markdown. With `photos` (a COCO dataset
     of other categories and its map), every model is also evaluated on it."""
-    from dfsu.data import load_detection_data
-    from dfsu.figures import pr_and_roc
-    from dfsu.mining import claim_run, train_rounds
-    from dfsu.progress import progress_bar
-    from dfsu.rcnn import claim_rcnn_run, train_rcnn
-    from dfsu.train import plot_training_curves
+    from dfsu.core.data import load_detection_data
+    from dfsu.core.figures import pr_and_roc
+    from dfsu.core.progress import progress_bar
+    from dfsu.core.runs import claim_run
+    from dfsu.learned.rcnn import claim_rcnn_run, train_rcnn
+    from dfsu.paper.mining import train_rounds
+    from dfsu.paper.train import plot_training_curves
 
     start = time.perf_counter()
     out.mkdir(parents=True, exist_ok=True)

@@ -6,7 +6,7 @@ are in [0, 1]. The same detections convert to the environment's padded `K x 6` r
 observation holds them flattened) and to COCO results (`image_id, category_id, bbox,
 score`, `bbox` as `[x, y, w, h]`).
 
-A detector is any callable `rgb [H, W, 3] uint8 -> Detections`; `dfsu.detector.Detector` is
+A detector is any callable `rgb [H, W, 3] uint8 -> Detections`; `dfsu.core.detector.Detector` is
 one, and `Detections.from_labels` turns the simulator's own labels into one.
 """
 

@@ -80,7 +80,7 @@ class KitchenReachEnv(gym.Env):
 
     Detections come from the head camera's view at reset (the scene is static; rows of -1
     pad; `Detections.from_array` reads them back, and `env.detections` holds them). The
-    detector is any callable image -> `Detections`, such as `dfsu.detector.Detector`; by
+    detector is any callable image -> `Detections`, such as `dfsu.core.detector.Detector`; by
     default (`detector=None`) the scene's own labels, so the environment runs without torch.
 
     `frame="base"` gives every position, velocity and "ee" action in Baxter's base frame

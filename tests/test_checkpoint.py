@@ -3,8 +3,9 @@ import pickle
 import pytest
 import torch
 
-from dfsu.checkpoint import CheckpointError, CheckpointMeta, load_checkpoint, save_checkpoint
-from dfsu.models import build_model
+from dfsu.core.checkpoint import CheckpointError, CheckpointMeta, save_checkpoint
+from dfsu.core.detector import load_checkpoint
+from dfsu.paper.models import build_model
 
 
 def test_round_trip(tmp_path):
@@ -66,9 +67,8 @@ def test_inference_settings_are_typed_metadata_and_format_1_still_loads(tmp_path
 
     from safetensors.torch import load_file, save_file
 
-    from dfsu.checkpoint import read_meta
-    from dfsu.detector import DetectorConfig
-    from dfsu.proposals import ProposalParams
+    from dfsu.core.checkpoint import DetectorConfig, read_meta
+    from dfsu.core.proposals import ProposalParams
 
     path = tmp_path / "m.safetensors"
     proposals = ProposalParams(mode="fast", max_proposals=300)

@@ -1,7 +1,4 @@
 import json
-import subprocess
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -69,22 +66,3 @@ def test_true_labels_become_detections_of_score_one(views):
 def test_mismatched_lengths_are_refused():
     with pytest.raises(ValueError, match="as many boxes, labels and scores"):
         Detections(np.zeros((2, 4)), np.array([1]), np.array([0.5, 0.4]))
-
-
-def test_kitchen_sim_never_imports_dfsu():
-    """The layering: every kitchen_sim module imports without loading dfsu (or torch)."""
-    root = Path(__file__).resolve().parents[1]
-    modules = sorted(
-        ".".join(p.relative_to(root).with_suffix("").parts).removesuffix(".__init__")
-        for p in (root / "kitchen_sim").rglob("*.py")
-    )
-    code = (
-        "import importlib, sys\n"
-        f"for m in {modules!r}:\n"
-        "    importlib.import_module(m)\n"
-        "print(sorted(m for m in sys.modules if m.split('.')[0] in ('dfsu', 'torch')))\n"
-    )
-    out = subprocess.run(
-        [sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=root
-    )
-    assert out.stdout.strip() == "[]", out.stdout

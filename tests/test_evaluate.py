@@ -3,7 +3,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from dfsu.evaluate import (
+from dfsu.core.evaluate import (
     ImageResult,
     coco_ap50,
     confusion_matrix,
@@ -117,7 +117,7 @@ def test_our_ap50_equals_pycocotools(seed):
 
 
 def test_a_finished_stage_closes_its_progress_bar_and_the_next_job_starts_afresh(capsys):
-    from dfsu.progress import progress_bar
+    from dfsu.core.progress import progress_bar
 
     update = progress_bar()
     update("detecting", 1, 2)

@@ -1,7 +1,8 @@
 import pytest
 import torch
 
-from dfsu.models import build_model, efficientnet_lite0_imagenet, lite0_imagenet_state
+from dfsu.core.backbones import efficientnet_lite0_imagenet, lite0_imagenet_state
+from dfsu.paper.models import build_model
 
 
 def _conv(cin, cout, k):

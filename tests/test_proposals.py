@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 from conftest import labelled_view
 
-from dfsu.proposals import ProposalParams, cached_proposals, proposal_recall, selective_search
+from dfsu.core.proposals import ProposalParams, cached_proposals, proposal_recall, selective_search
 
 
 @pytest.fixture(scope="module")

@@ -1,4 +1,4 @@
-"""The learned detector (dfsu.rcnn): a tiny real training run on real renders."""
+"""The learned detector (dfsu.learned.rcnn): a tiny real training run on real renders."""
 
 import csv
 import dataclasses
@@ -9,11 +9,11 @@ import pytest
 import torch
 from PIL import Image
 
-from dfsu.checkpoint import CheckpointError, load_checkpoint
 from dfsu.cli import main
-from dfsu.data import DetectionData, load_detection_data
-from dfsu.detector import Detector
-from dfsu.evaluate import (
+from dfsu.core.checkpoint import CheckpointError
+from dfsu.core.data import DetectionData, load_detection_data
+from dfsu.core.detector import Detector, load_checkpoint
+from dfsu.core.evaluate import (
     ImageResult,
     best_f1,
     detect_dataset,
@@ -21,8 +21,8 @@ from dfsu.evaluate import (
     score_curves,
     steady_threshold,
 )
-from dfsu.mining import RunMismatch
-from dfsu.rcnn import (
+from dfsu.core.runs import RunMismatch
+from dfsu.learned.rcnn import (
     RCNN_PRESETS,
     RcnnParams,
     RcnnTrainConfig,
@@ -93,7 +93,7 @@ def _rows(path):
 def test_the_checkpoint_round_trips_and_refuses_damaged_files(trained, tmp_path):
     _, checkpoint = trained
     model, meta = load_checkpoint(checkpoint)
-    assert meta.mode == "rcnn" and meta.rcnn == dataclasses.replace(TINY.params)
+    assert meta.mode == "rcnn" and RcnnParams.from_dict(meta.rcnn) == TINY.params
     image = [torch.rand(3, 120, 160)]
     again, _ = load_checkpoint(checkpoint)
     with torch.no_grad():
@@ -174,7 +174,7 @@ def test_it_drives_the_reaching_environment(trained):
 def test_extra_proposals_are_classified_by_the_roi_heads_beside_the_rpns(trained, held_out):
     from torchvision.ops import box_iou
 
-    from dfsu.rcnn import configure_inference, detect_rcnn
+    from dfsu.learned.rcnn import configure_inference, detect_rcnn
 
     model, meta = load_checkpoint(trained[1])
     configure_inference(model.eval(), dataclasses.replace(meta.detector, score_threshold=0.05))
@@ -191,8 +191,8 @@ def test_extra_proposals_are_classified_by_the_roi_heads_beside_the_rpns(trained
 
 
 def test_extra_proposals_belong_to_the_learned_detector(trained, tmp_path, capsys):
-    from dfsu.checkpoint import CheckpointMeta, save_checkpoint
-    from dfsu.models import build_model
+    from dfsu.core.checkpoint import CheckpointMeta, save_checkpoint
+    from dfsu.paper.models import build_model
 
     with pytest.raises(ValueError, match="belong to the learned detector"):
         Detector(build_model("small"), "crop", extra_proposals=10)
@@ -232,9 +232,9 @@ def test_training_resumes_from_its_last_finished_epoch(tiny_dataset, tmp_path):
 
 
 def test_a_frozen_trunk_keeps_its_imagenet_weights(tiny_dataset, tmp_path):
-    from dfsu.checkpoint import load_checkpoint
-    from dfsu.mining import claim_run
-    from dfsu.rcnn import ADDED_FIELDS, build_rcnn
+    from dfsu.core.detector import load_checkpoint
+    from dfsu.core.runs import claim_run
+    from dfsu.learned.rcnn import ADDED_FIELDS, build_rcnn
 
     data = load_detection_data(tiny_dataset, limit=2)
     config = dataclasses.replace(TINY, epochs=1, val_images=0, backbone_lr=0.0)
@@ -286,7 +286,7 @@ def test_cli_trains_the_learned_detector_and_refuses_mixed_arguments(
 def test_a_foreign_coco_dataset_scores_as_the_categories_it_maps_to(
     trained, held_out_folder, tmp_path, as_foreign
 ):
-    from dfsu.photos import CategoryMap, evaluate_photos
+    from dfsu.core.photos import CategoryMap, evaluate_photos
     from dfsu.reproduce import evaluate_checkpoint
 
     _, checkpoint = trained
@@ -327,14 +327,14 @@ def test_a_foreign_coco_dataset_scores_as_the_categories_it_maps_to(
     ],
 )
 def test_bad_category_maps_are_refused_with_the_names_expected(items, message):
-    from dfsu.photos import CategoryMap, CategoryMapError
+    from dfsu.core.photos import CategoryMap, CategoryMapError
 
     with pytest.raises(CategoryMapError, match=message):
         CategoryMap.parse(items, ["knob", "bar handle"])
 
 
 def test_a_box_scale_grows_detections_about_their_centres_within_the_photo():
-    from dfsu.photos import CategoryMap, CategoryMapError
+    from dfsu.core.photos import CategoryMap, CategoryMapError
 
     det = Detections(
         np.array([[10, 20, 30, 30], [0, 0, 10, 10], [5, 5, 6, 6]], np.float32),

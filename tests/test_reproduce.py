@@ -1,11 +1,11 @@
 import dataclasses
 import json
 
-from dfsu.photos import CategoryMap
-from dfsu.proposals import ProposalParams
-from dfsu.rcnn import RcnnParams, RcnnTrainConfig
+from dfsu.core.photos import CategoryMap
+from dfsu.core.proposals import ProposalParams
+from dfsu.learned.rcnn import RcnnParams, RcnnTrainConfig
+from dfsu.paper.train import PRESETS
 from dfsu.reproduce import ReproducePreset, reproduce
-from dfsu.train import PRESETS
 from kitchen_sim.render import RenderSettings
 
 SMALL = dataclasses.replace(
@@ -99,7 +99,7 @@ def test_a_tiny_reproduction_writes_the_table_and_figures(tmp_path, monkeypatch,
 
 
 def test_split_proposals_time_each_split_once_even_where_file_names_repeat(tmp_path):
-    from dfsu.data import load_detection_data
+    from dfsu.core.data import load_detection_data
     from dfsu.reproduce import SplitProposals, generate_splits
 
     folders = generate_splits(tmp_path / "repro", TINY, progress=False)

@@ -4,8 +4,9 @@ import torch
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from dfsu.detector import DetectorConfig, postprocess
-from dfsu.sampling import iou, match, random_background_boxes
+from dfsu.core.checkpoint import DetectorConfig
+from dfsu.core.sampling import iou, match, random_background_boxes
+from dfsu.paper.detect import postprocess
 
 
 @st.composite
@@ -103,7 +104,7 @@ def test_nms_leaves_no_same_class_overlap(b, seed):
 
 
 def test_proposal_positives_take_the_label_they_overlap_and_respect_the_cap():
-    from dfsu.sampling import proposal_positives
+    from dfsu.core.sampling import proposal_positives
 
     gt = np.array([[0, 0, 10, 10], [50, 50, 70, 70]], np.float32)
     near_a = np.array([[0, 0, 10, 9], [0, 0, 9, 10], [1, 0, 10, 10], [0, 1, 10, 10]], np.float32)

@@ -8,11 +8,15 @@ import pytest
 import torch
 
 from dfsu.cli import main
-from dfsu.data import HARD_NEGATIVE, HARD_POSITIVE, load_detection_data
-from dfsu.detector import DetectorConfig, crop_regions, image_tensor
-from dfsu.mining import RunMismatch, claim_run, train_rounds
-from dfsu.proposals import ProposalParams
-from dfsu.train import TrainConfig, read_log
+from dfsu.core.checkpoint import DetectorConfig
+from dfsu.core.data import load_detection_data
+from dfsu.core.detector import image_tensor
+from dfsu.core.proposals import ProposalParams
+from dfsu.core.runs import RunMismatch, claim_run, read_log
+from dfsu.paper.detect import crop_regions
+from dfsu.paper.mining import train_rounds
+from dfsu.paper.samples import HARD_NEGATIVE, HARD_POSITIVE
+from dfsu.paper.train import TrainConfig
 
 TINY = TrainConfig(
     backbone="small",
@@ -48,8 +52,8 @@ def monkeypatch_module(tmp_path_factory):
 
 
 def test_a_tiny_training_run_beats_chance_on_held_out_samples(data, one_round):
-    from dfsu.checkpoint import load_checkpoint
-    from dfsu.data import RegionSamples
+    from dfsu.core.detector import load_checkpoint
+    from dfsu.paper.samples import RegionSamples
 
     run, results = one_round
     model, meta = load_checkpoint(results[0].checkpoint)
@@ -91,7 +95,7 @@ def test_a_tiny_training_run_beats_chance_on_held_out_samples(data, one_round):
 
 
 def test_the_second_round_holds_the_first_rounds_hard_negatives(data, one_round, tmp_path):
-    from dfsu.data import RegionSamples
+    from dfsu.paper.samples import RegionSamples
 
     run, _ = one_round
     config = dataclasses.replace(
@@ -203,7 +207,7 @@ def test_cli_train_then_detect(tiny_dataset, tmp_path, capsys, monkeypatch):
 
 
 def test_a_checkpoint_detector_goes_straight_into_the_env(one_round, tmp_path, capsys):
-    from dfsu.detector import Detector
+    from dfsu.core.detector import Detector
     from kitchen_sim.detections import Detections
     from kitchen_sim.env import KitchenReachEnv
 

@@ -1,5 +1,5 @@
-"""Training on foreign COCO sets, fine-tuning from a checkpoint and co-training (dfsu.rcnn,
-dfsu.photos): tiny real runs on real renders rewritten as a photo-like foreign set."""
+"""Training on foreign COCO sets, fine-tuning from a checkpoint and co-training (dfsu.learned.rcnn,
+dfsu.core.photos): tiny real runs on real renders rewritten as a photo-like foreign set."""
 
 import dataclasses
 import json
@@ -9,11 +9,11 @@ import pytest
 import torch
 from torchvision.models.detection.roi_heads import fastrcnn_loss
 
-from dfsu.checkpoint import read_meta
 from dfsu.cli import main
-from dfsu.data import CategoryMapError, load_detection_data
-from dfsu.photos import load_training_set
-from dfsu.rcnn import (
+from dfsu.core.checkpoint import read_meta
+from dfsu.core.data import CategoryMapError, load_detection_data
+from dfsu.core.photos import load_training_set
+from dfsu.learned.rcnn import (
     RcnnParams,
     RcnnTrainConfig,
     TrainingSet,
@@ -108,11 +108,11 @@ def test_init_fine_tunes_a_checkpoint_and_records_where_it_started(node_run, pho
     assert meta.extra["init"]["checkpoint"] == str(first)
     assert meta.extra["init"]["init"]["checkpoint"] == str(checkpoint)
     assert meta.extra["train"]["lr"] == 1e-4 and meta.extra["train"]["epochs"] == 1
-    assert meta.rcnn is not None and meta.rcnn.min_size == 360  # the finetune preset's scale
+    assert meta.rcnn is not None and meta.rcnn["min_size"] == 360  # the finetune preset scale
 
 
 def _weights(path):
-    from dfsu.checkpoint import load_checkpoint
+    from dfsu.core.detector import load_checkpoint
 
     return load_checkpoint(path)[0].state_dict()
 

@@ -171,8 +171,8 @@ def proposal_recall(
 ) -> dict:
     """Per category, the fraction of labelled areas that some proposal covers with IoU >=
     0.5 and >= 0.7, keeping the best-ranked `n` proposals, for each `n` in `counts`."""
-    from dfsu.data import load_detection_data
-    from dfsu.sampling import iou
+    from dfsu.core.data import load_detection_data
+    from dfsu.core.sampling import iou
     from kitchen_sim.ontology import CATEGORIES
 
     data = load_detection_data(folder, num_images)

@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from dfsu.data import CategoryMapError, DetectionData, coco_detection_data, load_detection_data
+from dfsu.core.data import CategoryMapError, DetectionData, coco_detection_data, load_detection_data
 from kitchen_sim.detections import Detections
 from kitchen_sim.ontology import NUM_CLASSES, category, covered
 
@@ -191,12 +191,12 @@ def evaluate_photos(
     """Run a checkpoint over a foreign COCO dataset and write its report to `out` (reused if
     there, made with the same map and extra proposals): P/R/F1 at IoU > 0.5 and COCO AP@0.5
     per mapped class, detections and sample overlays. `extra_proposals` as in
-    `dfsu.detector.Detector`."""
+    `dfsu.core.detector.Detector`."""
     import tempfile
     import time
 
-    from dfsu.detector import curve_detector
-    from dfsu.evaluate import coco_ap50, detect_dataset, evaluate_results, write_report
+    from dfsu.core.detector import curve_detector
+    from dfsu.core.evaluate import coco_ap50, detect_dataset, evaluate_results, write_report
 
     done = out / "metrics.json"
     if done.is_file():
@@ -237,7 +237,7 @@ def evaluate_photos(
 
 def _only(r: Any, k: int) -> Any:
     """An image's result restricted to class `k`."""
-    from dfsu.evaluate import ImageResult
+    from dfsu.core.evaluate import ImageResult
 
     keep = r.gt_labels == k
     return ImageResult(r.image_id, r.gt_boxes[keep], r.gt_labels[keep], r.det[r.det.labels == k])

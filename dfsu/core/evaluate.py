@@ -1,7 +1,7 @@
 """Evaluation as in the paper, and COCO's numbers beside it.
 
 - Precision, recall and F1 = 2PR/(P+R) at IoU > 0.5 with the right class, by the paper's
-  matching rule (`dfsu.sampling.match`), micro-averaged and per category, at the detector's
+  matching rule (`dfsu.core.sampling.match`), micro-averaged and per category, at the detector's
   operating threshold.
 - Curves over the score threshold: precision-recall, and the paper's "ROC" as recall
   against false positives per image; the threshold that maximises F1. Because matching is
@@ -26,13 +26,13 @@ from typing import Any
 import numpy as np
 import torch
 
-from dfsu import figures
-from dfsu.sampling import iou, match
+from dfsu.core import figures
+from dfsu.core.sampling import iou, match
 from kitchen_sim.detections import Detections
 from kitchen_sim.ontology import CATEGORIES
 
 # The classes evaluated, id = position + 1: by default the ontology's end categories; a
-# dataset of foreign categories brings its own (`dfsu.photos`).
+# dataset of foreign categories brings its own (`dfsu.core.photos`).
 ONTOLOGY = tuple(c.name for c in CATEGORIES)
 
 

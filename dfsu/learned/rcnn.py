@@ -42,9 +42,10 @@ import torch.nn.functional as F
 from torch import nn
 from torchvision.models.detection.roi_heads import RoIHeads
 
-from dfsu.data import DetectionData
-from dfsu.detector import Detector, DetectorConfig
-from dfsu.evaluate import ImageResult, score_curves, steady_threshold
+from dfsu.core.checkpoint import CheckpointMeta, DetectorConfig
+from dfsu.core.data import DetectionData
+from dfsu.core.detector import Detector, image_tensor
+from dfsu.core.evaluate import ImageResult, score_curves, steady_threshold
 from kitchen_sim.detections import Detections
 from kitchen_sim.ontology import NUM_CLASSES
 
@@ -131,7 +132,7 @@ class Lite0Pyramid(nn.Module):
         from torchvision.ops import FeaturePyramidNetwork
         from torchvision.ops.feature_pyramid_network import LastLevelMaxPool
 
-        from dfsu.models import lite0_imagenet_state
+        from dfsu.core.backbones import lite0_imagenet_state
 
         body: Any = timm.create_model(
             "tf_efficientnet_lite0", pretrained=False, features_only=True, out_indices=(1, 2, 3, 4)
@@ -271,6 +272,28 @@ def build_rcnn(params: RcnnParams = RcnnParams()) -> nn.Module:
     return model
 
 
+def build(meta: CheckpointMeta) -> nn.Module:
+    """The untrained model of a checkpoint's metadata (its weights come from the file)."""
+    return build_rcnn(replace(RcnnParams.from_dict(meta.rcnn or {}), pretrained=False))
+
+
+def prepare(detector: Detector) -> None:
+    configure_inference(detector.model, detector.config)
+
+
+def detect(detector: Detector, rgb: np.ndarray, proposals: np.ndarray | None) -> Detections:
+    """The image's detections; with `detector.extra_proposals`, that many fast
+    selective-search proposals are classified beside the RPN's (`proposals` is unused)."""
+    from dfsu.core.proposals import ProposalParams, cached_proposals
+
+    extra = None
+    if detector.extra_proposals:
+        params = ProposalParams(mode="fast", max_proposals=detector.extra_proposals)
+        extra = torch.from_numpy(cached_proposals(rgb, params, detector.proposal_cache))
+    out = detect_rcnn(detector.model, image_tensor(rgb), extra)
+    return Detections(out["boxes"].numpy(), out["labels"].numpy(), out["scores"].numpy())
+
+
 def configure_inference(model: nn.Module, config: DetectorConfig) -> None:
     """Apply an operating point to the RoI heads' own post-processing."""
     heads: Any = model.roi_heads
@@ -364,7 +387,7 @@ def fine_tune(config: RcnnTrainConfig, checkpoint: Path) -> RcnnTrainConfig:
     """`config` starting from a learned detector's `checkpoint`: its architecture, this
     config's scale, sampling and rates (`CheckpointError` for a checkpoint of the paper's
     pipeline or an unreadable one)."""
-    from dfsu.checkpoint import CheckpointError, read_meta
+    from dfsu.core.checkpoint import CheckpointError, read_meta
 
     meta = read_meta(checkpoint)
     if meta.rcnn is None:
@@ -372,8 +395,9 @@ def fine_tune(config: RcnnTrainConfig, checkpoint: Path) -> RcnnTrainConfig:
             f"{str(checkpoint)!r} is the paper's pipeline (mode {meta.mode}); --init takes a "
             "learned detector's checkpoint (dfsu train --arch rcnn)"
         )
+    architecture = RcnnParams.from_dict(meta.rcnn)
     return replace(
-        config, init=str(checkpoint), params=config.params.with_architecture_of(meta.rcnn)
+        config, init=str(checkpoint), params=config.params.with_architecture_of(architecture)
     )
 
 
@@ -477,7 +501,7 @@ def claim_rcnn_run(
     """Make `run` the folder of a learned-detector run of `config` (`RunMismatch` if it
     holds another; runs recorded before `ADDED_FIELDS` existed still count); a run of
     several sets records them (names, weights, sizes) beside the configuration."""
-    from dfsu.mining import claim_run
+    from dfsu.core.runs import claim_run
 
     mix = {"data": [s.describe() for s in sets]} if sets and len(sets) > 1 else {}
     claim_run(run, config.to_dict() | mix, ADDED_FIELDS)
@@ -547,9 +571,10 @@ def train_rcnn(
     """Train the learned detector in `run` on `data` (one dataset, or several mixed by
     weight), resuming from its last finished epoch; returns the checkpoint
     (`RUN/model.safetensors`, written when training is done)."""
-    from dfsu.checkpoint import CheckpointMeta, load_checkpoint, read_meta, save_checkpoint
-    from dfsu.figures import loss_curves
-    from dfsu.train import check_finite, load_epoch_state, save_epoch_state, write_log
+    from dfsu.core.checkpoint import read_meta, save_checkpoint
+    from dfsu.core.detector import load_checkpoint
+    from dfsu.core.figures import loss_curves
+    from dfsu.core.runs import check_finite, load_epoch_state, save_epoch_state, write_log
 
     sets = [TrainingSet(data)] if isinstance(data, DetectionData) else list(data)
     if not sets or any(len(ts.data) == 0 or not ts.weight > 0 for ts in sets):
@@ -664,7 +689,7 @@ def train_rcnn(
     if len(sets) > 1 or sets[0].data.label_sets:
         extra["data"] = [ts.describe() | {"label_sets": ts.data.label_sets} for ts in sets]
     meta = CheckpointMeta(
-        "efficientnet_lite0", 0, "rcnn", detector=detector, rcnn=config.params, extra=extra
+        "efficientnet_lite0", 0, "rcnn", detector=detector, rcnn=asdict(config.params), extra=extra
     )
     save_checkpoint(checkpoint, model, meta)
     state_path.unlink(missing_ok=True)

@@ -15,8 +15,6 @@ Run folder::
 
 from __future__ import annotations
 
-import csv
-import io
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
@@ -27,12 +25,14 @@ import numpy as np
 import torch
 from torch import nn
 
-from dfsu.checkpoint import CheckpointMeta, save_checkpoint, torch_load_safe
-from dfsu.data import DetectionData, RegionSamples
-from dfsu.detector import DetectorConfig, crop_regions, image_tensor
-from dfsu.models import RegionClassifier
-from dfsu.proposals import ProposalParams
-from kitchen_sim.dataset import write_bytes
+from dfsu.core.checkpoint import CheckpointMeta, DetectorConfig, save_checkpoint
+from dfsu.core.data import DetectionData
+from dfsu.core.detector import image_tensor
+from dfsu.core.proposals import ProposalParams
+from dfsu.core.runs import check_finite, load_epoch_state, read_log, save_epoch_state, write_log
+from dfsu.paper.detect import crop_regions
+from dfsu.paper.models import RegionClassifier
+from dfsu.paper.samples import RegionSamples
 
 
 @dataclass(frozen=True)
@@ -273,54 +273,6 @@ def train_round(
     return history
 
 
-# -- per-epoch resume state, logs and the divergence check, shared with dfsu.rcnn ----------
-def check_finite(loss: torch.Tensor, where: str, rates: str) -> None:
-    """Stop a diverged run (`FloatingPointError`) before it overwrites good weights."""
-    if not torch.isfinite(loss):
-        raise FloatingPointError(
-            f"training diverged at {where} (loss {float(loss.detach())}); lower {rates}"
-        )
-
-
-def save_epoch_state(
-    path: Path, epoch: int, history: list[dict[str, Any]], model: nn.Module, opt: Any, sched: Any
-) -> None:
-    """Write, atomically, what resuming after `epoch` finished epochs needs."""
-    buf = io.BytesIO()
-    torch.save(
-        {
-            "model": model.state_dict(),
-            "optimizer": opt.state_dict(),
-            "scheduler": sched.state_dict(),
-            "epoch": epoch,
-            "history": history,
-        },
-        buf,
-    )
-    write_bytes(path, buf.getvalue())
-
-
-def load_epoch_state(
-    path: Path, model: nn.Module, opt: Any, sched: Any
-) -> tuple[int, list[dict[str, Any]]]:
-    """Restore `save_epoch_state`'s model, optimiser and schedule; the finished epochs and
-    their log rows."""
-    state = torch_load_safe(path)
-    model.load_state_dict(state["model"])
-    opt.load_state_dict(state["optimizer"])
-    sched.load_state_dict(state["scheduler"])
-    return int(state["epoch"]), list(state["history"])
-
-
-def write_log(path: Path, rows: list[dict[str, Any]]) -> None:
-    """Per-epoch rows as CSV, the first row's keys as the header."""
-    buf = io.StringIO()
-    writer = csv.DictWriter(buf, fieldnames=list(rows[0]))
-    writer.writeheader()
-    writer.writerows(rows)
-    write_bytes(path, buf.getvalue().encode())
-
-
 def finish_round(
     model: RegionClassifier,
     config: TrainConfig,
@@ -342,11 +294,6 @@ def finish_round(
     save_checkpoint(path, model, meta)
     (folder / "state.pt").unlink(missing_ok=True)
     return path
-
-
-def read_log(path: Path) -> list[dict[str, Any]]:
-    with open(path) as f:
-        return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f)]
 
 
 def plot_training_curves(run: Path, rounds: int, out: Path) -> None:

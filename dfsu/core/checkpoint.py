@@ -4,11 +4,13 @@ names) and the version stored beside them in its metadata.
 
 Loading never unpickles anything, so a foreign file cannot run code; a truncated, foreign or
 mismatched file gets a `CheckpointError` that says what is wrong.
+
+This module is the format alone; `dfsu.core.detector.load_checkpoint` builds the model a
+checkpoint holds through the pipeline its mode names.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import json
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -17,14 +19,14 @@ from typing import Any
 import torch
 
 from dfsu import __version__
-from dfsu.detector import DetectorConfig
-from dfsu.models import BACKBONES, build_model
-from dfsu.proposals import ProposalParams
-from dfsu.rcnn import RcnnParams, build_rcnn
+from dfsu.core.proposals import ProposalParams
 from kitchen_sim.ontology import CATEGORIES
 
 FORMAT = "dfsu-region-classifier"
 FORMAT_VERSION = 2  # 2: typed proposal and detector settings (1 kept them in extra.train)
+
+BACKBONES = ("vgg_f", "vgg_s", "efficientnet_lite0", "small")
+MODES = ("crop", "shared", "rcnn")
 
 
 class CheckpointError(Exception):
@@ -32,17 +34,37 @@ class CheckpointError(Exception):
 
 
 @dataclass(frozen=True)
+class DetectorConfig:
+    """Operating point of the detector.
+
+    Attributes:
+        score_threshold: keep detections whose class probability is at least this.
+        nms_iou: per-class non-maximum suppression overlap.
+        max_detections: per image, best first.
+        batch: regions classified at once.
+        shared_scale: image scale for the shared-feature trunk.
+    """
+
+    score_threshold: float = 0.5
+    nms_iou: float = 0.3
+    max_detections: int = 100
+    batch: int = 256
+    shared_scale: float = 1.0
+
+
+@dataclass(frozen=True)
 class CheckpointMeta:
     """What a checkpoint's weights mean.
 
     Attributes:
-        backbone: one of `dfsu.models.BACKBONES`.
+        backbone: one of `dfsu.paper.models.BACKBONES`.
         crop_size: side of the square crops, pixels.
         mode: "crop" (per-crop, R-CNN) or "shared" (RoIAlign on shared features) for the
-            paper's pipeline; "rcnn" for the learned one (`dfsu.rcnn`).
+            paper's pipeline; "rcnn" for the learned one (`dfsu.learned.rcnn`).
         proposals: the region proposals the classifier was trained on and runs over.
         detector: the operating point (score threshold, NMS, batch, shared-trunk scale).
-        rcnn: the learned pipeline's architecture and scale (mode "rcnn" only).
+        rcnn: the learned pipeline's architecture and scale (mode "rcnn" only), as
+            `dfsu.learned.rcnn.RcnnParams` fields.
         categories: category names by id 1..11 (the contract).
         round: hard-negative mining round that produced it (1-based).
         extra: a record of how it was made (training configuration, sample counts); nothing
@@ -54,7 +76,7 @@ class CheckpointMeta:
     mode: str
     proposals: ProposalParams = ProposalParams()
     detector: DetectorConfig = DetectorConfig()
-    rcnn: RcnnParams | None = None
+    rcnn: dict[str, Any] | None = None
     categories: tuple[str, ...] = tuple(c.name for c in CATEGORIES)
     round: int = 1
     extra: dict[str, Any] = field(default_factory=dict)
@@ -71,7 +93,7 @@ class CheckpointMeta:
                 **raw,
                 "proposals": ProposalParams(**raw.get("proposals", {})),
                 "detector": DetectorConfig(**raw.get("detector", {})),
-                "rcnn": RcnnParams.from_dict(raw["rcnn"]) if raw.get("rcnn") else None,
+                "rcnn": raw.get("rcnn") or None,
                 "categories": tuple(raw["categories"]),
             }
         )
@@ -122,35 +144,11 @@ def read_meta(path: Path) -> CheckpointMeta:
         raise CheckpointError(f"{str(path)!r} was trained on other categories: {meta.categories}")
     if meta.mode == "rcnn" and meta.rcnn is None:
         raise CheckpointError(f"{str(path)!r} is a learned detector without its architecture")
-    if meta.backbone not in BACKBONES or meta.mode not in ("crop", "shared", "rcnn"):
+    if meta.backbone not in BACKBONES or meta.mode not in MODES:
         raise CheckpointError(
             f"{str(path)!r} names an unknown backbone or mode: {meta.backbone!r}, {meta.mode!r}"
         )
     return meta
-
-
-def load_checkpoint(path: Path) -> tuple[Any, CheckpointMeta]:
-    """The model (in eval mode: a `RegionClassifier`, or torchvision's `FasterRCNN` for mode
-    "rcnn") and its metadata."""
-    from safetensors.torch import load_file
-
-    meta = read_meta(path)
-    try:
-        tensors = load_file(str(path))
-    except Exception as exc:
-        raise CheckpointError(f"{str(path)!r}: its tensors cannot be read: {exc}") from None
-    model: Any
-    if meta.rcnn is not None:  # the weights come from the file, not the package
-        model = build_rcnn(dataclasses.replace(meta.rcnn, pretrained=False))
-    else:
-        model = build_model(meta.backbone, meta.crop_size, pretrained=False)
-    try:
-        model.load_state_dict(tensors, strict=True)
-    except RuntimeError as exc:
-        raise CheckpointError(
-            f"{str(path)!r} does not fit a {meta.backbone} model: {str(exc).splitlines()[0]}"
-        ) from None
-    return model.eval(), meta
 
 
 def torch_load_safe(path: Path) -> Any:

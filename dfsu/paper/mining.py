@@ -6,27 +6,27 @@ previous round's weights and keeps its own checkpoint; a finished round is never
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import torch
 
-from dfsu.checkpoint import load_checkpoint
-from dfsu.data import HARD_NEGATIVE, HARD_POSITIVE, DetectionData, RegionSamples, initial_samples
-from dfsu.detector import Detector
-from dfsu.models import build_model
-from dfsu.progress import Progress
-from dfsu.proposals import cached_proposals
-from dfsu.sampling import match
-from dfsu.train import TrainConfig, finish_round, train_round
+from dfsu.core.data import DetectionData
+from dfsu.core.detector import Detector, load_checkpoint
+from dfsu.core.progress import Progress
+from dfsu.core.proposals import cached_proposals
+from dfsu.core.runs import claim_run
+from dfsu.core.sampling import match
+from dfsu.paper.models import build_model
+from dfsu.paper.samples import (
+    HARD_NEGATIVE,
+    HARD_POSITIVE,
+    RegionSamples,
+    initial_samples,
+)
+from dfsu.paper.train import TrainConfig, finish_round, train_round
 from kitchen_sim.dataset import write_bytes, write_json
-
-
-class RunMismatch(Exception):
-    """A run folder that was started with another configuration."""
 
 
 @dataclass
@@ -64,32 +64,6 @@ def hard_examples(
         if progress is not None:
             progress("mining hard examples", i + 1, len(data))
     return out
-
-
-def claim_run(
-    run: Path,
-    config: dict[str, Any],
-    added: dict[str, Any] | None = None,
-    extensible: tuple[str, ...] = (),
-) -> None:
-    """Make `run` the folder of a run of `config` (`RUN/config.json`); a folder that holds a
-    run of another configuration raises `RunMismatch`. `added` names fields that came after
-    runs were recorded, with the value such a run had; `extensible` names fields whose value
-    may change without making it another run (the number of rounds: a round does not depend
-    on how many follow), and the record takes the new value."""
-    run.mkdir(parents=True, exist_ok=True)
-    config_path = run / "config.json"
-    wanted = json.loads(json.dumps(config))
-    if not config_path.is_file():
-        write_json(config_path, config)
-        return
-    recorded = {**(added or {}), **json.loads(config_path.read_text())}
-    if {**recorded, **{k: wanted[k] for k in extensible}} != wanted:
-        raise RunMismatch(
-            f"{str(run)!r} holds a run of another configuration; use a new --out folder"
-        )
-    if recorded != wanted:
-        write_json(config_path, config)
 
 
 def train_rounds(
