@@ -5,6 +5,7 @@
     dfsu train --arch rcnn --data DIR[:WEIGHT] [--data DIR[:WEIGHT] ...] --out RUN
                [--category-map NAME=CATEGORY] [--init CKPT] [--preset quick|paper]
                [--epochs N] [--lr LR] [--backbone-lr F]
+    torchrun --nproc-per-node N -m dfsu.cli train --arch rcnn ...   (N processes)
     dfsu detect --checkpoint CKPT IMAGE... --out DIR [--extra-proposals N]
     dfsu evaluate (--checkpoint CKPT | --detections RESULTS.json) --data DIR --out REPORT
     dfsu evaluate --checkpoint CKPT --data PHOTOS --category-map NAME=CATEGORY --out REPORT
@@ -23,6 +24,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import io
+import os
 import sys
 import time
 from collections.abc import Sequence
@@ -310,6 +312,8 @@ def cmd_train(args: argparse.Namespace) -> str:
     torch.set_num_threads(max(1, torch.get_num_threads()))
     if args.arch == "rcnn":
         return _train_rcnn(args)
+    if int(os.environ.get("WORLD_SIZE", "1")) > 1:
+        raise CliError("--arch regions trains in one process; torchrun runs --arch rcnn")
     if len(args.data) > 1 or args.data[0][1] != 1.0 or args.category_map or args.init:
         raise CliError(
             "several --data sets, weights, --category-map and --init belong to --arch rcnn"
@@ -337,6 +341,7 @@ def cmd_train(args: argparse.Namespace) -> str:
 
 
 def _train_rcnn(args: argparse.Namespace) -> str:
+    from dfsu.core import distributed
     from dfsu.core.checkpoint import CheckpointError
     from dfsu.core.photos import load_training_set
     from dfsu.core.runs import RunMismatch
@@ -377,6 +382,7 @@ def _train_rcnn(args: argparse.Namespace) -> str:
     except (ValueError, FileNotFoundError, CheckpointError) as exc:
         raise CliError(str(exc)) from None
     start = time.perf_counter()
+    distributed.init_from_env()  # under torchrun: one process of several
     try:
         checkpoint = train_rcnn(sets, args.out, config, _progress(args.quiet))
     except (RunMismatch, FloatingPointError, CheckpointError) as exc:

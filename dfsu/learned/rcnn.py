@@ -496,14 +496,20 @@ def _epoch_order(train: np.ndarray, factors: np.ndarray, rng: np.random.Generato
 
 
 def claim_rcnn_run(
-    run: Path, config: RcnnTrainConfig, sets: Sequence[TrainingSet] | None = None
+    run: Path,
+    config: RcnnTrainConfig,
+    sets: Sequence[TrainingSet] | None = None,
+    processes: int = 1,
 ) -> None:
     """Make `run` the folder of a learned-detector run of `config` (`RunMismatch` if it
     holds another; runs recorded before `ADDED_FIELDS` existed still count); a run of
-    several sets records them (names, weights, sizes) beside the configuration."""
+    several sets records them (names, weights, sizes), one of several processes their
+    number, beside the configuration."""
     from dfsu.core.runs import claim_run
 
-    mix = {"data": [s.describe() for s in sets]} if sets and len(sets) > 1 else {}
+    mix: dict[str, Any] = {"data": [s.describe() for s in sets]} if sets and len(sets) > 1 else {}
+    if processes > 1:
+        mix["processes"] = processes
     claim_run(run, config.to_dict() | mix, ADDED_FIELDS)
 
 
@@ -570,7 +576,13 @@ def train_rcnn(
 ) -> Path:
     """Train the learned detector in `run` on `data` (one dataset, or several mixed by
     weight), resuming from its last finished epoch; returns the checkpoint
-    (`RUN/model.safetensors`, written when training is done)."""
+    (`RUN/model.safetensors`, written when training is done).
+
+    Under `torchrun` (`dfsu.core.distributed.init_from_env` called first), each process
+    takes its share of every step's images (`batch_size` each: the batch grows with the
+    processes, and an epoch takes as many fewer steps), DistributedDataParallel averages the
+    gradients, and rank 0 alone writes the run folder."""
+    from dfsu.core import distributed
     from dfsu.core.checkpoint import read_meta, save_checkpoint
     from dfsu.core.detector import load_checkpoint
     from dfsu.core.figures import loss_curves
@@ -579,7 +591,8 @@ def train_rcnn(
     sets = [TrainingSet(data)] if isinstance(data, DetectionData) else list(data)
     if not sets or any(len(ts.data) == 0 or not ts.weight > 0 for ts in sets):
         raise ValueError("every training set needs images and a positive weight")
-    claim_rcnn_run(run, config, sets)
+    world, rank = distributed.world_size(), distributed.rank()
+    distributed.on_rank_zero(lambda: claim_rcnn_run(run, config, sets, world))
     checkpoint = run / "model.safetensors"
     if checkpoint.is_file():
         return checkpoint
@@ -621,7 +634,7 @@ def train_rcnn(
     ]
     groups = [g for g in groups if g["params"]]
     opt = torch.optim.AdamW(groups, weight_decay=config.weight_decay)
-    steps_per_epoch = math.ceil(epoch_images / config.batch_size)
+    steps_per_epoch = math.ceil(epoch_images / (config.batch_size * world))
     sched = torch.optim.lr_scheduler.OneCycleLR(
         opt,
         [g["lr"] for g in groups],
@@ -640,13 +653,21 @@ def train_rcnn(
     if state_path.is_file():
         start, history = load_epoch_state(state_path, model, opt, sched)
     transform: Any = model.transform
+    net: Any = model
+    if world > 1:
+        net = torch.nn.parallel.DistributedDataParallel(model)
     for epoch in range(start, config.epochs):
         rng = np.random.default_rng([config.seed, epoch])
         torch.manual_seed(int(rng.integers(2**31)))
         model.train()
         t0 = time.perf_counter()
         sums: dict[str, float] = {}
-        order = _mixed_order(trains, factors, counts, rng)
+        order = _mixed_order(trains, factors, counts, rng)  # the same on every rank
+        if world > 1:  # this rank's images of each step, every step full on every rank
+            rng = np.random.default_rng([config.seed, epoch, rank])
+            order = np.resize(order, (steps_per_epoch * world * config.batch_size, 2))
+            order = order.reshape(steps_per_epoch, world, config.batch_size, 2)[:, rank]
+            order = order.reshape(-1, 2)
         for first in range(0, len(order), config.batch_size):
             batch = [
                 _augmented(sets[s].data, int(i), rng, config)
@@ -655,7 +676,7 @@ def train_rcnn(
             size = int(rng.choice(config.params.train_sizes))
             transform.min_size = (size,)
             transform.max_size = round(size * config.params.max_size / config.params.min_size)
-            losses = model([b[0] for b in batch], [b[1] for b in batch])
+            losses = net([b[0] for b in batch], [b[1] for b in batch])
             loss: Any = sum(losses.values())
             check_finite(loss, f"epoch {epoch + 1}", "lr")
             opt.zero_grad(set_to_none=True)
@@ -665,35 +686,52 @@ def train_rcnn(
             sched.step()
             for k, v in losses.items():
                 sums[k] = sums.get(k, 0.0) + float(v.detach())
-            if progress is not None:
+            if progress is not None and rank == 0:
                 done = min(first + config.batch_size, len(order))  # images, as the bar counts
                 progress(f"rcnn epoch {epoch + 1}/{config.epochs}", done, len(order))
         transform.min_size = (config.params.min_size,)
         transform.max_size = config.params.max_size
         seconds = time.perf_counter() - t0
         row: dict[str, float] = {"epoch": epoch + 1}
-        row.update({k: v / steps_per_epoch for k, v in sums.items()})
+        means = distributed.mean_over_ranks([v / steps_per_epoch for v in sums.values()])
+        row.update(zip(sums, means, strict=True))
         row["train_loss"] = sum(v for k, v in row.items() if k.startswith("loss_"))
         row["lr"] = float(sched.get_last_lr()[0])
         row["seconds"] = seconds
         history.append(row)
-        write_log(run / "log.csv", history)
-        save_epoch_state(state_path, epoch + 1, history, model, opt, sched)
-    detector = config.detector
-    held_out = [(ts.data, val) for ts, val in zip(sets, vals, strict=True) if len(val)]
-    if held_out:
-        detector = _operating_point(model, held_out, detector, config.threshold_tolerance)
-    extra: dict[str, Any] = {"train": config.to_dict()}
-    if origin is not None:
-        extra["init"] = origin
-    if len(sets) > 1 or sets[0].data.label_sets:
-        extra["data"] = [ts.describe() | {"label_sets": ts.data.label_sets} for ts in sets]
-    meta = CheckpointMeta(
-        "efficientnet_lite0", 0, "rcnn", detector=detector, rcnn=asdict(config.params), extra=extra
-    )
-    save_checkpoint(checkpoint, model, meta)
-    state_path.unlink(missing_ok=True)
-    loss_curves(history, run / "training_curves.png", "learned detector (Faster R-CNN, Lite0)")
+
+        def write_epoch(epoch: int = epoch) -> None:
+            write_log(run / "log.csv", history)
+            save_epoch_state(state_path, epoch + 1, history, model, opt, sched)
+
+        distributed.on_rank_zero(write_epoch)
+    distributed.check_same_on_every_rank(model.state_dict().values())
+
+    def finish() -> None:  # on rank 0: the operating point, then the checkpoint
+        detector = config.detector
+        held_out = [(ts.data, val) for ts, val in zip(sets, vals, strict=True) if len(val)]
+        if held_out:
+            detector = _operating_point(model, held_out, detector, config.threshold_tolerance)
+        extra: dict[str, Any] = {"train": config.to_dict()}
+        if origin is not None:
+            extra["init"] = origin
+        if len(sets) > 1 or sets[0].data.label_sets:
+            extra["data"] = [ts.describe() | {"label_sets": ts.data.label_sets} for ts in sets]
+        if world > 1:
+            extra["processes"] = world
+        meta = CheckpointMeta(
+            "efficientnet_lite0",
+            0,
+            "rcnn",
+            detector=detector,
+            rcnn=asdict(config.params),
+            extra=extra,
+        )
+        save_checkpoint(checkpoint, model, meta)
+        state_path.unlink(missing_ok=True)
+        loss_curves(history, run / "training_curves.png", "learned detector (Faster R-CNN, Lite0)")
+
+    distributed.on_rank_zero(finish)
     return checkpoint
 
 
