@@ -532,13 +532,17 @@ def cmd_reproduce(args: argparse.Namespace) -> str:
     from dfsu.reproduce import PRESETS, reproduce
 
     photos = None
-    if bool(args.photos) != bool(args.category_map):
-        raise CliError("--photos and --category-map go together")
+    if args.category_map and not args.photos:
+        raise CliError("--category-map goes with --photos (the dataset it maps)")
     if args.photos:
         try:
-            cmap = CategoryMap.parse(
-                args.category_map, dataset_categories(args.photos), args.box_scale
-            )
+            names = dataset_categories(args.photos)
+            if not args.category_map:
+                raise CategoryMapError(
+                    f"{args.photos}: its categories {sorted(names)} are not the ontology's; "
+                    "map them with --category-map NAME=CATEGORY (for example 'handle=to open')"
+                )
+            cmap = CategoryMap.parse(args.category_map, names, args.box_scale)
         except (CategoryMapError, FileNotFoundError) as exc:
             raise CliError(str(exc)) from None
         photos = (args.photos, cmap)

@@ -158,6 +158,7 @@ def test_a_foreign_set_is_never_read_as_ours(photos, node_run, tmp_path, capsys)
         ["evaluate", "--checkpoint", str(checkpoint), "--data", str(photos)],
         ["train", "--arch", "rcnn", "--data", str(photos)],
         ["train", "--data", str(photos)],
+        ["reproduce", "--photos", str(photos)],
     ):
         assert main([*args, *out]) == 2
         err = capsys.readouterr().err
