@@ -112,8 +112,13 @@ class Detector:
         self.config = config
         self.proposal_cache = proposal_cache  # folder; default: the user cache
         self.extra_proposals = extra_proposals
-        self.pipeline = pipeline(mode)
         self.pipeline.prepare(self)
+
+    @property
+    def pipeline(self) -> Pipeline:
+        """The package that runs this mode's model (looked up, not held: a detector pickles
+        for spawned vector-env workers, a module does not)."""
+        return pipeline(self.mode)
 
     @classmethod
     def from_checkpoint(
