@@ -132,6 +132,33 @@ def figure(rows: list[dict[str, Any]], path: Path, scale: float) -> None:
     plt.close(fig)
 
 
+def table(rows: list[dict[str, Any]]) -> str:
+    """The points as a markdown table: dev AP@0.5 (recall, precision) at both box scales and
+    kitchen-test F1, mean and spread over seeds."""
+    out = [
+        "| way | N | seeds | dev AP@0.5 | recall | precision | AP@0.5 x1.35 | kitchen-test F1 | "
+        "train min |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for way in ("renders", *WAYS):
+        for n in sorted({r["n"] for r in rows if r["way"] == way}):
+            group = [r for r in rows if r["way"] == way and r["n"] == n]
+
+            def cell(values: list[float], digits: int = 3) -> str:
+                mean = f"{np.mean(values):.{digits}f}"
+                return mean if len(values) == 1 else f"{mean} ± {np.std(values):.{digits}f}"
+
+            out.append(
+                f"| {way} | {n} | {len(group)} | {cell([r['dev_x1.0']['ap50'] for r in group])} | "
+                f"{cell([r['dev_x1.0']['recall'] for r in group])} | "
+                f"{cell([r['dev_x1.0']['precision'] for r in group])} | "
+                f"{cell([r['dev_x1.35']['ap50'] for r in group])} | "
+                f"{cell([r['kitchen_test_f1'] for r in group])} | "
+                f"{cell([r['train_seconds'] / 60 for r in group], 1)} |"
+            )
+    return "\n".join(out) + "\n"
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--renders", type=Path, required=True)
@@ -190,6 +217,7 @@ def main() -> None:
         )  # fmt: skip
         for scale in BOX_SCALES:
             figure(rows, args.out.with_name(f"{args.out.stem}_x{scale}.png"), scale)
+        args.out.with_suffix(".md").write_text(table(rows))
     print(json.dumps(rows, indent=1))
 
 
