@@ -101,32 +101,39 @@ def plan(args: argparse.Namespace) -> list[tuple[str, int, int]]:
 
 
 def figure(rows: list[dict[str, Any]], path: Path, scale: float) -> None:
+    """Handle AP@0.5 on the development photos against N (left) and kitchen-test F1 (right),
+    one line per way, the seeds' spread as error bars."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(6, 4))
+    labels = {
+        "scratch": "ImageNet trunk, photos only",
+        "finetune": "renders, then photos",
+        "cotrain": "renders + photos (co-trained)",
+    }
+    fig, (ax_real, ax_sim) = plt.subplots(1, 2, figsize=(10, 4))
     for way, colour in zip(WAYS, ("tab:grey", "tab:blue", "tab:green"), strict=True):
-        by_n: dict[int, list[float]] = {}
-        for r in rows:
-            if r["way"] == way or (r["way"] == "renders" and way != "scratch"):
-                by_n.setdefault(r["n"], []).append(r[f"dev_x{scale}"]["ap50"])
-        if not by_n:
-            continue
-        ns = sorted(by_n)
-        means = [float(np.mean(by_n[n])) for n in ns]
-        spread = [float(np.std(by_n[n])) for n in ns]
-        label = {"scratch": "ImageNet trunk, photos only", "finetune": "renders, then photos"}
-        ax.errorbar(
-            ns, means, yerr=spread, marker="o", capsize=3, color=colour,
-            label=label.get(way, "renders + photos (co-trained)"),
-        )  # fmt: skip
-    ax.set_xlabel("real training photos with handles (N)")
-    ax.set_ylabel(f"handle AP@0.5 on development photos (boxes x{scale})")
-    ax.set_ylim(bottom=0)
-    ax.grid(alpha=0.3)
-    ax.legend()
+        starts = ("renders",) if way != "scratch" else ()
+        points = [r for r in rows if r["way"] in (way, *starts)]
+        ns = sorted({r["n"] for r in points})
+        for ax, value in (
+            (ax_real, lambda r: r[f"dev_x{scale}"]["ap50"]),
+            (ax_sim, lambda r: r["kitchen_test_f1"]),
+        ):
+            per_n = [[value(r) for r in points if r["n"] == n] for n in ns]
+            ax.errorbar(
+                ns, [np.mean(v) for v in per_n], yerr=[np.std(v) for v in per_n],
+                marker="o", capsize=3, color=colour, label=labels[way],
+            )  # fmt: skip
+    ax_real.set_ylabel(f"handle AP@0.5, development photos (x{scale} boxes)")
+    ax_sim.set_ylabel("F1, kitchen-test renders")
+    for ax in (ax_real, ax_sim):
+        ax.set_xlabel("real training photos with handles (N)")
+        ax.set_ylim(bottom=0)
+        ax.grid(alpha=0.3)
+    ax_real.legend()
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
