@@ -15,10 +15,10 @@ N = 0 is the renders-trained checkpoint itself (the start of finetune and cotrai
 once as "renders"); scratch has no N = 0 point. Every run and evaluation resumes; the JSON
 is rewritten after each point.
 
-    python benchmarks/transfer_curve.py --renders out/quick/data/kitchen-train \\
-        --checkpoint out/quick/runs/rcnn/model.safetensors \\
+    python benchmarks/transfer_curve.py --renders out/reproduce-quick/data/kitchen-train \\
+        --checkpoint out/reproduce-quick/runs/rcnn/model.safetensors \\
         --photos PHOTOS/doordetect-train --dev PHOTOS/doordetect-dev \\
-        --kitchen-test out/quick/data/kitchen-test --work out/transfer \\
+        --kitchen-test out/reproduce-quick/data/kitchen-test --work out/transfer \\
         [--sizes 0,50,150,398] [--seeds 0] [--seeds-at 50=0,1,2] [--steps 150] \\
         [--out benchmarks/results/transfer_curve.json]
 """
