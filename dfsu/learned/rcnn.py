@@ -431,7 +431,8 @@ RCNN_PRESETS = {
         epochs=24, params=RcnnParams(min_size=480, max_size=640, train_sizes=(416, 480, 544))
     ),
     # Fine-tuning a learned checkpoint (`dfsu train --init`, whose default this is) on a few
-    # hundred photos: the quick preset's scale and rates, fewer epochs (docs/transfer.md)
+    # hundred photos: the quick preset's scale and rates, 3 epochs (788 DoorDetect photos:
+    # 2,328 image steps; the label curve's runs take 600: docs/real-photos.md)
     "finetune": RcnnTrainConfig(
         epochs=3,
         lr=1e-3,
