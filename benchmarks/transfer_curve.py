@@ -49,11 +49,11 @@ BOX_SCALES = (1.0, 1.35)
 EPOCHS = 6  # one-cycle schedule over the budget, split in epochs only to resume
 
 
-def handle_subsets(photos: DetectionData, seed: int, sizes: list[int]) -> dict[int, np.ndarray]:
-    """For each N, the first N of a seeded order of the photos that show a handle."""
+def handle_subset(photos: DetectionData, seed: int, n: int) -> DetectionData:
+    """The first `n` of a seeded order of the photos that show a handle (so each smaller
+    set of a seed lies inside the larger)."""
     with_handles = np.array([i for i in range(len(photos)) if len(photos.gt_labels[i])])
-    order = np.random.default_rng(seed).permutation(with_handles)
-    return {n: order[:n] for n in sizes if n}
+    return photos.subset(np.random.default_rng(seed).permutation(with_handles)[:n])
 
 
 def run_config(way: str, checkpoint: Path, steps: int, seed: int) -> RcnnTrainConfig:
@@ -196,7 +196,7 @@ def main() -> None:
         if n == 0:
             checkpoint, seconds = args.checkpoint, 0.0
         else:
-            subset = photos.subset(handle_subsets(photos, seed, [*args.sizes, n])[n])
+            subset = handle_subset(photos, seed, n)
             sets = [TrainingSet(subset, 1.0, f"{args.photos.name}[{n}]")]
             if way == "cotrain":
                 sets.insert(0, TrainingSet(renders, 1.0, args.renders.name))

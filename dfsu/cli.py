@@ -527,6 +527,7 @@ def _evaluate_photos(args: argparse.Namespace) -> str:
 
 
 def cmd_reproduce(args: argparse.Namespace) -> str:
+    from dfsu.core.data import foreign_categories
     from dfsu.core.photos import CategoryMap, CategoryMapError, dataset_categories
     from dfsu.core.runs import RunMismatch
     from dfsu.reproduce import PRESETS, reproduce
@@ -538,10 +539,7 @@ def cmd_reproduce(args: argparse.Namespace) -> str:
         try:
             names = dataset_categories(args.photos)
             if not args.category_map:
-                raise CategoryMapError(
-                    f"{args.photos}: its categories {sorted(names)} are not the ontology's; "
-                    "map them with --category-map NAME=CATEGORY (for example 'handle=to open')"
-                )
+                raise foreign_categories(args.photos, names)
             cmap = CategoryMap.parse(args.category_map, names, args.box_scale)
         except (CategoryMapError, FileNotFoundError) as exc:
             raise CliError(str(exc)) from None

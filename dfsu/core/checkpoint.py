@@ -57,7 +57,7 @@ class CheckpointMeta:
     """What a checkpoint's weights mean.
 
     Attributes:
-        backbone: one of `dfsu.paper.models.BACKBONES`.
+        backbone: one of `BACKBONES`.
         crop_size: side of the square crops, pixels.
         mode: "crop" (per-crop, R-CNN) or "shared" (RoIAlign on shared features) for the
             paper's pipeline; "rcnn" for the learned one (`dfsu.learned.rcnn`).

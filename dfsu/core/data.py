@@ -76,10 +76,15 @@ def check_ontology_categories(folder: Path, coco: dict) -> None:
     ours = {c.id: c.name for c in CATEGORIES}
     theirs = {c["id"]: c["name"] for c in coco.get("categories", [])}
     if any(ours.get(i) != name for i, name in theirs.items()):
-        raise CategoryMapError(
-            f"{folder}: its categories {sorted(theirs.values())} are not the ontology's; map "
-            "them with --category-map NAME=CATEGORY (for example 'handle=to open')"
-        )
+        raise foreign_categories(folder, list(theirs.values()))
+
+
+def foreign_categories(folder: Path, names: list[str]) -> CategoryMapError:
+    """The error for a dataset of foreign categories read without a category map."""
+    return CategoryMapError(
+        f"{folder}: its categories {sorted(names)} are not the ontology's; map them with "
+        "--category-map NAME=CATEGORY (for example 'handle=to open')"
+    )
 
 
 def coco_detection_data(

@@ -24,7 +24,12 @@ from typing import Any
 
 import numpy as np
 
-from dfsu.core.data import CategoryMapError, DetectionData, coco_detection_data, load_detection_data
+from dfsu.core.data import (
+    CategoryMapError,
+    DetectionData,
+    check_ontology_categories,
+    coco_detection_data,
+)
 from kitchen_sim.detections import Detections
 from kitchen_sim.ontology import NUM_CLASSES, category, covered
 
@@ -164,10 +169,12 @@ def load_training_set(
     coco = _coco(Path(folder))
     names = [c["name"] for c in coco["categories"]]
     try:
-        return load_detection_data(folder, limit), []
+        check_ontology_categories(Path(folder), coco)
     except CategoryMapError:
         if not cmap_items:
             raise
+    else:
+        return coco_detection_data(Path(folder), coco, limit=limit), []
     cmap = CategoryMap.parse(cmap_items, names)
     sets = tuple(ids for ids in cmap.covers if len(ids) > 1)
     label = {

@@ -414,31 +414,28 @@ class TrainingSet:
         return {"name": self.name, "weight": self.weight, "images": len(self.data)}
 
 
+# 150 images: about 12 minutes on this project's 2-core Xeon (AVX-512). lr 1e-3 instead of
+# 3e-4 raised kitchen-test AP@0.5 from 0.542 / 0.537 to 0.627 / 0.602 (seeds 0 / 1); 16
+# epochs at 1.5x scale (320x240 renders detected at 480x360) instead of 8 at 1.25x, with
+# repeat-factor sampling, from 0.638 to 0.780 (20 epochs at 1.25x, the same time: 0.775); 20
+# epochs with the trunk at 0.3x the rate instead of 16 at 1x: indoor-test F1 0.491 -> 0.527
+# (0.534 at the steady threshold), kitchen-test F1 0.818 -> 0.825
+_QUICK = RcnnTrainConfig(
+    epochs=20,
+    lr=1e-3,
+    backbone_lr=0.3,
+    params=RcnnParams(min_size=360, max_size=480, train_sizes=(312, 360, 408)),
+)
+
 RCNN_PRESETS = {
-    # 150 images: about 12 minutes on this project's 2-core Xeon (AVX-512). lr 1e-3 instead
-    # of 3e-4 raised kitchen-test AP@0.5 from 0.542 / 0.537 to 0.627 / 0.602 (seeds 0 / 1); 16
-    # epochs at 1.5x scale (320x240 renders detected at 480x360) instead of 8 at 1.25x, with
-    # repeat-factor sampling, from 0.638 to 0.780 (20 epochs at 1.25x, the same time: 0.775);
-    # 20 epochs with the trunk at 0.3x the rate instead of 16 at 1x: indoor-test F1 0.491 ->
-    # 0.527 (0.534 at the steady threshold), kitchen-test F1 0.818 -> 0.825
-    "quick": RcnnTrainConfig(
-        epochs=20,
-        lr=1e-3,
-        backbone_lr=0.3,
-        params=RcnnParams(min_size=360, max_size=480, train_sizes=(312, 360, 408)),
-    ),
+    "quick": _QUICK,
     "paper": RcnnTrainConfig(
         epochs=24, params=RcnnParams(min_size=480, max_size=640, train_sizes=(416, 480, 544))
     ),
     # Fine-tuning a learned checkpoint (`dfsu train --init`, whose default this is) on a few
-    # hundred photos: the quick preset's scale and rates, 3 epochs (788 DoorDetect photos:
-    # 2,328 image steps; the label curve's runs take 600: docs/real-photos.md)
-    "finetune": RcnnTrainConfig(
-        epochs=3,
-        lr=1e-3,
-        backbone_lr=0.3,
-        params=RcnnParams(min_size=360, max_size=480, train_sizes=(312, 360, 408)),
-    ),
+    # hundred photos: the quick preset with 3 epochs (788 DoorDetect photos: 2,328 image
+    # steps; the label curve's runs take 600: docs/real-photos.md)
+    "finetune": replace(_QUICK, epochs=3),
 }
 
 
@@ -584,7 +581,7 @@ def train_rcnn(
     processes, and an epoch takes as many fewer steps), DistributedDataParallel averages the
     gradients, and rank 0 alone writes the run folder."""
     from dfsu.core import distributed
-    from dfsu.core.checkpoint import read_meta, save_checkpoint
+    from dfsu.core.checkpoint import save_checkpoint
     from dfsu.core.detector import load_checkpoint
     from dfsu.core.figures import loss_curves
     from dfsu.core.runs import check_finite, load_epoch_state, save_epoch_state, write_log
@@ -602,12 +599,12 @@ def train_rcnn(
         model = build_rcnn(config.params)
     origin = None
     if config.init is not None:
-        start_from, _ = load_checkpoint(Path(config.init))
+        start_from, start_meta = load_checkpoint(Path(config.init))
         model.load_state_dict(start_from.state_dict())
         origin = {
             "checkpoint": config.init,
             "sha256": hashlib.sha256(Path(config.init).read_bytes()).hexdigest(),
-            "init": read_meta(Path(config.init)).extra.get("init"),
+            "init": start_meta.extra.get("init"),
         }
     sets = _merge_label_sets(sets)
     heads: Any = model.roi_heads
