@@ -30,6 +30,7 @@ from dfsu.core.data import (
     check_ontology_categories,
     coco_detection_data,
 )
+from kitchen_sim.dataset import read_annotations
 from kitchen_sim.detections import Detections
 from kitchen_sim.ontology import NUM_CLASSES, category, covered
 
@@ -127,11 +128,11 @@ def dataset_categories(folder: Path) -> list[str]:
 
 
 def _coco(folder: Path) -> dict[str, Any]:
+    """A COCO dataset's `annotations.json`, read as every dataset is
+    (`kitchen_sim.dataset.read_annotations`), and checked for COCO's keys."""
     path = Path(folder) / "annotations.json"
     try:
-        coco = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise FileNotFoundError(f"{folder} has no annotations.json (a COCO dataset)") from None
+        coco = read_annotations(Path(folder))
     except ValueError as exc:
         raise CategoryMapError(f"{path}: not JSON ({exc})") from None
     if not all(k in coco for k in ("images", "annotations", "categories")):
