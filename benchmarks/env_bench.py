@@ -28,7 +28,7 @@ import gymnasium as gym
 import numpy as np
 
 import kitchen_sim  # noqa: F401  (sets MUJOCO_GL, registers the env)
-from kitchen_sim.env import KitchenFindEnv, KitchenReachEnv
+from kitchen_sim.envs import KitchenFindEnv, KitchenReachEnv
 from kitchen_sim.policies import POLICIES, evaluate_policy
 
 

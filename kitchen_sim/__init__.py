@@ -13,11 +13,13 @@ def _register() -> None:
     from gymnasium.envs.registration import register, registry
 
     if "KitchenReach-v0" not in registry:
-        register(id="KitchenReach-v0", entry_point="kitchen_sim.env:KitchenReachEnv")
+        register(id="KitchenReach-v0", entry_point="kitchen_sim.envs:KitchenReachEnv")
     if "KitchenReachGoal-v0" not in registry:  # for hindsight relabelling (HER)
-        register(id="KitchenReachGoal-v0", entry_point="kitchen_sim.env:KitchenReachGoalEnv")
+        register(id="KitchenReachGoal-v0", entry_point="kitchen_sim.envs:KitchenReachGoalEnv")
     if "KitchenFind-v0" not in registry:  # look around, then reach
-        register(id="KitchenFind-v0", entry_point="kitchen_sim.env:KitchenFindEnv")
+        register(id="KitchenFind-v0", entry_point="kitchen_sim.envs:KitchenFindEnv")
+    if "KitchenAct-v0" not in registry:  # reach, then open, turn or switch
+        register(id="KitchenAct-v0", entry_point="kitchen_sim.envs:KitchenActEnv")
 
 
 _register()

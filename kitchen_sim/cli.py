@@ -431,7 +431,7 @@ def reach_eval(args: argparse.Namespace, detector: Any = None, source: str = "tr
     """Run `args.episodes` seeded episodes of `args.policy` (detections from `detector`,
     default the true labels); print a table per target, write JSON and a GIF if asked."""
     from kitchen_sim import dataset
-    from kitchen_sim.env import KitchenFindEnv, KitchenReachEnv
+    from kitchen_sim.envs import KitchenFindEnv, KitchenReachEnv
     from kitchen_sim.policies import POLICIES, evaluate_policy, summary_table
 
     env_class = KitchenFindEnv if args.policy == "find" else KitchenReachEnv

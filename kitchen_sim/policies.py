@@ -21,7 +21,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from kitchen_sim.detections import Detections
-from kitchen_sim.env import KitchenReachEnv
+from kitchen_sim.envs import KitchenReachEnv
 
 
 class Policy(Protocol):

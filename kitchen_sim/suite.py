@@ -23,7 +23,7 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 
-from kitchen_sim.env import KitchenReachEnv
+from kitchen_sim.envs import KitchenReachEnv
 from kitchen_sim.render import before_gl
 
 before_gl()  # dm_control may open a GL context as it loads

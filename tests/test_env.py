@@ -8,7 +8,8 @@ from gymnasium.utils.env_checker import check_env
 import kitchen_sim  # noqa: F401  (registers the environments)
 from kitchen_sim.camera import backproject, project
 from kitchen_sim.detections import Detections
-from kitchen_sim.env import REACH, KitchenFindEnv, KitchenReachEnv
+from kitchen_sim.envs import KitchenFindEnv, KitchenReachEnv
+from kitchen_sim.envs.base import REACH
 from kitchen_sim.policies import (
     DetectionPolicy,
     FindPolicy,

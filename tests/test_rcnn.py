@@ -33,7 +33,7 @@ from dfsu.learned.rcnn import (
     train_rcnn,
 )
 from kitchen_sim.detections import Detections
-from kitchen_sim.env import KitchenReachEnv
+from kitchen_sim.envs import KitchenReachEnv
 from kitchen_sim.generate import GenerateConfig, generate
 from kitchen_sim.render import FAST_RENDER
 

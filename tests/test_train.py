@@ -209,7 +209,7 @@ def test_cli_train_then_detect(tiny_dataset, tmp_path, capsys, monkeypatch):
 def test_a_checkpoint_detector_goes_straight_into_the_env(one_round, tmp_path, capsys):
     from dfsu.core.detector import Detector
     from kitchen_sim.detections import Detections
-    from kitchen_sim.env import KitchenReachEnv
+    from kitchen_sim.envs import KitchenReachEnv
 
     checkpoint = one_round[1][0].checkpoint
     detector = Detector.from_checkpoint(checkpoint, score_threshold=0.0, max_detections=20)

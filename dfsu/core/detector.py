@@ -81,7 +81,7 @@ def image_tensor(image: torch.Tensor | np.ndarray) -> torch.Tensor:
 
 class Detector:
     """A callable `rgb image [H, W, 3] uint8 -> Detections`, best first (what
-    `kitchen_sim.env.KitchenReachEnv` takes as its detector).
+    `kitchen_sim.envs.KitchenReachEnv` takes as its detector).
 
     Either pipeline: the paper's (mode "crop" or "shared": selective-search `proposals`, a
     `RegionClassifier`, per-class NMS) or the learned one (mode "rcnn": `dfsu.learned.rcnn`'s

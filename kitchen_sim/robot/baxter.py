@@ -53,6 +53,8 @@ READY_POSE: dict[str, dict[str, float]] = {
     "left": _LEFT_READY,
     "right": {**_LEFT_READY, "s0": -_LEFT_READY["s0"]},
 }
+FINGER_MEET = 0.008  # metres each finger may close past the URDF's limit: the pads touch
+GRIP_GAIN, GRIP_FORCE = 2000.0, 30.0  # N/m and N on the fingers (Baxter's gripper: ~35 N)
 PEDESTAL_HEIGHT = 0.93  # base frame above the floor: the pedestal mesh reaches z = -0.924
 
 
@@ -414,6 +416,10 @@ def baxter_spec(camera: HeadCamera = HeadCamera(), collide_with: int = 0xFF) -> 
                 ctrllimited=mujoco.mjtLimited.mjLIMITED_TRUE,
             )
         lead, follow = _gripper_joints(side)
+        # the URDF's fingers stop 16 mm apart: let them meet, so that the bars and stems of
+        # handles (10-20 mm) can be held, as Baxter's narrower finger slots hold them
+        spec.joint(lead).range = [-FINGER_MEET, spec.joint(lead).range[1]]
+        spec.joint(follow).range = [spec.joint(follow).range[0], FINGER_MEET]
         spec.add_equality(
             type=mujoco.mjtEq.mjEQ_JOINT, name1=follow, name2=lead, data=[0, -1, 0, 0, 0] + [0] * 7
         )
@@ -423,8 +429,10 @@ def baxter_spec(camera: HeadCamera = HeadCamera(), collide_with: int = 0xFF) -> 
             trntype=mujoco.mjtTrn.mjTRN_JOINT,
             gaintype=mujoco.mjtGain.mjGAIN_FIXED,
             biastype=mujoco.mjtBias.mjBIAS_AFFINE,
-            gainprm=[200.0] + [0] * 9,
-            biasprm=[0, -200.0, -5.0] + [0] * 7,
+            gainprm=[GRIP_GAIN] + [0] * 9,
+            biasprm=[0, -GRIP_GAIN, -0.05 * GRIP_GAIN] + [0] * 7,
+            forcerange=[-GRIP_FORCE, GRIP_FORCE],
+            forcelimited=mujoco.mjtLimited.mjLIMITED_TRUE,
             ctrlrange=list(spec.joint(lead).range),
             ctrllimited=mujoco.mjtLimited.mjLIMITED_TRUE,
         )

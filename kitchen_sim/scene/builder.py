@@ -32,6 +32,9 @@ CONAFFINITY = {
     PART: OBJECT | ROBOT,
     OBJECT: STRUCTURE | PART | OBJECT | ROBOT,
 }
+# Knobs, faucet levers and switch rockers turn at a finger's touch (N m of friction, N m s
+# of damping); doors and drawers keep the builder's heavier defaults
+TURNING = {"friction": 0.05, "damping": 0.02}
 # Visual groups: functional areas are drawn in group 1 so that labels can render them alone.
 GROUP_SCENE, GROUP_AREA = 0, 1
 

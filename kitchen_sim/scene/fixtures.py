@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from kitchen_sim.scene import meshes, styles
-from kitchen_sim.scene.builder import PART, Body, SceneBuilder, axis_quat, yaw_quat
+from kitchen_sim.scene.builder import PART, TURNING, Body, SceneBuilder, axis_quat, yaw_quat
 from kitchen_sim.scene.spec import RGBA, DeviceSpec, ModuleSpec, RunSpec, Style, door_openings
 
 PANEL = 0.018  # carcass panel thickness
@@ -453,7 +453,7 @@ class FixtureFactory:
             b.begin_area()
             b.box(body, (0.036, 0.004, 0.058), (0, 0.004, 0), material=white)
             rocker = body.add_body(pos=[0, 0.008, 0])
-            b.joint(rocker, "hinge", (1, 0, 0), 0.3, dev.state / 0.3)
+            b.joint(rocker, "hinge", (1, 0, 0), 0.3, dev.state / 0.3, **TURNING)
             b.box(rocker, (0.013, 0.006, 0.022), (0, 0.004, 0), material=white, collision=PART)
             b.end_area("turn_electricity", fixture, "switch")
         elif dev.kind in ("frame", "mirror"):  # distractors: no functional area

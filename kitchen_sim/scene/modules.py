@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from kitchen_sim.scene.builder import PART, Body
+from kitchen_sim.scene.builder import PART, TURNING, Body
 from kitchen_sim.scene.fixtures import (
     BASIN_DEPTH,
     BURNER,
@@ -148,7 +148,7 @@ def faucet(fx: FixtureFactory, run: Body, at: tuple[float, float], fixture: str)
         b.cylinder(run, 0.012, 0.1, (x, y + 0.1, z + 0.21), axis="y", material=fx.metal)
         b.cylinder(run, 0.013, 0.025, (x, y + 0.19, z + 0.185), material=fx.metal)
         lever = run.add_body(pos=[x, y, z + 0.225])
-        b.joint(lever, "hinge", (1, 0, 0), 0.5, 0.0)
+        b.joint(lever, "hinge", (1, 0, 0), 0.5, 0.0, **TURNING)
         b.capsule(lever, 0.007, 0.04, (0, -0.04, 0.01), axis="y", material=fx.metal, collision=PART)
         b.end_area("turn_water", fixture, "faucet")
         return
@@ -156,7 +156,7 @@ def faucet(fx: FixtureFactory, run: Body, at: tuple[float, float], fixture: str)
     b.cylinder(run, 0.011, 0.1, (x, y + 0.1, z + 0.25), axis="y", material=fx.metal)
     for s in (-1, 1):
         handle = run.add_body(pos=[x + s * 0.12, y, z])
-        b.joint(handle, "hinge", (0, 0, 1), s * 1.5, 0.0)
+        b.joint(handle, "hinge", (0, 0, 1), s * 1.5, 0.0, **TURNING)
         b.begin_area()
         b.cylinder(handle, 0.016, 0.03, (0, 0, 0.03), material=fx.metal, collision=PART)
         b.capsule(handle, 0.006, 0.035, (0, 0, 0.065), axis="x", material=fx.metal, collision=PART)
@@ -201,7 +201,7 @@ def range_(fx: FixtureFactory, run_body: Body, run: RunSpec, m: ModuleSpec, fixt
     for i in range(4):
         kx = x0 + w * (0.15 + 0.7 * i / 3)
         knob = run_body.add_body(pos=[kx, d, panel_z])
-        b.joint(knob, "hinge", (0, 1, 0), KNOB_TURN, knobs[i] / KNOB_TURN)
+        b.joint(knob, "hinge", (0, 1, 0), KNOB_TURN, knobs[i] / KNOB_TURN, **TURNING)
         b.begin_area()
         b.cylinder(
             knob, 0.02, 0.012, (0, 0.012, 0), axis="y", material=fx.handle_mat, collision=PART

@@ -1,13 +1,9 @@
-"""Gymnasium environments: Baxter reaches the functional areas that detections point to.
-
-`KitchenReach-v0` and its goal-conditioned variant `KitchenReachGoal-v0` are registered when
-`kitchen_sim` is imported.
-"""
+"""`KitchenReach-v0`: Baxter reaches the functional areas that detections point to. Its
+environment class is the base of the others (scene, robot placement, camera, IK, detector
+calls)."""
 
 from __future__ import annotations
 
-import ctypes
-import dataclasses
 from collections.abc import Sequence
 from typing import Any
 
@@ -24,32 +20,25 @@ from kitchen_sim.camera import (
     camera_pose,
 )
 from kitchen_sim.detections import Detections, Detector
-from kitchen_sim.labels import AreaLabel, LabelParams, render_labelled
+from kitchen_sim.envs.base import (
+    FRAMES,
+    MIN_HEIGHT,
+    REACH,
+    REACH_RANDOMIZATION,
+    RENDER_MODES,
+    REWARD_TYPES,
+    VIEW_LABELS,
+    ArmIK,
+    return_freed_memory,
+)
+from kitchen_sim.labels import AreaLabel, render_labelled
 from kitchen_sim.ontology import CATEGORIES, NUM_CLASSES, category
 from kitchen_sim.render import FAST_RENDER, Frame, Renderer
-from kitchen_sim.robot.baxter import ARM_JOINTS, READY_POSE, SIDES, apply_home, baxter_spec
+from kitchen_sim.robot.baxter import ARM_JOINTS, READY_POSE, SIDES, apply_home
 from kitchen_sim.scene.build import build
-from kitchen_sim.scene.builder import Scene, yaw_quat
+from kitchen_sim.scene.builder import Scene
 from kitchen_sim.scene.kitchen import sample_kitchen
-from kitchen_sim.scene.spec import CLOSE_VIEW, Randomization
-
-# Baxter close to the counter, head tilted down, doors shut (an open door would hit it).
-REACH_RANDOMIZATION = dataclasses.replace(CLOSE_VIEW, open_probability=0.0)
-REACH = 1.0  # metres from the shoulder (s1) that targets may lie within (faucets sit ~0.95 m)
-MIN_HEIGHT = 0.7  # metres above the floor; the close views rarely label anything lower
-RENDER_MODES = ("rgb_array", "depth_array")
-VIEW_LABELS = LabelParams(min_pixels=12)  # what counts as seen in the head camera's view
-FRAMES = ("world", "base")
-REWARD_TYPES = ("dense", "sparse")
-# the goal-conditioned `observation` vector, in order (positions and velocities in `frame`)
-GOAL_OBSERVATION = (
-    ("gripper_pos", 3),
-    ("gripper_vel", 3),
-    ("servo_lead", 3),  # where the tip's servo goal runs ahead of the tip ("ee" control)
-    ("joint_pos", 7),
-    ("joint_vel", 7),
-    ("arm", 1),  # +1 left, -1 right
-)
+from kitchen_sim.scene.spec import Randomization
 
 
 class KitchenReachEnv(gym.Env):
@@ -164,13 +153,13 @@ class KitchenReachEnv(gym.Env):
         self.action_space = spaces.Box(-1.0, 1.0, (dim,), np.float32)
         self.scene: Scene | None = None
         self._renderer: Renderer | None = None
-        self._iks: dict[str, _ArmIK] = {}  # per side: Baxter alone, moved to each scene
+        self._iks: dict[str, ArmIK] = {}  # per side: Baxter alone, moved to each scene
         self.detections = Detections.empty()
 
     # -- episode ------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
-        draws = 50 if self.target is None else 500  # one faucet per kitchen, so: more draws
+        draws = self._draws()
         for _ in range(draws):  # a kitchen with a visible, reachable target
             scene_seed = int(self.np_random.integers(2**31))
             if self._load(scene_seed):
@@ -182,6 +171,10 @@ class KitchenReachEnv(gym.Env):
         self._tip_goal = self.data.site_xpos[self._tip_site].copy()
         self._begin()
         return self.observation(), self._info()
+
+    def _draws(self) -> int:
+        """How many kitchens `reset` may sample to find one with a target."""
+        return 50 if self.target is None else 500  # one faucet per kitchen, so: more draws
 
     def _state_spaces(self) -> dict[str, spaces.Space]:
         """The observation's keys other than image and depth."""
@@ -199,7 +192,7 @@ class KitchenReachEnv(gym.Env):
     def _load(self, scene_seed: int) -> bool:
         self.close()  # the last kitchen's GL context, before its model goes
         self.scene = scene = build(sample_kitchen(scene_seed, rand=self.randomization))
-        _return_freed_memory()
+        return_freed_memory()
         self.model = scene.model
         # resting objects and shut doors sleep (the arm's actuated trees never do, and a
         # touch wakes what it touches): a third of the physics cost per step
@@ -233,7 +226,7 @@ class KitchenReachEnv(gym.Env):
             ]
         )
         if side not in self._iks:
-            self._iks[side] = _ArmIK(side)
+            self._iks[side] = ArmIK(side)
         self._ik = self._iks[side]
         self._ik.place(scene)
         self._robot_geoms = np.array(
@@ -291,10 +284,14 @@ class KitchenReachEnv(gym.Env):
         self._steps += 1
         self._look()
         distance = self.distance()
-        success = distance <= self.success_distance
+        success = self._success(distance)
         truncated = self._steps >= self.max_steps and not success
         obs, info = self.observation(), self._info(distance)
         return obs, self._step_reward(obs, distance, info), bool(success), bool(truncated), info
+
+    def _success(self, distance: float) -> bool:
+        """Whether the episode has succeeded, with the tip `distance` from the target."""
+        return distance <= self.success_distance
 
     def _step_reward(self, obs: dict[str, Any], distance: float, info: dict[str, Any]) -> float:
         return self.reward(distance)
@@ -329,11 +326,15 @@ class KitchenReachEnv(gym.Env):
             if self.frame == "base":
                 step = self._base_rotation @ step
             self._tip_goal = np.clip(self._tip_goal + step, tip - 0.05, tip + 0.05)
-            q_goal = self._ik.solve(self.data, self._tip_goal)
+            q_goal = self._solve(self._tip_goal)
         else:
             q_goal = q + action * self.max_joint_speed * dt
         lo, hi = self.model.actuator_ctrlrange[self._act].T
         self.data.ctrl[self._act] = np.clip(q_goal, lo, hi)
+
+    def _solve(self, goal: np.ndarray) -> np.ndarray:
+        """The arm's joint goal that moves the tip towards `goal` (world)."""
+        return self._ik.solve(self.data, goal)
 
     def reward(self, distance: Any) -> Any:
         """The reward at `distance` (metres; a float or an array) from the target surface
@@ -378,7 +379,7 @@ class KitchenReachEnv(gym.Env):
 
     def _info(self, distance: float | None = None) -> dict[str, Any]:
         d = self.distance() if distance is None else distance
-        success = d <= self.success_distance
+        success = self._success(d)
         t = self.targets[0]
         return {
             "distance": d,
@@ -519,325 +520,3 @@ class KitchenReachEnv(gym.Env):
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
-
-
-class KitchenReachGoalEnv(KitchenReachEnv):
-    """`KitchenReachEnv` as a goal-conditioned environment (`KitchenReachGoal-v0`): the
-    same episodes, actions, success and termination, observed for hindsight relabelling.
-
-    Defaults differ from `KitchenReachEnv` where learning asks: `frame="base"`,
-    `image=False`, `reward_type="sparse"`, and longer steps (`max_step=0.05`,
-    `frame_skip=25`, `max_steps=50`: a straight reach takes about 28 steps instead of 64,
-    so rewards are fewer steps away); every other argument is `KitchenReachEnv`'s.
-
-    ## Observation space (Dict), the convention of gymnasium-robotics' goal environments
-    | key | space | meaning |
-    |---|---|---|
-    | observation | Box((24,)) | `GOAL_OBSERVATION`: tip, tip velocity, servo lead, joints, arm |
-    | desired_goal | Box((3,)) | where the detections say the target is, in `frame` |
-    | achieved_goal | Box((3,)) | the gripper tip, in `frame` |
-    (plus image and depth when asked for). `desired_goal` is the point that the best
-    reachable detection of the target category lifts to (`detection_goal`), fixed at reset;
-    with the ground-truth detector (`detector=None`) it is the true target surface's point
-    closest to the tip. With no reachable detection it is the tip itself (`info["has_goal"]`
-    False). The reward is `compute_reward(achieved_goal, desired_goal, info)`, vectorised
-    over leading axes; success, and so termination, stays `KitchenReachEnv`'s (the tip
-    within `success_distance` of a true target surface).
-    `info` adds `has_goal` and `goal_distance` (tip to desired goal, metres).
-    """
-
-    def __init__(
-        self,
-        render_mode: str | None = None,
-        *,
-        frame: str = "base",
-        image: bool = False,
-        reward_type: str = "sparse",
-        max_step: float = 0.05,
-        frame_skip: int = 25,
-        max_steps: int = 50,
-        **kwargs: Any,
-    ) -> None:
-        super().__init__(
-            render_mode,
-            frame=frame,
-            image=image,
-            reward_type=reward_type,
-            max_step=max_step,
-            frame_skip=frame_skip,
-            max_steps=max_steps,
-            **kwargs,
-        )
-
-    def _state_spaces(self) -> dict[str, spaces.Space]:
-        size = sum(n for _, n in GOAL_OBSERVATION)
-        return {
-            "observation": spaces.Box(-np.inf, np.inf, (size,), np.float64),
-            "achieved_goal": spaces.Box(-np.inf, np.inf, (3,), np.float64),
-            "desired_goal": spaces.Box(-np.inf, np.inf, (3,), np.float64),
-        }
-
-    def _begin(self) -> None:
-        self._desired = self._desired_goal()
-
-    def _desired_goal(self) -> np.ndarray:
-        """The desired goal, world frame (see the class docstring)."""
-        point = self.closest_target_point()[1] if self.detector is None else self.detection_goal()
-        self._has_goal = point is not None
-        return self.tip_position if point is None else point
-
-    def compute_reward(self, achieved_goal: Any, desired_goal: Any, info: Any) -> Any:
-        """The reward for reaching `achieved_goal` when `desired_goal` was asked for (3-D
-        points along the last axis, any leading axes, as hindsight relabelling passes them;
-        `info` is unused). A float for single points, else an array of the leading shape."""
-        distance = np.linalg.norm(
-            np.asarray(achieved_goal, np.float64) - np.asarray(desired_goal, np.float64), axis=-1
-        )
-        return self.reward(distance)
-
-    def _step_reward(self, obs: dict[str, Any], distance: float, info: dict[str, Any]) -> float:
-        return float(self.compute_reward(obs["achieved_goal"], obs["desired_goal"], info))
-
-    def _info(self, distance: float | None = None) -> dict[str, Any]:
-        info = super()._info(distance)
-        info["has_goal"] = self._has_goal
-        info["goal_distance"] = float(np.linalg.norm(self.tip_position - self._desired))
-        return info
-
-    def observation(self) -> dict[str, Any]:
-        """The goal-conditioned observation now (see the class docstring)."""
-        tip = self.tip_position
-        achieved = self.to_frame(tip)
-        velocity = np.zeros(6)
-        mujoco.mj_objectVelocity(
-            self.model, self.data, mujoco.mjtObj.mjOBJ_SITE, self._tip_site, velocity, 0
-        )
-        lead = self._tip_goal - tip if self.control == "ee" else np.zeros(3)
-        state = [
-            achieved,
-            self.to_frame(velocity[3:], vector=True),
-            self.to_frame(lead, vector=True),
-            self.data.qpos[self._qadr],
-            self.data.qvel[self._dadr],
-            [1.0 if self.side == "left" else -1.0],
-        ]
-        obs: dict[str, Any] = {
-            "observation": np.concatenate(state),
-            "achieved_goal": achieved,
-            "desired_goal": self.to_frame(self._desired),
-        }
-        self._add_images(obs)
-        return obs
-
-
-class KitchenFindEnv(KitchenReachEnv):
-    """Look, then reach (`KitchenFind-v0`): the target category has no instance in the head
-    camera's first view, so Baxter must pan its head to find one before reaching it.
-
-    An episode samples a kitchen as `KitchenReachEnv` does and names a category none of
-    whose instances the first view shows, with an instance that an arm can reach and that a
-    view between `pan_range` shows (the head has no tilt joint: its pitch is the scene's).
-    Success, reward and termination are `KitchenReachEnv`'s.
-
-    ## Action space
-    `KitchenReachEnv`'s, with one more last component: head pan speed in [-1, 1], times
-    `max_pan_step` radians per step (positive turns the head to Baxter's left).
-
-    ## Observation space (Dict)
-    `KitchenReachEnv`'s, plus `head_pan` (Box((1,)), radians). `detections` are those of the
-    last view the detector saw. The detector looks again whenever the head has turned by
-    `refresh_pan` or more since it last looked, as long as this episode's
-    `detector_budget` of calls lasts; `info` counts `detector_calls` and
-    `detector_budget_left`.
-    """
-
-    def __init__(
-        self,
-        render_mode: str | None = None,
-        *,
-        max_pan_step: float = 0.1,
-        pan_range: tuple[float, float] = (-1.2, 1.2),
-        start_pan: tuple[float, float] = (0.6, 1.2),
-        refresh_pan: float = 0.15,
-        detector_budget: int = 32,
-        max_steps: int = 250,
-        **kwargs: Any,
-    ) -> None:
-        lo, hi = pan_range
-        if not -1.39 <= lo < hi <= 1.39:
-            raise ValueError(f"pan_range must lie within head_pan's (-1.39, 1.39), got {pan_range}")
-        if detector_budget < 1:
-            raise ValueError(f"detector_budget must be at least 1, got {detector_budget}")
-        if not 0 <= start_pan[0] <= start_pan[1]:
-            raise ValueError(f"start_pan must be 0 <= low <= high radians, got {start_pan}")
-        self.max_pan_step = max_pan_step
-        self.pan_range = (float(lo), float(hi))
-        self.start_pan = start_pan
-        self.refresh_pan = refresh_pan
-        self.detector_budget = detector_budget
-        super().__init__(render_mode, max_steps=max_steps, **kwargs)
-        arm = 3 if self.control == "ee" else 7
-        self.action_space = spaces.Box(-1.0, 1.0, (arm + 1,), np.float32)
-        assert isinstance(self.observation_space, spaces.Dict)
-        self.observation_space.spaces["head_pan"] = spaces.Box(-np.pi, np.pi, (1,), np.float64)
-
-    def _turn_head(self) -> None:
-        """The head starts turned to one side, by an angle drawn from `start_pan`."""
-        side = 1.0 if self.np_random.random() < 0.5 else -1.0
-        lo, hi = self.pan_range
-        angle = float(np.clip(side * self.np_random.uniform(*self.start_pan), lo, hi))
-        self._pan_adr = self.model.joint("baxter/head_pan").qposadr[0]
-        self._pan_act = self.model.actuator("baxter/head_pan").id
-        self.data.qpos[self._pan_adr] = angle
-        self.data.ctrl[self._pan_act] = angle
-
-    def _choose_targets(self, labels: Sequence[AreaLabel]) -> tuple[list[AreaLabel], str] | None:
-        """A category absent from the first view, drawn among the reachable instances that
-        the views across `pan_range` show (one every 0.3 rad)."""
-        assert self.scene is not None and self._renderer is not None
-        first = {lb.category_id for lb in labels}
-        pan = self._pan_adr
-        start = self.data.qpos[pan]
-        around: dict[int, AreaLabel] = {}
-        lo, hi = self.pan_range
-        for angle in np.linspace(lo, hi, round((hi - lo) / 0.3) + 1):
-            self.data.qpos[pan] = angle
-            mujoco.mj_kinematics(self.model, self.data)
-            mujoco.mj_camlight(self.model, self.data)  # the head camera moves with the head
-            seen = render_labelled(self.scene, self.data, self._renderer, VIEW_LABELS).labels
-            for lb in seen:
-                if lb.category_id not in first:
-                    around.setdefault(lb.instance_id, lb)
-        self.data.qpos[pan] = start
-        mujoco.mj_forward(self.model, self.data)
-        return super()._choose_targets(sorted(around.values(), key=lambda lb: lb.instance_id))
-
-    def _begin(self) -> None:
-        self._pan_goal = float(self.data.qpos[self._pan_adr])
-        self._looked_at = self._pan_goal
-        self.detector_calls = 1  # the first view's
-
-    @property
-    def head_pan(self) -> float:
-        return float(self.data.qpos[self._pan_adr])
-
-    def apply_action(self, action: np.ndarray) -> None:
-        """The arm's part as `KitchenReachEnv.apply_action`; the last component moves the
-        head's pan servo goal. Bad actions raise `ValueError`, changing nothing."""
-        action = self._checked(action)
-        self._move_arm(action[:-1])
-        lo, hi = self.pan_range
-        step = float(action[-1]) * self.max_pan_step
-        self._pan_goal = float(np.clip(self._pan_goal + step, lo, hi))
-        self.data.ctrl[self._pan_act] = self._pan_goal
-
-    def _look(self) -> None:
-        """Run the detector again if the view has turned enough and the budget allows."""
-        turned = abs(self.head_pan - self._looked_at) >= self.refresh_pan
-        if not turned or self.detector_calls >= self.detector_budget:
-            return
-        assert self.scene is not None and self._renderer is not None
-        if self.detector is None:  # the true labels of the new view
-            view = render_labelled(self.scene, self.data, self._renderer, VIEW_LABELS)
-            self._frame_labels, self._head = view.labels, view.frame
-        else:
-            self._head = self.head_frame()
-        self._detect()
-        self.detector_calls += 1
-        self._looked_at = self.head_pan
-
-    def observation(self) -> dict[str, Any]:
-        obs = super().observation()
-        obs["head_pan"] = np.array([self.head_pan])
-        return obs
-
-    def _info(self, distance: float | None = None) -> dict[str, Any]:
-        info = super()._info(distance)
-        info["detector_calls"] = self.detector_calls
-        info["detector_budget_left"] = self.detector_budget - self.detector_calls
-        return info
-
-
-def _return_freed_memory() -> None:
-    """Give the heap's free pages back to the system. Every reset frees a whole kitchen
-    (model, data, GL context: tens of MB in many blocks) and glibc's allocator keeps such
-    pages; without this, resident memory grew by a quarter over a hundred resets."""
-    if _malloc_trim is not None:
-        _malloc_trim(0)
-
-
-_malloc_trim: Any
-try:
-    _malloc_trim = ctypes.CDLL("libc.so.6").malloc_trim
-except (OSError, AttributeError):  # not glibc: nothing to do
-    _malloc_trim = None
-
-
-class _ArmIK:
-    """Differential IK for one arm with mink, on a model of Baxter alone (the kitchen's
-    free objects are not the solver's business). The model is built once and moved to
-    where each scene places Baxter (`place`)."""
-
-    def __init__(self, side: str) -> None:
-        import mink
-
-        self.model = baxter_spec().compile()  # the head camera does not move the arm
-        self._root = self.model.body("base").id
-        self.configuration = mink.Configuration(self.model)
-        # soft orientation: fingers along the line from the shoulder to the goal, level
-        # across, so the arm reaches out straight; with level fingers, low knobs and handles
-        # folded the forearm back into the torso
-        self.task = mink.FrameTask(f"{side}_tip", "site", position_cost=1.0, orientation_cost=0.03)
-        self.posture = mink.PostureTask(self.model, cost=1e-3)
-        self.limits = [mink.ConfigurationLimit(self.model)]
-        self.side = side
-        self.names = [self.model.joint(i).name for i in range(self.model.njnt)]
-        self.arm = np.array([self.names.index(f"{side}_{j}") for j in ARM_JOINTS])
-        self._mink = mink
-
-    def place(self, scene: Scene) -> None:
-        """Stand the solver's Baxter where `scene` has it; forget the last episode."""
-        self.model.body_pos[self._root][:2] = scene.spec.robot.pos
-        self.model.body_quat[self._root] = yaw_quat(scene.spec.robot.yaw)
-        data = mujoco.MjData(self.model)
-        mujoco.mj_kinematics(self.model, data)
-        self.shoulder = data.xpos[self.model.body(f"{self.side}_lower_shoulder").id].copy()
-        self.scene_adr = np.array([scene.model.joint(f"baxter/{n}").qposadr[0] for n in self.names])
-        self.posture_set = False
-        self.command: np.ndarray | None = None
-
-    def solve(self, data: mujoco.MjData, target: np.ndarray, iterations: int = 2) -> np.ndarray:
-        """Joint positions of the arm that move its tip towards `target` (world, metres)."""
-        mink = self._mink
-        q = data.qpos[self.scene_adr].copy()
-        # continue from the last command while the servos follow it (within 0.2 rad): solving
-        # from the lagging measured joints made successive commands disagree and the arm
-        # dither; two iterations from the last command track as well as three did from q
-        if self.command is not None and np.abs(q[self.arm] - self.command).max() < 0.2:
-            q[self.arm] = self.command
-        self.configuration.update(q)
-        if not self.posture_set:
-            self.posture.set_target(q)
-            self.posture_set = True
-        target = np.asarray(target, dtype=np.float64)
-        z = target - self.shoulder  # fingers
-        z /= max(float(np.linalg.norm(z)), 1e-6)
-        y = np.cross([0.0, 0.0, 1.0], z)
-        y /= max(float(np.linalg.norm(y)), 1e-6)
-        rotation = np.column_stack([np.cross(y, z), y, z])
-        self.task.set_target(
-            mink.SE3.from_rotation_and_translation(mink.SO3.from_matrix(rotation), target)
-        )
-        dt = 0.05
-        for _ in range(iterations):
-            v = mink.solve_ik(
-                self.configuration,
-                [self.task, self.posture],
-                dt,
-                "daqp",
-                damping=1e-3,
-                limits=self.limits,
-            )
-            self.configuration.integrate_inplace(v, dt)
-        self.command = self.configuration.q[self.arm].copy()
-        return self.command.copy()

@@ -1,0 +1,298 @@
+"""`KitchenAct-v0` and `KitchenActGoal-v0`: Baxter reaches a functional area and does what it
+affords, opening, turning or switching the fixture's own joint by contact and friction."""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import mujoco
+import numpy as np
+from gymnasium import spaces
+
+from kitchen_sim.envs.base import REACH_RANDOMIZATION
+from kitchen_sim.envs.reach import KitchenReachEnv
+from kitchen_sim.labels import AreaLabel, geom_surface_points
+from kitchen_sim.ontology import category
+from kitchen_sim.scene.spec import Randomization
+
+# the action families, with what success asks of the fixture's joint (radians or metres)
+HINGE, SLIDE = int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)
+FAMILIES = ("drawer", "door", "stove_knob", "faucet", "switch")
+OPEN_HINGE = np.radians(25.0)  # doors, fridge, oven and dishwasher flaps
+OPEN_SLIDE = 0.12  # drawers
+TURN_KNOB = np.radians(60.0)  # stove knobs
+TURN_FAUCET = 0.3  # faucet levers and handles
+ACT_CATEGORIES = ("spherical_grasp_open", "wrap_grasp_open", "turn_fire", "turn_water")
+SWITCH = "turn_electricity"  # switches (outlets have no joint: nothing to do)
+FACING = np.cos(np.radians(60.0))  # a front faces Baxter within 60 degrees
+# Baxter a step further back than to reach: room for the hand in front of the part, and
+# for a door to swing
+ACT_RANDOMIZATION = dataclasses.replace(
+    REACH_RANDOMIZATION,
+    base_distance=tuple(float(x) for x in os.environ.get("BD", "0.8,0.95").split(",")),
+)
+# the fingers' pitch down: level fingers fold Baxter's arm at counter height; under a
+# counter's edge, steeper ones would hit it
+APPROACH_PITCH = np.radians([40.0, float(os.environ.get("PITCH_LOW", 0))])
+UNDER = 0.86  # metres: parts below a counter slab's underside
+START = (0.55, -0.3)  # the hand starts this far ahead of (along the fingers) and above the shoulder
+ORIENTATION_COST = 0.1  # the hand square to the front, as a grasp needs (reach: 0.03)
+
+
+@dataclass(frozen=True)
+class Affordance:
+    """What acting on one functional area means: the joint it moves and how far.
+
+    Attributes:
+        family: one of `FAMILIES`.
+        joint: the fixture joint's id in the scene's model.
+        start: the joint's value when the episode began.
+        sign: +1 or -1, the direction the action moves the joint (`progress` grows along it).
+        needed: how far (radians or metres, along `sign`) success asks the joint to move.
+        normal: the fixture's front normal at the start (world, unit), out into the room.
+    """
+
+    family: str
+    joint: int
+    start: float
+    sign: float
+    needed: float
+    normal: np.ndarray
+
+    def progress(self, q: float) -> float:
+        """How far the joint has moved along `sign` from `start` (radians or metres)."""
+        return self.sign * (q - self.start)
+
+
+def _joint_body(model: mujoco.MjModel, geoms: Sequence[int]) -> int | None:
+    """The body of an area's fixture joint: the nearest ancestor with a hinge or slide of
+    any of the area's geoms (a faucet's spout is fixed; its lever moves)."""
+    for g in geoms:
+        body = int(model.geom_bodyid[g])
+        while body > 0:
+            n, adr = model.body_jntnum[body], model.body_jntadr[body]
+            if n and int(model.jnt_type[adr]) in (HINGE, SLIDE):
+                return body
+            body = int(model.body_parentid[body])
+    return None
+
+
+def affordance(
+    model: mujoco.MjModel, data: mujoco.MjData, geoms: Sequence[int], category_id: int
+) -> Affordance | None:
+    """The affordance of the area made of `geoms` (ids) of a category, or None where the
+    area has no joint to act on (outlets, objects, furniture)."""
+    name = category(category_id).name
+    if name not in (*ACT_CATEGORIES, SWITCH):
+        return None
+    body = _joint_body(model, geoms)
+    if body is None:
+        return None
+    joint = int(model.body_jntadr[body])
+    lo, hi = model.jnt_range[joint]
+    q = float(data.qpos[model.jnt_qposadr[joint]])
+    normal = data.xmat[body].reshape(3, 3)[:, 1].copy()  # fixtures face their body's +y
+    normal[2] = 0.0 if name != SWITCH else normal[2]
+    normal /= max(float(np.linalg.norm(normal)), 1e-9)
+    slide = int(model.jnt_type[joint]) == SLIDE
+    if name == SWITCH:  # flip past the middle of the rocker's travel
+        middle = (lo + hi) / 2
+        sign = 1.0 if q < middle else -1.0
+        return Affordance("switch", joint, q, sign, abs(middle - q) + 1e-3, normal)
+    # the way with room to move: a joint at its upper end moves down, and back
+    sign = 1.0 if hi - q >= q - lo else -1.0
+    if name == "turn_fire":
+        return Affordance("stove_knob", joint, q, sign, TURN_KNOB, normal)
+    if name == "turn_water":
+        return Affordance("faucet", joint, q, sign, TURN_FAUCET, normal)
+    opens = 1.0 if hi > 0 else -1.0  # doors, drawers and flaps open away from 0
+    if slide:
+        return Affordance("drawer", joint, q, opens, OPEN_SLIDE, normal)
+    return Affordance("door", joint, q, opens, OPEN_HINGE, normal)
+
+
+def area_points(model: mujoco.MjModel, data: mujoco.MjData, geoms: Sequence[int]) -> np.ndarray:
+    """Points `[N, 3]` (world, now) whose convex hull is the area made of `geoms`."""
+    out = []
+    for g in geoms:
+        local = geom_surface_points(model, int(g))
+        rotation = data.geom_xmat[g].reshape(3, 3)
+        out.append(local @ rotation.T + data.geom_xpos[g])
+    return np.vstack(out)
+
+
+class KitchenActEnv(KitchenReachEnv):
+    """Reach a functional area and do what it affords (`KitchenAct-v0`): open a door or a
+    drawer by its knob or handle, turn a stove knob, turn a faucet on, flip a light switch.
+
+    An episode is `KitchenReachEnv`'s, with targets drawn among the areas that have a joint
+    to act on (`affordance`) and whose front faces Baxter (within 60 degrees): grasp to
+    open (knobs and bar handles of hinged doors, drawers, the fridge, oven and dishwasher),
+    turn_fire (stove knobs), turn_water (faucet levers and handles) and turn_electricity
+    (switches; outlets have nothing to move). `family` picks one family of `FAMILIES`.
+    Nothing is set by hand: the fingers' contacts and friction move the fixture's joint.
+
+    Success, which ends the episode, is the target's joint moved far enough from where it
+    started: hinged doors and flaps 25 degrees open, drawers 12 cm, stove knobs 60 degrees,
+    faucets 0.3 rad, a switch's rocker past the middle of its travel.
+
+    ## Action space: Box(-1, 1, (5,)) ("ee" control) or (9,) ("joint")
+    The arm's part as in `KitchenReachEnv`, then:
+    | component | meaning |
+    |---|---|
+    | roll | wrist roll speed, times `max_roll_step` rad per step, about the fingers |
+    | grip | finger goal: -1 wide open, +1 closed (linear between) |
+    With "ee" control the fingers point into the target's front (down, for faucets), level
+    across at roll 0; the roll turns them about that direction.
+
+    ## Observation space (Dict)
+    `KitchenReachEnv`'s keys, plus `roll` (Box((1,)), radians), `gripper` (Box((1,)): the
+    finger opening, 0 closed to 1 wide open) and `progress` (Box((1,)): the target joint's
+    motion along its action over what success needs; 1 or more is success).
+
+    Reward: "dense", `-distance` to the target surface, plus `progress_reward` times the
+    progress (up to 1), plus `success_bonus` on success; "sparse", -1 until success, then 0.
+    `info` adds `family`, `progress` and `joint` (the fixture joint's name).
+    """
+
+    def __init__(
+        self,
+        render_mode: str | None = None,
+        *,
+        family: str | None = None,
+        max_steps: int = 250,
+        max_roll_step: float = 0.15,
+        progress_reward: float = 5.0,
+        randomization: Randomization = ACT_RANDOMIZATION,
+        **kwargs: Any,
+    ) -> None:
+        if family is not None and family not in FAMILIES:
+            raise ValueError(f"family must be one of {FAMILIES}, got {family!r}")
+        self.family = family
+        self.max_roll_step = max_roll_step
+        self.progress_reward = progress_reward
+        super().__init__(render_mode, max_steps=max_steps, randomization=randomization, **kwargs)
+        arm = 3 if self.control == "ee" else 7
+        self.action_space = spaces.Box(-1.0, 1.0, (arm + 2,), np.float32)
+        assert isinstance(self.observation_space, spaces.Dict)
+        for key, low, high in (("roll", -np.pi, np.pi), ("gripper", 0.0, 1.0)):
+            self.observation_space.spaces[key] = spaces.Box(low, high, (1,), np.float64)
+        self.observation_space.spaces["progress"] = spaces.Box(-np.inf, np.inf, (1,), np.float64)
+
+    # -- episode ------------------------------------------------------------------------
+    def _choose_targets(self, labels: Sequence[AreaLabel]) -> tuple[list[AreaLabel], str] | None:
+        """The areas with an affordance (of `family`, if named) whose front faces Baxter;
+        then `KitchenReachEnv`'s draw among them. The episode acts on the first target."""
+        assert self.scene is not None
+        base = np.array([*self.scene.spec.robot.pos, 0.0])
+        keep, self._affordances = [], {}
+        for lb in labels:
+            ids = [self.model.geom(g).id for g in self.scene.areas[lb.instance_id - 1].geoms]
+            a = affordance(self.model, self.data, ids, lb.category_id)
+            if a is None or (self.family is not None and a.family != self.family):
+                continue
+            towards = base - self.data.geom_xpos[ids].mean(axis=0)
+            towards[2] = 0.0
+            towards /= max(float(np.linalg.norm(towards)), 1e-9)
+            flat = a.normal.copy()
+            flat[2] = 0.0
+            if float(flat @ towards) >= FACING:
+                keep.append(lb)
+                self._affordances[lb.instance_id] = a
+        chosen = super()._choose_targets(keep)
+        if chosen is None:
+            return None
+        targets, side = chosen
+        return targets[:1], side
+
+    def _draws(self) -> int:
+        return 500 if self.family is not None or self.target is not None else 50
+
+    def _begin(self) -> None:
+        t = self.targets[0]
+        self.affordance = self._affordances[t.instance_id]
+        self._joint_qadr = int(self.model.jnt_qposadr[self.affordance.joint])
+        self._finger = self.model.joint(f"baxter/{self.side[0]}_gripper_l_finger_joint")
+        self._grip_act = self.model.actuator(f"baxter/{self.side}_gripper").id
+        self._roll = 0.0
+        down = np.array([0.0, 0.0, -1.0])
+        if self.affordance.family == "faucet":
+            self.fingers = down  # from above
+        else:  # into the front, pitched down (less under a counter's edge): Baxter's wrist
+            # reaches counter height so
+            low = self._area_centre(self.scene.areas[t.instance_id - 1].geoms)[2] < UNDER
+            p = APPROACH_PITCH[1 if low else 0]
+            self.fingers = -self.affordance.normal * np.cos(p) + down * np.sin(p)
+        self._ik.task.set_orientation_cost(ORIENTATION_COST)
+        # start with the hand out in front, already turned that way (from the ready pose,
+        # whose fingers point back at the robot, turning them folds the arm to its limits)
+        ahead = self.fingers.copy()
+        ahead[2] = 0.0
+        start = self.shoulder() + START[0] * ahead / np.linalg.norm(ahead)
+        start[2] += START[1]
+        self._ik.command = None
+        q = self._ik.solve(self.data, start, iterations=200, fingers=self.fingers)
+        self.data.qpos[self._qadr] = q
+        self.data.ctrl[self._act] = q
+        self.data.qvel[self._dadr] = 0.0
+        mujoco.mj_forward(self.model, self.data)
+        self._ik.posture.set_target(self._ik.configuration.q)
+        self._tip_goal = self.tip_position
+
+    @property
+    def progress(self) -> float:
+        """The target joint's motion along its action over what success needs."""
+        a = self.affordance
+        return a.progress(float(self.data.qpos[self._joint_qadr])) / a.needed
+
+    def _success(self, distance: float) -> bool:
+        return self.progress >= 1.0
+
+    # -- stepping -----------------------------------------------------------------------
+    def apply_action(self, action: np.ndarray) -> None:
+        """The arm's part as `KitchenReachEnv.apply_action`, then the wrist roll and the
+        fingers' goal. Bad actions raise `ValueError`, changing nothing."""
+        action = self._checked(action)
+        self._roll = float(np.clip(self._roll + action[-2] * self.max_roll_step, -np.pi, np.pi))
+        self._move_arm(action[:-2])
+        lo, hi = self.model.actuator_ctrlrange[self._grip_act]
+        self.data.ctrl[self._grip_act] = lo + (hi - lo) * (1.0 - float(action[-1])) / 2.0
+
+    def _solve(self, goal: np.ndarray) -> np.ndarray:
+        return self._ik.solve(self.data, goal, fingers=self.fingers, roll=self._roll)
+
+    def reward(self, distance: Any) -> Any:
+        """Dense: minus the distance, plus `progress_reward` times the progress (at most 1),
+        plus `success_bonus` on success; sparse: -1 until success, then 0."""
+        success = self.progress >= 1.0
+        if self.reward_type == "sparse":
+            return 0.0 if success else -1.0
+        return (
+            -float(distance)
+            + self.progress_reward * float(np.clip(self.progress, 0.0, 1.0))
+            + (self.success_bonus if success else 0.0)
+        )
+
+    def gripper_opening(self) -> float:
+        """The fingers' opening now: 0 closed, 1 wide open."""
+        q = float(self.data.qpos[self._finger.qposadr[0]])
+        lo, hi = self._finger.range
+        return float(np.clip((q - lo) / (hi - lo), 0.0, 1.0))
+
+    def observation(self) -> dict[str, Any]:
+        obs = super().observation()
+        obs["roll"] = np.array([self._roll])
+        obs["gripper"] = np.array([self.gripper_opening()])
+        obs["progress"] = np.array([self.progress])
+        return obs
+
+    def _info(self, distance: float | None = None) -> dict[str, Any]:
+        info = super()._info(distance)
+        info["family"] = self.affordance.family
+        info["progress"] = self.progress
+        info["joint"] = self.model.joint(self.affordance.joint).name
+        return info

@@ -1,0 +1,254 @@
+"""Scripted skills for `KitchenActEnv`, one per family of action, and the policies that run
+them: from the simulator's true positions (`SkillPolicy`) or from what the detector sees
+(`DetectionSkillPolicy`: see, choose, reach, act).
+
+Every skill goes the same way: square up in front of the part (above it, for faucets), go in
+with the fingers open, close them, then act:
+
+- pull-open: follow the grasped part's hinge along its arc, or its slide along its line
+  (doors, drawers, the fridge, oven and dishwasher; faucet levers are lifted the same way);
+- grasp-and-twist: turn the wrist about a part whose hinge runs through the grasp (stove
+  knobs, faucet handles);
+- rocker press: fingers shut, push the half of a switch's rocker that stands out.
+
+The motion after the grasp comes from the joint of the part the fingers touch (found by
+their contacts, as a hand feels what it holds), not from the episode's target.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from kitchen_sim.detections import Detections
+from kitchen_sim.envs.act import HINGE, SLIDE, KitchenActEnv, area_points
+from kitchen_sim.ontology import category
+
+STANDOFF = 0.1  # metres in front of the part (above it, for faucets) to square up at
+TWIST_RADIUS = 0.025  # a hinge this close to the grasp turns it in place: twist the wrist
+ARC_LEAD = 0.2  # radians the pull's goal runs ahead of the hinge's angle
+LINE_LEAD = 0.04  # metres the pull's goal runs ahead along a slide
+CLOSE_STEPS = 8
+ACT_SPEED = float(
+    __import__("os").environ.get("ACT_SPEED", 0.3)
+)  # of full speed, once the part is held: a door is heavy
+PIECE_DEPTH = 0.01  # the outermost this many metres of a part are what the fingers hold
+FEEL_STEPS = 5  # steps after closing to feel a part in hand before trying again
+
+
+def _hand_axes(fingers: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The hand's x and closing (y) axes at roll 0 with the fingers along `fingers`."""
+    z = fingers / np.linalg.norm(fingers)
+    y = np.cross([0.0, 0.0, 1.0], z)
+    y /= max(float(np.linalg.norm(y)), 1e-9)
+    return np.cross(y, z), y
+
+
+def closing_line(fingers: np.ndarray, roll: float) -> np.ndarray:
+    """The direction the fingers close along at `roll` (world, unit)."""
+    x, y = _hand_axes(fingers)
+    return np.cos(roll) * y - np.sin(roll) * x
+
+
+def grasp_roll(fingers: np.ndarray, axis: np.ndarray | None) -> float:
+    """The wrist roll (`KitchenActEnv`'s convention) at which the fingers close across a
+    part whose long axis is `axis` (world; None for a round part: roll 0)."""
+    if axis is None:
+        return 0.0
+    x, y = _hand_axes(fingers)
+    roll = float(np.arctan2(y @ axis, x @ axis))
+    return float((roll + np.pi / 2) % np.pi - np.pi / 2)  # the closing line has no sign
+
+
+def long_axis(points: np.ndarray, fingers: np.ndarray, ratio: float = 1.8) -> np.ndarray | None:
+    """The long axis of points seen along `fingers` (their principal direction across it),
+    or None where they are about as wide one way as the other."""
+    f = fingers / np.linalg.norm(fingers)
+    flat = points - points.mean(axis=0)
+    flat = flat - np.outer(flat @ f, f)
+    values, vectors = np.linalg.eigh(flat.T @ flat)
+    if values[2] < ratio**2 * max(values[1], 1e-12):
+        return None
+    return vectors[:, 2]
+
+
+class Skill:
+    """One scripted act on one part: square up, go in open, close (or, for a press, stay
+    shut), then move as the part's joint lets it.
+
+    Args:
+        grasp: where the fingers close (world, metres): the part's middle, at its depth.
+        roll: the wrist roll at which they close across the part.
+        press: +1 or -1 for a rocker press (the upper or lower half), 0 to grasp.
+    """
+
+    def __init__(self, env: KitchenActEnv, grasp: np.ndarray, roll: float, press: int = 0):
+        self.env = env
+        self.grasp = np.asarray(grasp, np.float64)
+        self.roll = roll
+        self.press = press
+        self.out = -env.fingers  # from the part towards where the hand comes from
+        self.stage = "align"
+        self.steps = 0
+        self.joint: int | None = None
+
+    def action(self) -> np.ndarray:
+        env = self.env
+        self.steps += 1
+        tip = env.tip_position
+        grip = 1.0 if self.press else -1.0
+        if self.stage == "align":
+            standoff = self.grasp + self.out * STANDOFF
+            if np.linalg.norm(standoff - tip) < 0.02 and abs(env._roll - self.roll) < 0.05:
+                self.stage, self.steps = "insert", 0
+            return self._to(standoff, self.roll, grip)
+        inside = self.grasp - self.out * (0.03 if self.press else 0.012)
+        if self.stage == "insert":
+            if np.linalg.norm(inside - tip) < 0.01 or self.steps > 30:
+                self.stage, self.steps = ("act" if self.press else "close"), 0
+            return self._to(inside, self.roll, grip)
+        if self.stage == "close":
+            if self.steps >= CLOSE_STEPS:
+                self.stage, self.steps = "act", 0
+                self._feel()
+            return self._to(inside, self.roll, 1.0)
+        return self._act(tip)
+
+    def _to(self, goal: np.ndarray, roll: float, grip: float, speed: float = 1.0) -> np.ndarray:
+        roll_speed = np.clip((roll - self.env._roll) / self.env.max_roll_step, -1.0, 1.0)
+        move = self.env.action_towards(goal) * speed
+        return np.append(move, [roll_speed * speed, grip]).astype(np.float32)
+
+    def _feel(self) -> None:
+        """The joint of the part the fingers touch (the nearest jointed ancestor of the
+        touched body), and the grasp point in that part's frame."""
+        env = self.env
+        m, d = env.model, env.data
+        fingers = {
+            m.body(f"baxter/{env.side[0]}_gripper_{f}_finger{t}").id
+            for f in "lr"
+            for t in ("", "_tip")
+        }
+        for c in d.contact[: d.ncon]:
+            bodies = (int(m.geom_bodyid[c.geom1]), int(m.geom_bodyid[c.geom2]))
+            for mine, other in (bodies, bodies[::-1]):
+                if mine in fingers and other not in fingers:
+                    body = other
+                    while body > 0 and not m.body_jntnum[body]:
+                        body = int(m.body_parentid[body])
+                    if body > 0 and int(m.jnt_type[m.body_jntadr[body]]) in (HINGE, SLIDE):
+                        self.joint = int(m.body_jntadr[body])
+                        self.body = body
+                        self.held = self._local(env.tip_position)
+                        return
+
+    def _local(self, point: np.ndarray) -> np.ndarray:
+        d = self.env.data
+        return d.xmat[self.body].reshape(3, 3).T @ (point - d.xpos[self.body])
+
+    def _world(self, local: np.ndarray) -> np.ndarray:
+        d = self.env.data
+        return d.xmat[self.body].reshape(3, 3) @ local + d.xpos[self.body]
+
+    def _act(self, tip: np.ndarray) -> np.ndarray:
+        env = self.env
+        a = env.affordance
+        if self.press:  # push on through the rocker's half
+            return self._to(self.grasp - self.out * 0.03, self.roll, 1.0, ACT_SPEED)
+        if self.joint is None:
+            self._feel()
+            if self.joint is None:
+                if self.steps > FEEL_STEPS:  # nothing in hand: open, back off, again
+                    self.stage, self.steps = "align", 0
+                return self._to(tip, self.roll, 1.0)
+        m, d = env.model, env.data
+        axis = d.xaxis[self.joint].copy()
+        sign = a.sign if self.joint == a.joint else 1.0
+        if int(m.jnt_type[self.joint]) == SLIDE:
+            goal = self._world(self.held) + sign * axis * LINE_LEAD
+            return self._to(goal, self.roll, 1.0, ACT_SPEED)
+        anchor = d.xanchor[self.joint]
+        held = self._world(self.held)
+        arm = held - anchor
+        radial = arm - (arm @ axis) * axis
+        if np.linalg.norm(radial) < TWIST_RADIUS:  # turn the wrist about the hinge
+            along = float(np.sign(axis @ env.fingers)) or 1.0
+            return self._to(held, env._roll + sign * along, 1.0, ACT_SPEED)
+        turn = np.zeros(4)
+        mujoco.mju_axisAngle2Quat(turn, axis, sign * ARC_LEAD)
+        ahead = np.zeros(3)
+        mujoco.mju_rotVecQuat(ahead, arm, turn)
+        return self._to(anchor + ahead, self.roll, 1.0, ACT_SPEED)
+
+
+def true_skill(env: KitchenActEnv) -> Skill:
+    """The skill for this episode's target from the simulator's true geometry: grasp the
+    part's outermost piece (a bar, a knob's ball or pointer, a lever) at its middle."""
+    assert env.scene is not None
+    a = env.affordance
+    ids = [env.model.geom(g).id for g in env.scene.areas[env.targets[0].instance_id - 1].geoms]
+    if a.family == "switch":
+        body = env.model.jnt_bodyid[a.joint]
+        ids = [g for g in ids if env.model.geom_bodyid[g] == body]  # the rocker, not the plate
+    points = area_points(env.model, env.data, ids)
+    out = -env.fingers
+    depth = points @ out
+    front = depth.max()
+    if a.family == "switch":  # the middle of the rocker's half that stands out, on its face
+        centre = points.mean(axis=0)
+        half = 0.6 * (points[:, 2].max() - points[:, 2].min()) / 2
+        press = 1 if a.sign > 0 else -1
+        grasp = centre + np.array([0.0, 0.0, press * half]) + out * (front - centre @ out)
+        return Skill(env, grasp, 0.0, press)
+    piece = points[depth >= front - PIECE_DEPTH]
+    roll = grasp_roll(env.fingers, long_axis(piece, env.fingers))
+    centre = piece.mean(axis=0)
+    width = np.ptp(piece @ closing_line(env.fingers, roll))
+    return Skill(env, centre + out * (front - width / 2 - centre @ out), roll)
+
+
+class SkillPolicy:
+    """The family's skill on the true target (`true_skill`): what the scripted controllers
+    do when they know where the part is."""
+
+    def reset(self, env: KitchenActEnv, obs: dict[str, Any]) -> None:
+        self.skill = true_skill(env)
+
+    def act(self, obs: dict[str, Any]) -> np.ndarray:
+        return self.skill.action()
+
+
+class DetectionSkillPolicy:
+    """See, choose, reach, act: the best reachable detection of the target category lifts to
+    3-D with the head camera's depth (`KitchenReachEnv.detection_goal`); its box's shape
+    tells a bar's direction (a tall box, a vertical bar; a wide one, a horizontal bar); the
+    category chooses the skill. With no such detection the arm holds still."""
+
+    def reset(self, env: KitchenActEnv, obs: dict[str, Any]) -> None:
+        self.env = env
+        seen = Detections.from_array(obs["detections"]) if "detections" in obs else None
+        front = env.detection_goal(seen)
+        self.skill: Skill | None = None
+        if front is None:
+            return
+        mine = (env.detections if seen is None else seen).of_category(env.target_category)
+        boxes = mine.sorted().boxes
+        w, h = (boxes[0][2] - boxes[0][0], boxes[0][3] - boxes[0][1]) if len(boxes) else (1, 1)
+        out = -env.fingers
+        if category(env.target_category).name == "turn_electricity":
+            self.skill = Skill(env, front + np.array([0.0, 0.0, 0.012]), 0.0, press=1)
+            return
+        axis = None
+        if category(env.target_category).name != "turn_water":  # faucets: from above
+            if h > 1.6 * w:
+                axis = np.array([0.0, 0.0, 1.0])
+            elif w > 1.6 * h:
+                axis = np.cross([0.0, 0.0, 1.0], out)
+        self.skill = Skill(env, front - out * 0.008, grasp_roll(env.fingers, axis))
+
+    def act(self, obs: dict[str, Any]) -> np.ndarray:
+        if self.skill is None:
+            return np.zeros(self.env.action_space.shape, dtype=np.float32)
+        return self.skill.action()
