@@ -31,6 +31,7 @@ TWIST_RADIUS = 0.025  # a hinge this close to the grasp turns it in place: twist
 ARC_LEAD = 0.2  # radians the pull's goal runs ahead of the hinge's angle
 LINE_LEAD = 0.04  # metres the pull's goal runs ahead along a slide
 CLOSE_STEPS = 8
+INSERT_SPEED = float(__import__("os").environ.get("INSERT_SPEED", 0.5))
 ACT_SPEED = float(
     __import__("os").environ.get("ACT_SPEED", 0.3)
 )  # of full speed, once the part is held: a door is heavy
@@ -82,10 +83,20 @@ class Skill:
         grasp: where the fingers close (world, metres): the part's middle, at its depth.
         roll: the wrist roll at which they close across the part.
         press: +1 or -1 for a rocker press (the upper or lower half), 0 to grasp.
+        stop_on_touch: go in only until the fingers' ends touch (a knob's pointer stands
+            a centimetre off its face).
     """
 
-    def __init__(self, env: KitchenActEnv, grasp: np.ndarray, roll: float, press: int = 0):
+    def __init__(
+        self,
+        env: KitchenActEnv,
+        grasp: np.ndarray,
+        roll: float,
+        press: int = 0,
+        stop_on_touch: bool = False,
+    ):
         self.env = env
+        self.stop_on_touch = stop_on_touch
         self.grasp = np.asarray(grasp, np.float64)
         self.roll = roll
         self.press = press
@@ -101,48 +112,73 @@ class Skill:
         grip = 1.0 if self.press else -1.0
         if self.stage == "align":
             standoff = self.grasp + self.out * STANDOFF
-            if np.linalg.norm(standoff - tip) < 0.02 and abs(env._roll - self.roll) < 0.05:
+            off = np.linalg.norm(standoff - tip)
+            aligned = off < 0.006 or (off < 0.02 and self.steps > 60)
+            if aligned and abs(env._roll - self.roll) < 0.05:
                 self.stage, self.steps = "insert", 0
             return self._to(standoff, self.roll, grip)
         inside = self.grasp - self.out * (0.03 if self.press else 0.012)
         if self.stage == "insert":
-            if np.linalg.norm(inside - tip) < 0.01 or self.steps > 30:
+            touched = self.stop_on_touch and bool(self._touched(("_tip",), "ahead"))
+            if touched or np.linalg.norm(inside - tip) < 0.006 or self.steps > 40:
                 self.stage, self.steps = ("act" if self.press else "close"), 0
-            return self._to(inside, self.roll, grip)
+                self.hold = tip + self.out * 0.002 if touched else inside
+            return self._to(inside, self.roll, grip, INSERT_SPEED)
         if self.stage == "close":
             if self.steps >= CLOSE_STEPS:
                 self.stage, self.steps = "act", 0
                 self._feel()
-            return self._to(inside, self.roll, 1.0)
+            return self._to(self.hold, self.roll, 1.0)
         return self._act(tip)
 
     def _to(self, goal: np.ndarray, roll: float, grip: float, speed: float = 1.0) -> np.ndarray:
         roll_speed = np.clip((roll - self.env._roll) / self.env.max_roll_step, -1.0, 1.0)
-        move = self.env.action_towards(goal) * speed
+        env = self.env  # steer the servo goal, not the lagging tip: it settles where asked
+        move = np.clip(env.to_frame(goal - env._tip_goal, vector=True) / env.max_step, -1, 1)
+        move = move * speed
         return np.append(move, [roll_speed * speed, grip]).astype(np.float32)
 
-    def _feel(self) -> None:
-        """The joint of the part the fingers touch (the nearest jointed ancestor of the
-        touched body), and the grasp point in that part's frame."""
+    def _touched(self, parts: tuple[str, ...] = ("", "_tip"), way: str = "any") -> list[int]:
+        """The bodies outside the hand that its fingers (or the given parts of them:
+        "" the fingers, "_tip" their pads) touch now: `way` "ahead", only where they push
+        on along the fingers (their ends stopped); "between", only across them (a part
+        held between the fingers); "any", either."""
         env = self.env
         m, d = env.model, env.data
-        fingers = {
+        hand = {
             m.body(f"baxter/{env.side[0]}_gripper_{f}_finger{t}").id
             for f in "lr"
             for t in ("", "_tip")
         }
+        mine = {
+            m.body(f"baxter/{env.side[0]}_gripper_{f}_finger{t}").id for f in "lr" for t in parts
+        }
+        closing = d.site_xmat[env._tip_site].reshape(3, 3)[:, 1]
+        out = []
         for c in d.contact[: d.ncon]:
             bodies = (int(m.geom_bodyid[c.geom1]), int(m.geom_bodyid[c.geom2]))
-            for mine, other in (bodies, bodies[::-1]):
-                if mine in fingers and other not in fingers:
-                    body = other
-                    while body > 0 and not m.body_jntnum[body]:
-                        body = int(m.body_parentid[body])
-                    if body > 0 and int(m.jnt_type[m.body_jntadr[body]]) in (HINGE, SLIDE):
-                        self.joint = int(m.body_jntadr[body])
-                        self.body = body
-                        self.held = self._local(env.tip_position)
-                        return
+            normal = c.frame[:3]
+            if way == "ahead" and abs(float(normal @ env.fingers)) < 0.7:
+                continue
+            if way == "between" and abs(float(normal @ closing)) < 0.7:
+                continue
+            for a, b in (bodies, bodies[::-1]):
+                if a in mine and b not in hand:
+                    out.append(b)
+        return out
+
+    def _feel(self) -> None:
+        """The joint of the part the fingers touch (the nearest jointed ancestor of the
+        touched body), and the grasp point in that part's frame."""
+        m = self.env.model
+        for body in self._touched(way="between"):
+            while body > 0 and not m.body_jntnum[body]:
+                body = int(m.body_parentid[body])
+            if body > 0 and int(m.jnt_type[m.body_jntadr[body]]) in (HINGE, SLIDE):
+                self.joint = int(m.body_jntadr[body])
+                self.body = body
+                self.held = self._local(self.env.tip_position)
+                return
 
     def _local(self, point: np.ndarray) -> np.ndarray:
         d = self.env.data
@@ -175,6 +211,9 @@ class Skill:
         radial = arm - (arm @ axis) * axis
         if np.linalg.norm(radial) < TWIST_RADIUS:  # turn the wrist about the hinge
             along = float(np.sign(axis @ env.fingers)) or 1.0
+            if abs(env._roll) > np.pi - 0.1:  # the wrist's end: let go, turn back, again
+                self.roll = env._roll - np.sign(env._roll) * np.pi  # the same closing line
+                self.stage, self.steps, self.joint = "align", 0, None
             return self._to(held, env._roll + sign * along, 1.0, ACT_SPEED)
         turn = np.zeros(4)
         mujoco.mju_axisAngle2Quat(turn, axis, sign * ARC_LEAD)
@@ -206,7 +245,8 @@ def true_skill(env: KitchenActEnv) -> Skill:
     roll = grasp_roll(env.fingers, long_axis(piece, env.fingers))
     centre = piece.mean(axis=0)
     width = np.ptp(piece @ closing_line(env.fingers, roll))
-    return Skill(env, centre + out * (front - width / 2 - centre @ out), roll)
+    grasp = centre + out * (front - width / 2 - centre @ out)
+    return Skill(env, grasp, roll, stop_on_touch=a.family == "stove_knob")
 
 
 class SkillPolicy:
