@@ -35,7 +35,8 @@ INSERT_SPEED = float(__import__("os").environ.get("INSERT_SPEED", 0.5))
 ACT_SPEED = float(
     __import__("os").environ.get("ACT_SPEED", 0.3)
 )  # of full speed, once the part is held: a door is heavy
-PIECE_DEPTH = 0.01  # the outermost this many metres of a part are what the fingers hold
+PIECE_DEPTH = 0.006  # metres: the outermost of a part, which the fingers hold
+FINGER_SWEEP = 0.036  # metres from the middle: the open fingers' outer faces
 FEEL_STEPS = 5  # steps after closing to feel a part in hand before trying again
 
 
@@ -83,6 +84,7 @@ class Skill:
         grasp: where the fingers close (world, metres): the part's middle, at its depth.
         roll: the wrist roll at which they close across the part.
         press: +1 or -1 for a rocker press (the upper or lower half), 0 to grasp.
+        depth: how far past `grasp` the fingers' ends go (metres).
         stop_on_touch: go in only until the fingers' ends touch (a knob's pointer stands
             a centimetre off its face).
     """
@@ -93,9 +95,11 @@ class Skill:
         grasp: np.ndarray,
         roll: float,
         press: int = 0,
+        depth: float = 0.012,
         stop_on_touch: bool = False,
     ):
         self.env = env
+        self.depth = depth
         self.stop_on_touch = stop_on_touch
         self.grasp = np.asarray(grasp, np.float64)
         self.roll = roll
@@ -117,7 +121,7 @@ class Skill:
             if aligned and abs(env._roll - self.roll) < 0.05:
                 self.stage, self.steps = "insert", 0
             return self._to(standoff, self.roll, grip)
-        inside = self.grasp - self.out * (0.03 if self.press else 0.012)
+        inside = self.grasp - self.out * (0.03 if self.press else self.depth)
         if self.stage == "insert":
             touched = self.stop_on_touch and bool(self._touched(("_tip",), "ahead"))
             if touched or np.linalg.norm(inside - tip) < 0.006 or self.steps > 40:
@@ -241,12 +245,25 @@ def true_skill(env: KitchenActEnv) -> Skill:
         press = 1 if a.sign > 0 else -1
         grasp = centre + np.array([0.0, 0.0, press * half]) + out * (front - centre @ out)
         return Skill(env, grasp, 0.0, press)
-    piece = points[depth >= front - PIECE_DEPTH]
-    roll = grasp_roll(env.fingers, long_axis(piece, env.fingers))
-    centre = piece.mean(axis=0)
-    width = np.ptp(piece @ closing_line(env.fingers, roll))
+    # the piece to hold: the geoms that reach within PIECE_DEPTH of the front
+    owner = np.concatenate([[g] * len(area_points(env.model, env.data, [g])) for g in ids])
+    held = np.isin(owner, np.unique(owner[depth >= front - PIECE_DEPTH]))
+    cap = points[depth >= front - PIECE_DEPTH]
+    roll = grasp_roll(env.fingers, long_axis(cap, env.fingers))
+    closing = closing_line(env.fingers, roll)
+    centre = cap.mean(axis=0)
+    width = np.ptp(points[held] @ closing)
     grasp = centre + out * (front - width / 2 - centre @ out)
-    return Skill(env, grasp, roll, stop_on_touch=a.family == "stove_knob")
+    # the fingers' ends stop short of what stands behind the piece where they sweep as
+    # they close (a stove knob's face behind its pointer; not a knob's stem between them)
+    rest = points[~held] - grasp
+    across = np.cross(closing, env.fingers)
+    c = np.abs(rest @ closing)
+    under = (c > width / 2 + 0.001) & (c < FINGER_SWEEP) & (np.abs(rest @ across) < 0.021)
+    room = 0.012
+    if under.any():
+        room = min(room, float(-(rest[under] @ out).max()) - 0.003)
+    return Skill(env, grasp, roll, depth=max(room, 0.0), stop_on_touch=a.family == "stove_knob")
 
 
 class SkillPolicy:
