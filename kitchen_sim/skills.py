@@ -37,6 +37,7 @@ ACT_SPEED = float(
 )  # of full speed, once the part is held: a door is heavy
 PIECE_DEPTH = 0.006  # metres: the outermost of a part, which the fingers hold
 FINGER_SWEEP = 0.036  # metres from the middle: the open fingers' outer faces
+STALL_STEPS, STALL_MOTION = 15, 0.005  # no more than this far (rad or m) in that many steps
 FEEL_STEPS = 5  # steps after closing to feel a part in hand before trying again
 
 
@@ -182,6 +183,8 @@ class Skill:
                 self.joint = int(m.body_jntadr[body])
                 self.body = body
                 self.held = self._local(self.env.tip_position)
+                self.grasp_local = self._local(self.grasp)
+                self.best, self.since = -np.inf, 0
                 return
 
     def _local(self, point: np.ndarray) -> np.ndarray:
@@ -204,6 +207,15 @@ class Skill:
                     self.stage, self.steps = "align", 0
                 return self._to(tip, self.roll, 1.0)
         m, d = env.model, env.data
+        moved = float(d.qpos[m.jnt_qposadr[self.joint]])
+        moved = moved * (a.sign if self.joint == a.joint else 1.0)
+        if moved > self.best + STALL_MOTION:
+            self.best, self.since = moved, 0
+        self.since += 1
+        if self.since > STALL_STEPS:  # stuck (an arm at its limits): let go, grasp again
+            self.grasp = self._world(self.grasp_local)
+            self.stage, self.steps, self.joint = "align", 0, None
+            return self._to(tip, self.roll, -1.0)
         axis = d.xaxis[self.joint].copy()
         sign = a.sign if self.joint == a.joint else 1.0
         if int(m.jnt_type[self.joint]) == SLIDE:
