@@ -20,6 +20,8 @@ def _register() -> None:
         register(id="KitchenFind-v0", entry_point="kitchen_sim.envs:KitchenFindEnv")
     if "KitchenAct-v0" not in registry:  # reach, then open, turn or switch
         register(id="KitchenAct-v0", entry_point="kitchen_sim.envs:KitchenActEnv")
+    if "KitchenActGoal-v0" not in registry:  # the same, for hindsight relabelling (HER)
+        register(id="KitchenActGoal-v0", entry_point="kitchen_sim.envs:KitchenActGoalEnv")
 
 
 _register()

@@ -9,6 +9,7 @@
     kitchen-sim stats DIR [--out PNG]
     kitchen-sim regenerate DIR --image-id N --out DIR
     kitchen-sim reach-eval --policy oracle|detector|find|random [--episodes N] [--target NAME]
+    kitchen-sim reach-eval --task act --policy oracle|detector|random [--family NAME]
 
 Bad input ends with a one-line message on stderr and exit status 2; no traceback.
 """
@@ -26,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from kitchen_sim.envs.act import FAMILIES
 from kitchen_sim.ontology import CATEGORIES
 from kitchen_sim.scene.spec import Randomization
 
@@ -205,7 +207,7 @@ def get_parser() -> argparse.ArgumentParser:
 
     reach = sub.add_parser(
         "reach-eval",
-        help="success of a reaching policy in KitchenReach-v0 (true labels; a trained "
+        help="success of a policy in KitchenReach-v0 or KitchenAct-v0 (true labels; a trained "
         "detector's: dfsu reach-eval)",
     )
     add_reach_arguments(reach, ("oracle", "detector", "find", "random"))
@@ -415,10 +417,23 @@ def add_reach_arguments(
         help="'find' runs KitchenFind-v0: pan the head to find the target, then reach it",
     )
     p.add_argument(
+        "--task",
+        choices=("reach", "act"),
+        default="reach",
+        help="'act' runs KitchenAct-v0: reach the area, then open, turn or switch it "
+        "(success per action family)",
+    )
+    p.add_argument(
         "--target",
         choices=[c.name for c in CATEGORIES],
         default=None,
-        help="the category every episode names (default: drawn per episode)",
+        help="the category every episode names (default: drawn per episode; reach only)",
+    )
+    p.add_argument(
+        "--family",
+        choices=FAMILIES,
+        default=None,
+        help="the action family every act episode does (default: drawn per episode)",
     )
     p.add_argument("--episodes", type=positive_int, default=20)
     p.add_argument("--seed", type=_seed, default=0)
@@ -431,21 +446,36 @@ def reach_eval(args: argparse.Namespace, detector: Any = None, source: str = "tr
     """Run `args.episodes` seeded episodes of `args.policy` (detections from `detector`,
     default the true labels); print a table per target, write JSON and a GIF if asked."""
     from kitchen_sim import dataset
-    from kitchen_sim.envs import KitchenFindEnv, KitchenReachEnv
+    from kitchen_sim.envs import KitchenActEnv, KitchenFindEnv, KitchenReachEnv
     from kitchen_sim.policies import POLICIES, evaluate_policy, summary_table
+    from kitchen_sim.skills import ACT_POLICIES
 
-    env_class = KitchenFindEnv if args.policy == "find" else KitchenReachEnv
-    env = env_class(
-        image_size=(args.width, args.height), image=False, detector=detector, target=args.target
-    )
+    size = (args.width, args.height)
+    if args.task == "act":
+        if args.policy not in ACT_POLICIES or args.target is not None:
+            raise CliError(
+                f"--task act takes --policy {'|'.join(ACT_POLICIES)} and --family, "
+                f"not {'--target' if args.target else '--policy ' + args.policy}"
+            )
+        env: KitchenReachEnv = KitchenActEnv(
+            image_size=size, image=False, detector=detector, family=args.family
+        )
+        policy = ACT_POLICIES[args.policy]()
+    else:
+        if args.family is not None:
+            raise CliError("--family names an action: it goes with --task act")
+        env_class = KitchenFindEnv if args.policy == "find" else KitchenReachEnv
+        env = env_class(image_size=size, image=False, detector=detector, target=args.target)
+        policy = POLICIES[args.policy]()
     frames: list[np.ndarray] | None = [] if args.video else None
     start = time.perf_counter()
     try:
-        result = evaluate_policy(env, POLICIES[args.policy](), args.episodes, args.seed, frames)
+        result = evaluate_policy(env, policy, args.episodes, args.seed, frames)
     finally:
         env.close()
     if args.out:
-        dataset.write_json(args.out, {"policy": args.policy, "detections": source, **result})
+        record = {"task": args.task, "policy": args.policy, "detections": source, **result}
+        dataset.write_json(args.out, record)
     if frames:
         from PIL import Image
 

@@ -158,6 +158,9 @@ def run_episode(
         "target": info["target"],
         "part": info["target_part"],
     }
+    if "family" in info:  # KitchenAct-v0: the action, and how far it got
+        result["family"] = info["family"]
+        result["progress"] = info["progress"]
     if "detector_calls" in info:
         result["detector_calls"] = info["detector_calls"]
     return result
@@ -181,11 +184,12 @@ def evaluate_policy(
 
 
 def summarize(results: Sequence[dict[str, Any]]) -> dict[str, dict[str, Any]]:
-    """Per target category and for `"all"`: episodes, success rate, mean final distance,
-    mean steps of the successful episodes (None without any)."""
+    """Per target category (per action family, for `KitchenAct-v0`'s episodes) and for
+    `"all"`: episodes, success rate, mean final distance, mean steps of the successful
+    episodes (None without any)."""
     by_target: dict[str, list[dict[str, Any]]] = defaultdict(list)
     for r in results:
-        by_target[r["target"]].append(r)
+        by_target[r.get("family", r["target"])].append(r)
     summary: dict[str, dict[str, Any]] = {}
     for name, rs in [*sorted(by_target.items()), ("all", list(results))]:
         ok = [r for r in rs if r["success"]]

@@ -2,8 +2,8 @@
 them: from the simulator's true positions (`SkillPolicy`) or from what the detector sees
 (`DetectionSkillPolicy`: see, choose, reach, act).
 
-Every skill goes the same way: square up in front of the part (above it, for faucets), go in
-with the fingers open, close them, then act:
+Every skill goes the same way: square up in front of the part, go in with the fingers open,
+close them, then act:
 
 - pull-open: follow the grasped part's hinge along its arc, or its slide along its line
   (doors, drawers, the fridge, oven and dishwasher; faucet levers are lifted the same way);
@@ -25,16 +25,15 @@ import numpy as np
 from kitchen_sim.detections import Detections
 from kitchen_sim.envs.act import HINGE, SLIDE, KitchenActEnv, area_points
 from kitchen_sim.ontology import category
+from kitchen_sim.policies import RandomPolicy
 
-STANDOFF = 0.1  # metres in front of the part (above it, for faucets) to square up at
+STANDOFF = 0.1  # metres in front of the part to square up at
 TWIST_RADIUS = 0.025  # a hinge this close to the grasp turns it in place: twist the wrist
 ARC_LEAD = 0.2  # radians the pull's goal runs ahead of the hinge's angle
 LINE_LEAD = 0.04  # metres the pull's goal runs ahead along a slide
 CLOSE_STEPS = 8
-INSERT_SPEED = float(__import__("os").environ.get("INSERT_SPEED", 0.5))
-ACT_SPEED = float(
-    __import__("os").environ.get("ACT_SPEED", 0.3)
-)  # of full speed, once the part is held: a door is heavy
+INSERT_SPEED = 0.5  # of full speed going in: a centimetre to spare beside a knob
+ACT_SPEED = 0.3  # of full speed once the part is held: a door is heavy
 PIECE_DEPTH = 0.006  # metres: the outermost of a part, which the fingers hold
 FINGER_SWEEP = 0.036  # metres from the middle: the open fingers' outer faces
 STALL_STEPS, STALL_MOTION = 15, 0.005  # no more than this far (rad or m) in that many steps
@@ -244,9 +243,9 @@ def true_skill(env: KitchenActEnv) -> Skill:
     assert env.scene is not None
     a = env.affordance
     ids = [env.model.geom(g).id for g in env.scene.areas[env.targets[0].instance_id - 1].geoms]
-    if a.family == "switch":
+    if a.family in ("switch", "faucet"):  # the rocker, the lever: not the plate, the spout
         body = env.model.jnt_bodyid[a.joint]
-        ids = [g for g in ids if env.model.geom_bodyid[g] == body]  # the rocker, not the plate
+        ids = [g for g in ids if env.model.geom_bodyid[g] == body]
     points = area_points(env.model, env.data, ids)
     out = -env.fingers
     depth = points @ out
@@ -310,7 +309,7 @@ class DetectionSkillPolicy:
             self.skill = Skill(env, front + np.array([0.0, 0.0, 0.012]), 0.0, press=1)
             return
         axis = None
-        if category(env.target_category).name != "turn_water":  # faucets: from above
+        if category(env.target_category).name != "turn_water":  # a faucet's lever: across
             if h > 1.6 * w:
                 axis = np.array([0.0, 0.0, 1.0])
             elif w > 1.6 * h:
@@ -321,3 +320,7 @@ class DetectionSkillPolicy:
         if self.skill is None:
             return np.zeros(self.env.action_space.shape, dtype=np.float32)
         return self.skill.action()
+
+
+# `kitchen-sim reach-eval --task act --policy NAME`
+ACT_POLICIES = {"oracle": SkillPolicy, "detector": DetectionSkillPolicy, "random": RandomPolicy}

@@ -8,11 +8,12 @@
 
 `load` returns a real `dm_control.rl.control.Environment` over a `dm_control.mujoco.Physics`
 and a `Task`, so dm_control's wrappers (pixels, action noise...), its viewer and
-`physics.render` work as with the Control Suite. The task is `KitchenReachEnv`'s: each
-episode samples a kitchen (dm_control's one-model convention gives way here: the physics is
-reloaded with each episode's kitchen), names a target, and rewards `-distance` to it plus a
-bonus on success; observations and actions are the gymnasium environment's, as dm_env
-specs. Success ends an episode with discount 0; the step limit ends it with discount 1.
+`physics.render` work as with the Control Suite. The tasks are the gymnasium environments':
+"reach" `KitchenReachEnv`'s, "act" `KitchenActEnv`'s (reach, then open, turn or switch).
+Each episode samples a kitchen (dm_control's one-model convention gives way here: the
+physics is reloaded with each episode's kitchen) and names a target; rewards, observations
+and actions are the gymnasium environment's, as dm_env specs. Success ends an episode with
+discount 0; the step limit ends it with discount 1.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 
-from kitchen_sim.envs import KitchenReachEnv
+from kitchen_sim.envs import KitchenActEnv, KitchenReachEnv
 from kitchen_sim.render import before_gl
 
 before_gl()  # dm_control may open a GL context as it loads
@@ -32,8 +33,6 @@ from dm_control.mujoco import wrapper  # noqa: E402
 from dm_control.rl import control  # noqa: E402
 from dm_control.suite import base  # noqa: E402
 from dm_env import specs  # noqa: E402
-
-TASKS = ("reach",)
 
 
 class KitchenPhysics(dm_mujoco.Physics):
@@ -61,9 +60,11 @@ class ReachTask(base.Task):
     """Reach a functional area of the named (or drawn) category: `KitchenReachEnv`'s task
     as a dm_control `Task`. `env_kwargs` are `KitchenReachEnv`'s arguments."""
 
+    env_class: type[KitchenReachEnv] = KitchenReachEnv
+
     def __init__(self, random: Any = None, **env_kwargs: Any) -> None:
         super().__init__(random)
-        self.env = KitchenReachEnv(**env_kwargs)
+        self.env = self.env_class(**env_kwargs)
         assert isinstance(self.env.observation_space, spaces.Dict)
         self._observation_spec = {
             k: _spec(s, k) for k, s in self.env.observation_space.spaces.items()
@@ -97,13 +98,23 @@ class ReachTask(base.Task):
         return self.env.reward(self._distance)
 
     def get_termination(self, physics: KitchenPhysics) -> float | None:
-        return 0.0 if self._distance <= self.env.success_distance else None
+        return 0.0 if self.env._success(self._distance) else None
 
     def observation_spec(self, physics: KitchenPhysics) -> dict[str, specs.Array]:
         return self._observation_spec
 
     def action_spec(self, physics: KitchenPhysics) -> specs.BoundedArray:
         return self._action_spec
+
+
+class ActTask(ReachTask):
+    """Reach a functional area and do what it affords (open, turn, switch):
+    `KitchenActEnv`'s task. `env_kwargs` are `KitchenActEnv`'s arguments (`family`...)."""
+
+    env_class = KitchenActEnv
+
+
+TASKS = {"reach": ReachTask, "act": ActTask}
 
 
 def load(
@@ -114,14 +125,15 @@ def load(
     """A dm_control `Environment` for `task_name` (see `TASKS`), as `suite.load` gives.
 
     Args:
-        task_kwargs: `random` (seed or `RandomState`) and `KitchenReachEnv`'s arguments
-            (`image_size`, `image`, `depth`, `detector`, `target`, `max_steps`, ...).
+        task_kwargs: `random` (seed or `RandomState`) and the environment's arguments
+            (`KitchenReachEnv`'s `image_size`, `image`, `depth`, `detector`, `target`,
+            `max_steps`, ...; for "act", `KitchenActEnv`'s `family` too).
         environment_kwargs: passed to `control.Environment` (for example
             `flat_observation=True`).
     """
     if task_name not in TASKS:
         raise ValueError(f"unknown task {task_name!r}; expected one of: {', '.join(TASKS)}")
-    task = ReachTask(**(task_kwargs or {}))
+    task = TASKS[task_name](**(task_kwargs or {}))
     env = task.env
     env.reset(seed=int(task.random.randint(2**31)))  # a first kitchen to build the physics on
     physics = KitchenPhysics.over(env.data)

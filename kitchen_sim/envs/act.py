@@ -4,7 +4,6 @@ affords, opening, turning or switching the fixture's own joint by contact and fr
 from __future__ import annotations
 
 import dataclasses
-import os
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -14,6 +13,7 @@ import numpy as np
 from gymnasium import spaces
 
 from kitchen_sim.envs.base import REACH_RANDOMIZATION
+from kitchen_sim.envs.goal import GOAL_OBSERVATION, KitchenReachGoalEnv
 from kitchen_sim.envs.reach import KitchenReachEnv
 from kitchen_sim.labels import AreaLabel, geom_surface_points
 from kitchen_sim.ontology import category
@@ -29,15 +29,21 @@ TURN_FAUCET = 0.3  # faucet levers and handles
 ACT_CATEGORIES = ("spherical_grasp_open", "wrap_grasp_open", "turn_fire", "turn_water")
 SWITCH = "turn_electricity"  # switches (outlets have no joint: nothing to do)
 FACING = np.cos(np.radians(60.0))  # a front faces Baxter within 60 degrees
-# Baxter a step further back than to reach: room for the hand in front of the part, and
-# for a door to swing
-ACT_RANDOMIZATION = dataclasses.replace(
-    REACH_RANDOMIZATION,
-    base_distance=tuple(float(x) for x in os.environ.get("BD", "0.8,0.95").split(",")),
-)
+# Where Baxter stands, metres from the front it faces, per family: a step further back than
+# to reach for what it pulls or turns at counter height (room for the hand in front of the
+# part, and for a door to swing); close in for faucets and wall switches behind the counter
+BASE_DISTANCE = {
+    "drawer": (0.8, 0.95),
+    "door": (0.8, 0.95),
+    "stove_knob": (0.8, 0.95),
+    "faucet": (0.4, 0.5),
+    "switch": (0.4, 0.5),
+}
 # the fingers' pitch down: level fingers fold Baxter's arm at counter height; under a
 # counter's edge, steeper ones would hit it
-APPROACH_PITCH = np.radians([40.0, float(os.environ.get("PITCH_LOW", 0))])
+APPROACH_PITCH = np.radians([40.0, 0.0])
+# faucets: over the lever, all but level (steeper, the forearm meets the wall cabinets)
+FAUCET_PITCH = np.radians(10.0)
 UNDER = 0.86  # metres: parts below a counter slab's underside
 START = (0.55, -0.3)  # the hand starts this far ahead of (along the fingers) and above the shoulder
 ORIENTATION_COST = 0.1  # the hand square to the front, as a grasp needs (reach: 0.03)
@@ -146,8 +152,9 @@ class KitchenActEnv(KitchenReachEnv):
     |---|---|
     | roll | wrist roll speed, times `max_roll_step` rad per step, about the fingers |
     | grip | finger goal: -1 wide open, +1 closed (linear between) |
-    With "ee" control the fingers point into the target's front (down, for faucets), level
-    across at roll 0; the roll turns them about that direction.
+    With "ee" control the fingers point into the target's front (pitched down 40 degrees at
+    counter height, 10 over faucets, level below a counter's edge and at switches),
+    level across at roll 0; the roll turns them about that direction.
 
     ## Observation space (Dict)
     `KitchenReachEnv`'s keys, plus `roll` (Box((1,)), radians), `gripper` (Box((1,)): the
@@ -167,7 +174,7 @@ class KitchenActEnv(KitchenReachEnv):
         max_steps: int = 250,
         max_roll_step: float = 0.15,
         progress_reward: float = 5.0,
-        randomization: Randomization = ACT_RANDOMIZATION,
+        randomization: Randomization = REACH_RANDOMIZATION,
         **kwargs: Any,
     ) -> None:
         if family is not None and family not in FAMILIES:
@@ -178,12 +185,27 @@ class KitchenActEnv(KitchenReachEnv):
         super().__init__(render_mode, max_steps=max_steps, randomization=randomization, **kwargs)
         arm = 3 if self.control == "ee" else 7
         self.action_space = spaces.Box(-1.0, 1.0, (arm + 2,), np.float32)
-        assert isinstance(self.observation_space, spaces.Dict)
-        for key, low, high in (("roll", -np.pi, np.pi), ("gripper", 0.0, 1.0)):
-            self.observation_space.spaces[key] = spaces.Box(low, high, (1,), np.float64)
-        self.observation_space.spaces["progress"] = spaces.Box(-np.inf, np.inf, (1,), np.float64)
+
+    def _state_spaces(self) -> dict[str, spaces.Space]:
+        return {
+            **super()._state_spaces(),
+            "roll": spaces.Box(-np.pi, np.pi, (1,), np.float64),
+            "gripper": spaces.Box(0.0, 1.0, (1,), np.float64),
+            "progress": spaces.Box(-np.inf, np.inf, (1,), np.float64),
+        }
 
     # -- episode ------------------------------------------------------------------------
+    def _load(self, scene_seed: int) -> bool:
+        """Draw the family of this kitchen's target (`family`, or one at random: every
+        family comes up as often), stand Baxter as it needs, and load."""
+        self._family = self.family or FAMILIES[int(self.np_random.integers(len(FAMILIES)))]
+        base = self.randomization
+        self.randomization = dataclasses.replace(base, base_distance=BASE_DISTANCE[self._family])
+        try:
+            return super()._load(scene_seed)
+        finally:
+            self.randomization = base
+
     def _choose_targets(self, labels: Sequence[AreaLabel]) -> tuple[list[AreaLabel], str] | None:
         """The areas with an affordance (of `family`, if named) whose front faces Baxter;
         then `KitchenReachEnv`'s draw among them. The episode acts on the first target."""
@@ -193,7 +215,7 @@ class KitchenActEnv(KitchenReachEnv):
         for lb in labels:
             ids = [self.model.geom(g).id for g in self.scene.areas[lb.instance_id - 1].geoms]
             a = affordance(self.model, self.data, ids, lb.category_id)
-            if a is None or (self.family is not None and a.family != self.family):
+            if a is None or a.family != self._family:
                 continue
             towards = base - self.data.geom_xpos[ids].mean(axis=0)
             towards[2] = 0.0
@@ -210,7 +232,7 @@ class KitchenActEnv(KitchenReachEnv):
         return targets[:1], side
 
     def _draws(self) -> int:
-        return 500 if self.family is not None or self.target is not None else 50
+        return 500
 
     def _begin(self) -> None:
         t = self.targets[0]
@@ -220,17 +242,16 @@ class KitchenActEnv(KitchenReachEnv):
         self._grip_act = self.model.actuator(f"baxter/{self.side}_gripper").id
         self._roll = 0.0
         down = np.array([0.0, 0.0, -1.0])
-        if self.affordance.family == "faucet":
-            self.fingers = down  # from above
-        else:  # into the front, pitched down (less under a counter's edge): Baxter's wrist
-            # reaches counter height so
-            low = self._area_centre(self.scene.areas[t.instance_id - 1].geoms)[2] < UNDER
-            p = APPROACH_PITCH[1 if low else 0]
-            self.fingers = -self.affordance.normal * np.cos(p) + down * np.sin(p)
+        # into the front, pitched down (level under a counter's edge and at switches): so
+        # Baxter's wrist reaches counter height
+        low = self._area_centre(self.scene.areas[t.instance_id - 1].geoms)[2] < UNDER
+        p = APPROACH_PITCH[1 if low or self.affordance.family == "switch" else 0]
+        p = FAUCET_PITCH if self.affordance.family == "faucet" else p
+        self.fingers = -self.affordance.normal * np.cos(p) + down * np.sin(p)
         self._ik.task.set_orientation_cost(ORIENTATION_COST)
         # start with the hand out in front, already turned that way (from the ready pose,
         # whose fingers point back at the robot, turning them folds the arm to its limits)
-        ahead = self.fingers.copy()
+        ahead = -self.affordance.normal.copy()
         ahead[2] = 0.0
         start = self.shoulder() + START[0] * ahead / np.linalg.norm(ahead)
         start[2] += START[1]
@@ -242,6 +263,7 @@ class KitchenActEnv(KitchenReachEnv):
         mujoco.mj_forward(self.model, self.data)
         self._ik.posture.set_target(self._ik.configuration.q)
         self._tip_goal = self.tip_position
+        super()._begin()
 
     @property
     def progress(self) -> float:
@@ -296,3 +318,69 @@ class KitchenActEnv(KitchenReachEnv):
         info["progress"] = self.progress
         info["joint"] = self.model.joint(self.affordance.joint).name
         return info
+
+
+# the goal-conditioned `observation` vector of `KitchenActGoal-v0`, in order
+ACT_GOAL_OBSERVATION = (
+    *GOAL_OBSERVATION,
+    ("target_pos", 3),  # where the detections say the target is, in `frame`
+    ("roll", 1),
+    ("gripper", 1),
+)
+
+
+class KitchenActGoalEnv(KitchenActEnv, KitchenReachGoalEnv):
+    """`KitchenActEnv` as a goal-conditioned environment (`KitchenActGoal-v0`): the same
+    episodes, actions, success and termination, observed for hindsight relabelling; the goal
+    is the target joint's state.
+
+    Defaults differ from `KitchenActEnv` where learning asks: `frame="base"`, `image=False`,
+    `reward_type="sparse"`; the steps are `KitchenActEnv`'s (a grasp needs them short).
+
+    ## Observation space (Dict), the convention of gymnasium-robotics' goal environments
+    | key | space | meaning |
+    |---|---|---|
+    | observation | Box((29,)) | `ACT_GOAL_OBSERVATION`: the reach's 24, target, roll, gripper |
+    | desired_goal | Box((1,)) | the joint's motion asked for, as a fraction of success's (1.0) |
+    | achieved_goal | Box((1,)) | the joint's motion so far (`progress`) |
+    (plus image and depth when asked for). The target's point is `KitchenReachGoalEnv`'s
+    desired goal (the best reachable detection's, fixed at reset). A goal is reached when
+    the joint has moved at least that far: `compute_reward` is 0 there, else -1 ("sparse"),
+    or minus the motion still missing ("dense"), vectorised over leading axes.
+    """
+
+    def __init__(
+        self,
+        render_mode: str | None = None,
+        *,
+        max_step: float = 0.02,
+        frame_skip: int = 10,
+        **kwargs: Any,
+    ) -> None:
+        super().__init__(render_mode, max_step=max_step, frame_skip=frame_skip, **kwargs)
+
+    def _state_spaces(self) -> dict[str, spaces.Space]:
+        size = sum(n for _, n in ACT_GOAL_OBSERVATION)
+        return {
+            "observation": spaces.Box(-np.inf, np.inf, (size,), np.float64),
+            "achieved_goal": spaces.Box(-np.inf, np.inf, (1,), np.float64),
+            "desired_goal": spaces.Box(-np.inf, np.inf, (1,), np.float64),
+        }
+
+    def compute_reward(self, achieved_goal: Any, desired_goal: Any, info: Any) -> Any:
+        """The reward for moving the joint `achieved_goal` when `desired_goal` was asked for
+        (fractions of success's motion along the last axis, any leading axes; `info` is
+        unused). A float for single goals, else an array of the leading shape."""
+        missing = np.asarray(desired_goal, np.float64) - np.asarray(achieved_goal, np.float64)
+        missing = np.clip(missing[..., 0], 0.0, None)
+        reward = -(missing > 0.0).astype(np.float64) if self.reward_type == "sparse" else -missing
+        return float(reward) if reward.ndim == 0 else reward
+
+    def observation(self) -> dict[str, Any]:
+        """The goal-conditioned observation now (see the class docstring)."""
+        obs = KitchenReachGoalEnv.observation(self)
+        extra = [obs["desired_goal"], [self._roll], [self.gripper_opening()]]
+        obs["observation"] = np.concatenate([obs["observation"], *extra])
+        obs["achieved_goal"] = np.array([self.progress])
+        obs["desired_goal"] = np.array([1.0])
+        return obs

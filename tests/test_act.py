@@ -1,0 +1,125 @@
+"""KitchenAct-v0 and KitchenActGoal-v0: real grasps move the kitchens' real joints."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import kitchen_sim  # noqa: F401  (registers the environments)
+from kitchen_sim.envs import FAMILIES, KitchenActEnv
+from kitchen_sim.envs.act import OPEN_SLIDE, SLIDE
+from kitchen_sim.policies import RandomPolicy, run_episode
+from kitchen_sim.skills import SkillPolicy, closing_line, grasp_roll
+
+# a seed per family whose scripted skill succeeds (from true positions)
+SKILL_SEEDS = {"drawer": 101, "door": 101, "stove_knob": 101, "faucet": 101, "switch": 104}
+
+
+@pytest.fixture(scope="module")
+def drawer_env():
+    e = KitchenActEnv(family="drawer", image=False, image_size=(160, 120))
+    yield e
+    e.close()
+
+
+def _joint_value(env: KitchenActEnv) -> float:
+    return float(env.data.qpos[env.model.jnt_qposadr[env.affordance.joint]])
+
+
+@pytest.mark.parametrize("env_id", ["KitchenAct-v0", "KitchenActGoal-v0"])
+def test_gymnasium_checker_passes(env_id):
+    env = gym.make(env_id, family="drawer", image=False, max_steps=5)
+    check_env(env.unwrapped, skip_render_check=True)
+    assert env.action_space.shape == (5,)
+    env.close()
+
+
+def test_a_grasp_and_pull_opens_a_real_drawer(drawer_env):
+    env = drawer_env
+    obs, info = env.reset(seed=SKILL_SEEDS["drawer"])
+    assert info["family"] == "drawer" and obs["progress"][0] == 0.0
+    assert int(env.model.jnt_type[env.affordance.joint]) == SLIDE
+    start = _joint_value(env)
+    policy = SkillPolicy()
+    policy.reset(env, obs)
+    touched, steps = False, 0
+    while True:
+        obs, reward, terminated, truncated, info = env.step(policy.act(obs))
+        touched |= bool(policy.skill._touched(way="between"))
+        steps += 1
+        if terminated or truncated:
+            break
+    assert terminated and info["is_success"] and steps < env.max_steps
+    # the drawer's own slide moved the 12 cm, pulled by the fingers that held its handle
+    assert env.affordance.progress(_joint_value(env)) >= OPEN_SLIDE
+    assert abs(_joint_value(env) - start) >= OPEN_SLIDE and touched
+    assert obs["progress"][0] >= 1.0 and obs["gripper"][0] < 0.9  # closed on the handle
+    assert reward > env.progress_reward  # the progress reward and the success bonus
+
+
+def test_a_random_policy_opens_nothing(drawer_env):
+    result = run_episode(drawer_env, RandomPolicy(), seed=SKILL_SEEDS["drawer"])
+    assert not result["success"] and result["progress"] < 0.5
+
+
+@pytest.mark.parametrize("family", FAMILIES)
+def test_each_familys_skill_succeeds_on_its_seed(family):
+    env = KitchenActEnv(family=family, image=False, image_size=(160, 120))
+    result = run_episode(env, SkillPolicy(), seed=SKILL_SEEDS[family])
+    env.close()
+    assert result["family"] == family and result["success"], result
+
+
+def test_the_same_seed_is_the_same_episode(drawer_env):
+    a = run_episode(drawer_env, SkillPolicy(), seed=SKILL_SEEDS["drawer"])
+    b = run_episode(drawer_env, SkillPolicy(), seed=SKILL_SEEDS["drawer"])
+    assert a == b
+
+
+@pytest.mark.parametrize(
+    "action, message",
+    [(np.zeros(3), "shape"), (np.array([0, 0, 0, np.nan, 0]), "finite")],
+)
+def test_a_bad_action_is_refused_and_changes_nothing(drawer_env, action, message):
+    env = drawer_env
+    env.reset(seed=3)
+    qpos, time = env.data.qpos.copy(), env.data.time
+    with pytest.raises(ValueError, match=message):
+        env.step(action)
+    assert np.array_equal(env.data.qpos, qpos) and env.data.time == time
+
+
+def test_bad_family_is_refused():
+    with pytest.raises(ValueError, match="drawer"):
+        KitchenActEnv(family="window")
+
+
+def test_grasp_roll_closes_the_fingers_across_a_bar():
+    fingers = np.array([0.0, 1.0, -0.5]) / np.linalg.norm([0.0, 1.0, -0.5])
+    for axis in (np.array([0.0, 0.0, 1.0]), np.array([1.0, 0.0, 0.0])):
+        line = closing_line(fingers, grasp_roll(fingers, axis))
+        upright = axis - (axis @ fingers) * fingers  # the bar as the hand sees it
+        assert abs(line @ upright) < 1e-9
+    assert grasp_roll(fingers, None) == 0.0
+
+
+def test_the_goal_is_the_joints_state_and_the_skill_reaches_it():
+    env = gym.make("KitchenActGoal-v0", family="drawer").unwrapped
+    obs, info = env.reset(seed=SKILL_SEEDS["drawer"])
+    assert obs["observation"].shape == (29,) and obs["desired_goal"].tolist() == [1.0]
+    assert obs["achieved_goal"].tolist() == [0.0]
+    policy = SkillPolicy()
+    policy.reset(env, obs)
+    rewards = []
+    while True:
+        obs, reward, terminated, truncated, info = env.step(policy.act(obs))
+        rewards.append(reward)
+        if terminated or truncated:
+            break
+    assert terminated and obs["achieved_goal"][0] >= 1.0
+    assert set(rewards[:-1]) == {-1.0} and rewards[-1] == 0.0
+    assert reward == env.compute_reward(obs["achieved_goal"], obs["desired_goal"], info)
+    achieved = np.array([[0.0], [0.5], [1.2]])
+    assert env.compute_reward(achieved, np.full((3, 1), 0.5), None).tolist() == [-1, 0, 0]
+    assert env.compute_reward(achieved, achieved, None).tolist() == [0, 0, 0]  # relabelled
+    env.close()
