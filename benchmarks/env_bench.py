@@ -4,13 +4,15 @@ costs once per episode); state-only steps per second of `gym.make_vec(...,
 vectorization_mode="async")` with 1 and with 2 worker processes (resets included, as a
 training loop sees them); resident memory after 10 and after 200 resets; then success rates
 of the scripted policies over seeded episodes, on KitchenReach-v0 and (pan, then reach) on
-KitchenFind-v0.
-Targets: 500 state-only steps/s on one core, 30 steps/s with 128x128 images; 2 async
-workers >= 1.7x one; resident memory after 200 resets within 10% of that after 10; oracle
-success >= 95%, detection-guided >= 80% with the quick-preset checkpoint; KitchenFind-v0's
+KitchenFind-v0. KitchenAct-v0's state-only steps per second are measured beside
+KitchenReach-v0's, in the same process (`--steps-only` measures just these two).
+Targets: 500 state-only steps/s on one core, 30 steps/s with 128x128 images; KitchenAct-v0
+at least 70% of KitchenReach-v0's state-only rate; 2 async workers >= 1.7x one; resident
+memory after 200 resets within 10% of that after 10; oracle success >= 95%,
+detection-guided >= 80% with the quick-preset checkpoint; KitchenFind-v0's
 search-then-reach >= 85% with ground-truth detections.
 
-    python benchmarks/env_bench.py [--episodes 200] [--checkpoint CKPT]
+    python benchmarks/env_bench.py [--episodes 200] [--checkpoint CKPT] [--steps-only]
         [--out benchmarks/results/env.json]
 """
 
@@ -28,7 +30,7 @@ import gymnasium as gym
 import numpy as np
 
 import kitchen_sim  # noqa: F401  (sets MUJOCO_GL, registers the env)
-from kitchen_sim.envs import KitchenFindEnv, KitchenReachEnv
+from kitchen_sim.envs import KitchenActEnv, KitchenFindEnv, KitchenReachEnv
 from kitchen_sim.policies import POLICIES, evaluate_policy
 
 
@@ -100,16 +102,27 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=200)
     parser.add_argument("--checkpoint", type=Path, default=None)
     parser.add_argument("--out", type=Path, default=Path("benchmarks/results/env.json"))
+    parser.add_argument(
+        "--steps-only",
+        action="store_true",
+        help="only the state-only steps per second of KitchenReach-v0 and KitchenAct-v0",
+    )
     args = parser.parse_args()
     results: dict = {"machine": {"platform": platform.platform(), "cpus": os.cpu_count()}}
+    state = KitchenReachEnv(image=False)
+    reach_rate = steps_per_second(state)
+    act_rate = steps_per_second(KitchenActEnv(image=False, image_size=(160, 120)))
+    results["steps_per_s"] = {
+        "state_only": reach_rate,
+        "act_state_only": act_rate,
+        "act_over_reach": act_rate / reach_rate,
+    }
+    if args.steps_only:
+        _write(results, args.out)
+        return
     one, two = vector_steps_per_second(1), vector_steps_per_second(2)
     results["async_steps_per_s"] = {"workers_1": one, "workers_2": two, "ratio": two / one}
-    state = KitchenReachEnv(image=False)
-    images = KitchenReachEnv(image_size=(128, 128))
-    results["steps_per_s"] = {
-        "state_only": steps_per_second(state),
-        "image_128": steps_per_second(images),
-    }
+    results["steps_per_s"]["image_128"] = steps_per_second(KitchenReachEnv(image_size=(128, 128)))
     results["resets_per_s"] = resets_per_second(state)
     rss = memory_over_resets()
     results["rss_mb"] = {**rss, "ratio": rss["after_200_resets"] / rss["after_10_resets"]}
@@ -153,9 +166,14 @@ def main() -> None:
             calls = [e["detector_calls"] for e in run["episodes"]]
             results["policies"][name]["detector_calls_mean"] = float(np.mean(calls))
         print(f"{name}: success {summary['success_rate']:.1%} over {args.episodes} episodes")
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(results, indent=2))
-    print(f"wrote {args.out}")
+    _write(results, args.out)
+
+
+def _write(results: dict, out: Path) -> None:
+    print(json.dumps(results, indent=1))
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(results, indent=2))
+    print(f"wrote {out}")
 
 
 if __name__ == "__main__":

@@ -106,10 +106,27 @@ def test_reach_eval_find_looks_around_first(tmp_path, capsys):
     assert episode["success"] and episode["detector_calls"] > 1
 
 
+def test_reach_eval_act_reports_success_per_family(tmp_path, capsys):
+    out = tmp_path / "act.json"
+    args = ["reach-eval", "--task", "act", "--policy", "oracle", "--family", "drawer"]
+    args += ["--episodes", "2", "--seed", "101", "--width", "160", "--height", "120"]
+    assert main([*args, "--out", str(out)]) == 0
+    table = capsys.readouterr().out
+    assert "drawer" in table and "oracle policy (true labels), 2 episodes" in table
+    results = json.loads(out.read_text())
+    assert results["task"] == "act" and set(results["summary"]) == {"drawer", "all"}
+    assert all(e["family"] == "drawer" and "progress" in e for e in results["episodes"])
+    assert results["episodes"][0]["success"]
+
+
 @pytest.mark.parametrize(
     "extra, message",
     [
         (["--policy", "oracle", "--checkpoint", "x.safetensors"], "unrecognized arguments"),
+        (["--task", "act", "--policy", "find"], "--task act takes --policy oracle|detector|"),
+        (["--task", "act", "--policy", "oracle", "--target", "turn_water"], "not --target"),
+        (["--policy", "oracle", "--family", "door"], "--family names an action"),
+        (["--task", "act", "--policy", "oracle", "--family", "window"], "invalid choice"),
         (["--policy", "oracle", "--episodes", "0"], "expected a positive integer"),
         (["--policy", "oracle", "--target", "sink"], "invalid choice: 'sink'"),
     ],

@@ -10,9 +10,9 @@ from dm_env import test_utils
 from kitchen_sim import suite
 
 
-def _env(max_steps: int = 4, **kwargs) -> control.Environment:
-    task = {"random": 0, "image_size": (64, 48), "max_steps": max_steps, **kwargs}
-    return suite.load("reach", task_kwargs=task)
+def _env(max_steps: int = 4, task: str = "reach", **kwargs) -> control.Environment:
+    task_kwargs = {"random": 0, "image_size": (64, 48), "max_steps": max_steps, **kwargs}
+    return suite.load(task, task_kwargs=task_kwargs)
 
 
 class SuiteConformance(test_utils.EnvironmentTestMixin, unittest.TestCase):
@@ -25,6 +25,18 @@ class SuiteConformance(test_utils.EnvironmentTestMixin, unittest.TestCase):
         rng = np.random.default_rng(0)
         for _ in range(10):
             yield rng.uniform(-1, 1, 3).astype(np.float32)
+
+
+class ActSuiteConformance(test_utils.EnvironmentTestMixin, unittest.TestCase):
+    """The same checks on "act": the arm, the wrist roll and the gripper."""
+
+    def make_object_under_test(self):
+        return _env(task="act", family="drawer", image_size=(160, 120))
+
+    def make_action_sequence(self):
+        rng = np.random.default_rng(0)
+        for _ in range(10):
+            yield rng.uniform(-1, 1, 5).astype(np.float32)
 
 
 def test_a_real_dm_control_environment_that_renders_and_steps_the_same_data():
@@ -54,6 +66,18 @@ def test_success_terminates_with_discount_zero():
     assert timestep.discount == 0.0 and timestep.reward > 0
 
 
+def test_the_drawer_skill_opens_a_drawer_and_terminates_with_discount_zero():
+    from kitchen_sim.skills import SkillPolicy
+
+    env = _env(max_steps=250, task="act", family="drawer", image=False, image_size=(160, 120))
+    timestep = env.reset()
+    policy = SkillPolicy()
+    policy.reset(env.task.env, timestep.observation)
+    while not timestep.last():
+        timestep = env.step(policy.act(timestep.observation))
+    assert timestep.discount == 0.0 and timestep.observation["progress"][0] >= 1.0
+
+
 def test_unknown_task_is_refused():
-    with pytest.raises(ValueError, match="reach"):
+    with pytest.raises(ValueError, match="reach, act"):
         suite.load("stack")

@@ -17,6 +17,7 @@ from kitchen_sim.envs.goal import GOAL_OBSERVATION, KitchenReachGoalEnv
 from kitchen_sim.envs.reach import KitchenReachEnv
 from kitchen_sim.labels import AreaLabel, geom_surface_points
 from kitchen_sim.ontology import category
+from kitchen_sim.robot.baxter import SIDES
 from kitchen_sim.scene.spec import Randomization
 
 # the action families, with what success asks of the fixture's joint (radians or metres)
@@ -205,6 +206,19 @@ class KitchenActEnv(KitchenReachEnv):
             return super()._load(scene_seed)
         finally:
             self.randomization = base
+
+    def _worth_looking(self) -> bool:
+        """Whether an area of this episode's family lies within an arm's reach (most
+        kitchens hold no switch within reach: rendering them for nothing slowed resets)."""
+        assert self.scene is not None
+        for area in self.scene.areas:
+            ids = [self.model.geom(g).id for g in area.geoms]
+            a = affordance(self.model, self.data, ids, area.category_id)
+            if a is not None and a.family == self._family:
+                centre = self.data.geom_xpos[ids].mean(axis=0)
+                if any(self.reachable(centre, side) for side in SIDES):
+                    return True
+        return False
 
     def _choose_targets(self, labels: Sequence[AreaLabel]) -> tuple[list[AreaLabel], str] | None:
         """The areas with an affordance (of `family`, if named) whose front faces Baxter;

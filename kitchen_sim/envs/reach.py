@@ -204,6 +204,8 @@ class KitchenReachEnv(gym.Env):
             self.data.ctrl[act] = self.model.actuator_ctrlrange[act][1]
         self._turn_head()
         mujoco.mj_forward(self.model, self.data)
+        if not self._worth_looking():
+            return False
         self._renderer = Renderer(self.model, self.width, self.height, FAST_RENDER)
         view = render_labelled(scene, self.data, self._renderer, VIEW_LABELS)
         chosen = self._choose_targets(view.labels)
@@ -239,6 +241,11 @@ class KitchenReachEnv(gym.Env):
         self._frame_labels = view.labels
         self._head = view.frame
         self._detect()
+        return True
+
+    def _worth_looking(self) -> bool:
+        """Whether the kitchen just built may hold a target, before its view is rendered
+        and labelled (a cheap test that rules kitchens out; here, none)."""
         return True
 
     def _turn_head(self) -> None:
