@@ -38,6 +38,7 @@ PIECE_DEPTH = 0.006  # metres: the outermost of a part, which the fingers hold
 FINGER_SWEEP = 0.036  # metres from the middle: the open fingers' outer faces
 STALL_STEPS, STALL_MOTION = 15, 0.005  # no more than this far (rad or m) in that many steps
 FEEL_STEPS = 5  # steps after closing to feel a part in hand before trying again
+BAR_ASPECT = 1.6  # a box this much taller than wide (or wider than tall) shows a bar
 
 
 def _hand_axes(fingers: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -290,30 +291,28 @@ class SkillPolicy:
 
 class DetectionSkillPolicy:
     """See, choose, reach, act: the best reachable detection of the target category lifts to
-    3-D with the head camera's depth (`KitchenReachEnv.detection_goal`); its box's shape
+    3-D with the head camera's depth (`KitchenReachEnv.detection_target`); its box's shape
     tells a bar's direction (a tall box, a vertical bar; a wide one, a horizontal bar); the
     category chooses the skill. With no such detection the arm holds still."""
 
     def reset(self, env: KitchenActEnv, obs: dict[str, Any]) -> None:
         self.env = env
         seen = Detections.from_array(obs["detections"]) if "detections" in obs else None
-        front = env.detection_goal(seen)
+        target = env.detection_target(seen)
         self.skill: Skill | None = None
-        if front is None:
+        if target is None:
             return
-        mine = (env.detections if seen is None else seen).of_category(env.target_category)
-        boxes = mine.sorted().boxes
-        w, h = (boxes[0][2] - boxes[0][0], boxes[0][3] - boxes[0][1]) if len(boxes) else (1, 1)
+        front, (x0, y0, x1, y1) = target
+        w, h = x1 - x0, y1 - y0
         out = -env.fingers
         if category(env.target_category).name == "turn_electricity":
             self.skill = Skill(env, front + np.array([0.0, 0.0, 0.012]), 0.0, press=1)
             return
         axis = None
-        if category(env.target_category).name != "turn_water":  # a faucet's lever: across
-            if h > 1.6 * w:
-                axis = np.array([0.0, 0.0, 1.0])
-            elif w > 1.6 * h:
-                axis = np.cross([0.0, 0.0, 1.0], out)
+        if h > BAR_ASPECT * w:
+            axis = np.array([0.0, 0.0, 1.0])
+        elif w > BAR_ASPECT * h:
+            axis = np.cross([0.0, 0.0, 1.0], out)
         self.skill = Skill(env, front - out * 0.008, grasp_roll(env.fingers, axis))
 
     def act(self, obs: dict[str, Any]) -> np.ndarray:

@@ -140,10 +140,12 @@ class KitchenActEnv(KitchenReachEnv):
     to act on (`affordance`) and whose front faces Baxter (within 60 degrees): grasp to
     open (knobs and bar handles of hinged doors, drawers, the fridge, oven and dishwasher),
     turn_fire (stove knobs), turn_water (faucet levers and handles) and turn_electricity
-    (switches; outlets have nothing to move). `family` picks one family of `FAMILIES`.
-    Nothing is set by hand: the fingers' contacts and friction move the fixture's joint.
+    (switches; outlets have nothing to move). Each episode draws a family of `FAMILIES`
+    (`family` names one) and a first target of it; the other areas of its category that
+    have a joint, face Baxter and are within reach are targets too. Nothing is set by
+    hand: the fingers' contacts and friction move the fixture's joint.
 
-    Success, which ends the episode, is the target's joint moved far enough from where it
+    Success, which ends the episode, is a target's joint moved far enough from where it
     started: hinged doors and flaps 25 degrees open, drawers 12 cm, stove knobs 60 degrees,
     faucets 0.3 rad, a switch's rocker past the middle of its travel.
 
@@ -221,15 +223,18 @@ class KitchenActEnv(KitchenReachEnv):
         return False
 
     def _choose_targets(self, labels: Sequence[AreaLabel]) -> tuple[list[AreaLabel], str] | None:
-        """The areas with an affordance (of `family`, if named) whose front faces Baxter;
-        then `KitchenReachEnv`'s draw among them. The episode acts on the first target."""
+        """`KitchenReachEnv`'s draw among the areas of this episode's family whose front
+        faces Baxter; the first target is drawn so (the skills act on it, and its family
+        is the episode's), and every other area of its category with a joint, facing
+        Baxter and within the arm's reach, is a target too: acting on any of them succeeds,
+        as the observation names only the category."""
         assert self.scene is not None
         base = np.array([*self.scene.spec.robot.pos, 0.0])
-        keep, self._affordances = [], {}
+        facing, self._affordances = [], {}
         for lb in labels:
             ids = [self.model.geom(g).id for g in self.scene.areas[lb.instance_id - 1].geoms]
             a = affordance(self.model, self.data, ids, lb.category_id)
-            if a is None or a.family != self._family:
+            if a is None:
                 continue
             towards = base - self.data.geom_xpos[ids].mean(axis=0)
             towards[2] = 0.0
@@ -237,13 +242,21 @@ class KitchenActEnv(KitchenReachEnv):
             flat = a.normal.copy()
             flat[2] = 0.0
             if float(flat @ towards) >= FACING:
-                keep.append(lb)
+                facing.append(lb)
                 self._affordances[lb.instance_id] = a
-        chosen = super()._choose_targets(keep)
+        mine = [lb for lb in facing if self._affordances[lb.instance_id].family == self._family]
+        chosen = super()._choose_targets(mine)
         if chosen is None:
             return None
-        targets, side = chosen
-        return targets[:1], side
+        (first, *_), side = chosen
+        others = [
+            lb
+            for lb in facing
+            if lb.category_id == first.category_id
+            and lb is not first
+            and self.reachable(self._area_centre(self.scene.areas[lb.instance_id - 1].geoms), side)
+        ]
+        return [first, *others], side
 
     def _draws(self) -> int:
         return 500
@@ -251,7 +264,10 @@ class KitchenActEnv(KitchenReachEnv):
     def _begin(self) -> None:
         t = self.targets[0]
         self.affordance = self._affordances[t.instance_id]
-        self._joint_qadr = int(self.model.jnt_qposadr[self.affordance.joint])
+        self._goals = [
+            (int(self.model.jnt_qposadr[a.joint]), a)
+            for a in (self._affordances[lb.instance_id] for lb in self.targets)
+        ]
         self._finger = self.model.joint(f"baxter/{self.side[0]}_gripper_l_finger_joint")
         self._grip_act = self.model.actuator(f"baxter/{self.side}_gripper").id
         self._roll = 0.0
@@ -281,9 +297,9 @@ class KitchenActEnv(KitchenReachEnv):
 
     @property
     def progress(self) -> float:
-        """The target joint's motion along its action over what success needs."""
-        a = self.affordance
-        return a.progress(float(self.data.qpos[self._joint_qadr])) / a.needed
+        """The most that a target's joint has moved along its action, over what success
+        needs of it."""
+        return max(a.progress(float(self.data.qpos[q])) / a.needed for q, a in self._goals)
 
     def _success(self, distance: float) -> bool:
         return self.progress >= 1.0

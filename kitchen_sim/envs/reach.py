@@ -408,9 +408,19 @@ class KitchenReachEnv(gym.Env):
         reach_margin: float = 0.05,
     ) -> np.ndarray | None:
         """Where the detections (default: this episode's) say the target is: the world point
-        that the best-scoring detection of the target category lifts to among those the
-        active arm reaches with `reach_margin` metres to spare, else among those it
-        reaches at all, or None.
+        of `detection_target`, or None."""
+        target = self.detection_target(detections, depth_percentile, reach_margin)
+        return None if target is None else target[0]
+
+    def detection_target(
+        self,
+        detections: Detections | None = None,
+        depth_percentile: float = 25.0,
+        reach_margin: float = 0.05,
+    ) -> tuple[np.ndarray, np.ndarray] | None:
+        """The world point and the box (x0, y0, x1, y1) of the best-scoring detection of
+        the target category among those whose point the active arm reaches with
+        `reach_margin` metres to spare, else among those it reaches at all, or None.
 
         A box lifts through the self-filtered depth of the view the detector saw: its
         centre, at a low percentile of the depths in the box's central third (functional
@@ -428,7 +438,8 @@ class KitchenReachEnv(gym.Env):
         depth = np.where(self.robot_pixels(seen.segmentation), np.inf, seen.depth)
         k, pose = seen.intrinsics, seen.pose
         edge = None
-        for x0, y0, x1, y1 in mine.sorted().boxes:
+        for box in mine.sorted().boxes:
+            x0, y0, x1, y1 = box
             cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
             w, h = max(1.0, (x1 - x0) / 3), max(1.0, (y1 - y0) / 3)
             rows = slice(int(max(0, cy - h / 2)), int(min(depth.shape[0], cy + h / 2 + 1)))
@@ -440,9 +451,9 @@ class KitchenReachEnv(gym.Env):
             z = np.percentile(patch, depth_percentile)
             point = backproject(np.array([[cx, cy]]), np.array([z]), pose, k)[0]
             if self.reachable(point, margin=reach_margin):
-                return point
+                return point, box
             if edge is None and self.reachable(point):
-                edge = point
+                edge = point, box
         return edge
 
     # -- observations -------------------------------------------------------------------
