@@ -460,7 +460,7 @@ def reach_eval(args: argparse.Namespace, detector: Any = None, source: str = "tr
         env: KitchenReachEnv = KitchenActEnv(
             image_size=size, image=False, detector=detector, family=args.family
         )
-        policy = ACT_POLICIES[args.policy]()
+        policy: Any = ACT_POLICIES[args.policy]()  # the skills' policies act on KitchenActEnv
     else:
         if args.family is not None:
             raise CliError("--family names an action: it goes with --task act")

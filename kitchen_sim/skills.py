@@ -317,7 +317,7 @@ class DetectionSkillPolicy:
 
     def act(self, obs: dict[str, Any]) -> np.ndarray:
         if self.skill is None:
-            return np.zeros(self.env.action_space.shape, dtype=np.float32)
+            return np.zeros(self.env.action_space.shape or (), np.float32)
         return self.skill.action()
 
 

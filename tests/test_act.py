@@ -66,8 +66,10 @@ def test_a_random_policy_opens_nothing(drawer_env):
 def test_each_familys_skill_succeeds_on_its_seed(family):
     env = KitchenActEnv(family=family, image=False, image_size=(160, 120))
     result = run_episode(env, SkillPolicy(), seed=SKILL_SEEDS[family])
+    warnings = sum(int(w.number) for w in env.data.warning)
     env.close()
     assert result["family"] == family and result["success"], result
+    assert warnings == 0  # MuJoCo's: no contact overflow, no bad accelerations
 
 
 def test_the_same_seed_is_the_same_episode(drawer_env):

@@ -262,6 +262,7 @@ class KitchenActEnv(KitchenReachEnv):
         return 500
 
     def _begin(self) -> None:
+        assert self.scene is not None
         t = self.targets[0]
         self.affordance = self._affordances[t.instance_id]
         self._goals = [

@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any, TypeAlias
+from typing import Any, TypeAlias, TypedDict
 
 import mujoco
 import numpy as np
@@ -32,9 +32,18 @@ CONAFFINITY = {
     PART: OBJECT | ROBOT,
     OBJECT: STRUCTURE | PART | OBJECT | ROBOT,
 }
+
+
+class JointFeel(TypedDict):
+    """How a joint resists a hand (`SceneBuilder.joint`'s keywords)."""
+
+    friction: float
+    damping: float
+
+
 # Knobs, faucet levers and switch rockers turn at a finger's touch (N m of friction, N m s
 # of damping); doors and drawers keep the builder's heavier defaults
-TURNING = {"friction": 0.05, "damping": 0.02}
+TURNING: JointFeel = {"friction": 0.05, "damping": 0.02}
 # Visual groups: functional areas are drawn in group 1 so that labels can render them alone.
 GROUP_SCENE, GROUP_AREA = 0, 1
 
