@@ -404,6 +404,9 @@ def cmd_regenerate(args: argparse.Namespace) -> str:
     return _write_view(out, scene, view, item.png, config.labels, config.render)
 
 
+FILMSTRIP = 6  # frames in `reach-eval --video NAME.png`
+
+
 def add_reach_arguments(
     p: argparse.ArgumentParser, policies: Sequence[str], default: str | None = None
 ) -> None:
@@ -438,7 +441,12 @@ def add_reach_arguments(
     p.add_argument("--episodes", type=positive_int, default=20)
     p.add_argument("--seed", type=_seed, default=0)
     _size_args(p, 320, 240)
-    p.add_argument("--video", type=Path, default=None, help="GIF of the first episode")
+    p.add_argument(
+        "--video",
+        type=Path,
+        default=None,
+        help="GIF of the first episode (a filmstrip of six frames where the name ends in .png)",
+    )
     p.add_argument("--out", type=Path, default=None, help="JSON results")
 
 
@@ -479,11 +487,15 @@ def reach_eval(args: argparse.Namespace, detector: Any = None, source: str = "tr
     if frames:
         from PIL import Image
 
-        images = [Image.fromarray(f) for f in frames[::2]]
         buf = io.BytesIO()
-        images[0].save(
-            buf, format="GIF", save_all=True, append_images=images[1:], duration=80, loop=0
-        )
+        if args.video.suffix.lower() == ".png":  # a filmstrip: six frames, first to last
+            picks = np.linspace(0, len(frames) - 1, FILMSTRIP).round().astype(int)
+            Image.fromarray(np.hstack([frames[i] for i in picks])).save(buf, format="PNG")
+        else:
+            images = [Image.fromarray(f) for f in frames[::2]]
+            images[0].save(
+                buf, format="GIF", save_all=True, append_images=images[1:], duration=80, loop=0
+            )
         dataset.write_bytes(args.video, buf.getvalue())
     return (
         summary_table(result["summary"])

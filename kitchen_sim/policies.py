@@ -205,10 +205,11 @@ def summarize(results: Sequence[dict[str, Any]]) -> dict[str, dict[str, Any]]:
 def summary_table(summary: dict[str, dict[str, Any]]) -> str:
     """`summarize`'s result as a text table, one row per target and one for all."""
     rows = [f"{'target':<24}{'episodes':>9}{'success':>9}{'distance':>10}{'steps':>7}"]
-    for name, s in summary.items():
-        steps = s["steps_to_success"]
+    for name, s in summary.items():  # None (no episode, no success) shows as nan; 0.0 as 0
+        distance, steps = (
+            float("nan") if s[k] is None else s[k] for k in ("final_distance", "steps_to_success")
+        )
         rows.append(
-            f"{name:<24}{s['episodes']:>9}{s['success_rate']:>9.0%}"
-            f"{s['final_distance'] or float('nan'):>10.3f}{steps or float('nan'):>7.0f}"
+            f"{name:<24}{s['episodes']:>9}{s['success_rate']:>9.0%}{distance:>10.3f}{steps:>7.0f}"
         )
     return "\n".join(rows)

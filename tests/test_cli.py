@@ -107,10 +107,13 @@ def test_reach_eval_find_looks_around_first(tmp_path, capsys):
 
 
 def test_reach_eval_act_reports_success_per_family(tmp_path, capsys):
-    out = tmp_path / "act.json"
+    out, strip = tmp_path / "act.json", tmp_path / "act.png"
     args = ["reach-eval", "--task", "act", "--policy", "oracle", "--family", "drawer"]
     args += ["--episodes", "2", "--seed", "101", "--width", "160", "--height", "120"]
-    assert main([*args, "--out", str(out)]) == 0
+    assert main([*args, "--out", str(out), "--video", str(strip)]) == 0
+    frames = np.asarray(Image.open(strip))
+    assert frames.shape == (120, 6 * 160, 3)  # a filmstrip of the first episode
+    assert not np.array_equal(frames[:, :160], frames[:, -160:])  # the arm has moved
     table = capsys.readouterr().out
     assert "drawer" in table and "oracle policy (true labels), 2 episodes" in table
     results = json.loads(out.read_text())

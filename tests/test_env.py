@@ -410,3 +410,11 @@ def test_bad_find_arguments():
         KitchenFindEnv(detector_budget=0)
     with pytest.raises(ValueError, match="start_pan"):
         KitchenFindEnv(start_pan=(0.8, 0.2))
+
+
+def test_the_summary_table_tells_zero_from_missing():
+    from kitchen_sim.policies import summary_table
+
+    row = {"episodes": 2, "success_rate": 0.5, "final_distance": 0.0, "steps_to_success": None}
+    line = summary_table({"drawer": row}).splitlines()[1]
+    assert line.split()[1:] == ["2", "50%", "0.000", "nan"]
