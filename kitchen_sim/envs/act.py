@@ -198,10 +198,15 @@ class KitchenActEnv(KitchenReachEnv):
         }
 
     # -- episode ------------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        self._family: str | None = None  # drawn with the episode's first kitchen
+        return super().reset(seed=seed, options=options)
+
     def _load(self, scene_seed: int) -> bool:
-        """Draw the family of this kitchen's target (`family`, or one at random: every
-        family comes up as often), stand Baxter as it needs, and load."""
-        self._family = self.family or FAMILIES[int(self.np_random.integers(len(FAMILIES)))]
+        """Draw the episode's family once (`family`, or one at random: every family comes
+        up as often, however rare its targets), stand Baxter as it needs, and load."""
+        if self._family is None:
+            self._family = self.family or FAMILIES[int(self.np_random.integers(len(FAMILIES)))]
         base = self.randomization
         self.randomization = dataclasses.replace(base, base_distance=BASE_DISTANCE[self._family])
         try:
