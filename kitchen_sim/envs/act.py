@@ -264,7 +264,7 @@ class KitchenActEnv(KitchenReachEnv):
         return [first, *others], side
 
     def _draws(self) -> int:
-        return 500
+        return 2000  # about 1 kitchen in 200 has a switch within reach: room for bad luck
 
     def _begin(self) -> None:
         assert self.scene is not None
