@@ -11,7 +11,7 @@
     dfsu evaluate --checkpoint CKPT --data PHOTOS --category-map NAME=CATEGORY --out REPORT
                   [--box-scale S] [--extra-proposals N]
     dfsu reproduce --out DIR [--preset quick|paper] [--photos DIR --category-map NAME=CAT]
-    dfsu reach-eval --checkpoint CKPT [--policy detector|find] [--episodes N]
+    dfsu reach-eval --checkpoint CKPT [--task reach|act] [--policy detector|find] [--episodes N]
                     [--target NAME] [--video GIF]
     dfsu proposals-recall --data DIR [--mode quality|fast] [--num-images N]
     dfsu categories
@@ -223,7 +223,8 @@ def get_parser() -> argparse.ArgumentParser:
 
     reach = sub.add_parser(
         "reach-eval",
-        help="detection-guided reaching in KitchenReach-v0 (or KitchenFind-v0) with a checkpoint",
+        help="detection-guided reaching in KitchenReach-v0 (or KitchenFind-v0), or acting in "
+        "KitchenAct-v0 (--task act), with a checkpoint",
     )
     reach.add_argument("--checkpoint", type=Path, required=True, help="a dfsu checkpoint")
     reach.add_argument(

@@ -460,11 +460,13 @@ def reach_eval(args: argparse.Namespace, detector: Any = None, source: str = "tr
 
     size = (args.width, args.height)
     if args.task == "act":
-        if args.policy not in ACT_POLICIES or args.target is not None:
+        if args.policy not in ACT_POLICIES:
             raise CliError(
-                f"--task act takes --policy {'|'.join(ACT_POLICIES)} and --family, "
-                f"not {'--target' if args.target else '--policy ' + args.policy}"
+                f"--task act has no {args.policy!r} policy (KitchenAct-v0 starts with its "
+                "target in view): use --policy detector (kitchen-sim also: oracle, random)"
             )
+        if args.target is not None:
+            raise CliError("--task act takes --family (an action), not --target")
         env: KitchenReachEnv = KitchenActEnv(
             image_size=size, image=False, detector=detector, family=args.family
         )

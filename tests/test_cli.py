@@ -126,7 +126,7 @@ def test_reach_eval_act_reports_success_per_family(tmp_path, capsys):
     "extra, message",
     [
         (["--policy", "oracle", "--checkpoint", "x.safetensors"], "unrecognized arguments"),
-        (["--task", "act", "--policy", "find"], "--task act takes --policy oracle|detector|"),
+        (["--task", "act", "--policy", "find"], "no 'find' policy"),
         (["--task", "act", "--policy", "oracle", "--target", "turn_water"], "not --target"),
         (["--policy", "oracle", "--family", "door"], "--family names an action"),
         (["--task", "act", "--policy", "oracle", "--family", "window"], "invalid choice"),
