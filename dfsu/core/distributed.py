@@ -8,6 +8,7 @@ joins the process group, NCCL on GPUs and gloo on CPUs.
 
 from __future__ import annotations
 
+import atexit
 import os
 from collections.abc import Callable, Iterable
 from typing import Any, TypeVar, cast
@@ -19,9 +20,17 @@ T = TypeVar("T")
 
 
 def init_from_env() -> None:
-    """Join the process group that `torchrun` describes (nothing for one process)."""
+    """Join the process group that `torchrun` describes (nothing for one process), and
+    leave it when the process ends (a gloo group left standing aborted a process as it
+    exited: "terminate called without an active exception")."""
     if int(os.environ.get("WORLD_SIZE", "1")) > 1 and not dist.is_initialized():
         dist.init_process_group("nccl" if torch.cuda.is_available() else "gloo")
+        atexit.register(_leave)
+
+
+def _leave() -> None:
+    if dist.is_initialized():
+        dist.destroy_process_group()
 
 
 def rank() -> int:
