@@ -215,17 +215,22 @@ class KitchenActEnv(KitchenReachEnv):
             self.randomization = base
 
     def _worth_looking(self) -> bool:
-        """Whether an area of this episode's family lies within an arm's reach (most
-        kitchens hold no switch within reach: rendering them for nothing slowed resets)."""
+        """Find the kitchen's affordances (once, for `_choose_targets` too); then whether
+        an area of this episode's family lies within an arm's reach (most kitchens hold no
+        switch within reach: rendering them for nothing slowed resets)."""
         assert self.scene is not None
+        self._affordances: dict[int, Affordance] = {}
+        worth = False
         for area in self.scene.areas:
             ids = [self.model.geom(g).id for g in area.geoms]
             a = affordance(self.model, self.data, ids, area.category_id)
-            if a is not None and a.family == self._family:
+            if a is None:
+                continue
+            self._affordances[area.instance_id] = a
+            if a.family == self._family and not worth:
                 centre = self.data.geom_xpos[ids].mean(axis=0)
-                if any(self.reachable(centre, side) for side in SIDES):
-                    return True
-        return False
+                worth = any(self.reachable(centre, side) for side in SIDES)
+        return worth
 
     def _choose_targets(self, labels: Sequence[AreaLabel]) -> tuple[list[AreaLabel], str] | None:
         """`KitchenReachEnv`'s draw among the areas of this episode's family whose front
@@ -235,12 +240,12 @@ class KitchenActEnv(KitchenReachEnv):
         as the observation names only the category."""
         assert self.scene is not None
         base = np.array([*self.scene.spec.robot.pos, 0.0])
-        facing, self._affordances = [], {}
+        facing = []
         for lb in labels:
-            ids = [self.model.geom(g).id for g in self.scene.areas[lb.instance_id - 1].geoms]
-            a = affordance(self.model, self.data, ids, lb.category_id)
+            a = self._affordances.get(lb.instance_id)
             if a is None:
                 continue
+            ids = [self.model.geom(g).id for g in self.scene.areas[lb.instance_id - 1].geoms]
             towards = base - self.data.geom_xpos[ids].mean(axis=0)
             towards[2] = 0.0
             towards /= max(float(np.linalg.norm(towards)), 1e-9)
@@ -248,7 +253,6 @@ class KitchenActEnv(KitchenReachEnv):
             flat[2] = 0.0
             if float(flat @ towards) >= FACING:
                 facing.append(lb)
-                self._affordances[lb.instance_id] = a
         mine = [lb for lb in facing if self._affordances[lb.instance_id].family == self._family]
         chosen = super()._choose_targets(mine)
         if chosen is None:
