@@ -3,9 +3,10 @@
 encode and write; and at 320x240 with one worker, with the appearance randomisation aimed
 at transfer (`kitchen_sim.dataset.TRANSFER`: library textures, exposure, white balance,
 noise, blur, JPEG), and with it plus the scene knobs of the real-photo runs (photo views,
-distractor shapes, kitchen doors, handle shapes), against without, in the same run.
-Targets: 2 workers at least 1.7x one; with the randomisation at least 80% of the images per
-second without.
+distractor shapes, kitchen doors, handle shapes), against without, in the same run; and at
+320x240 with 4 views of each built kitchen (`--views-per-scene 4`) against one, with 1 and
+2 workers. Targets: 2 workers at least 1.7x one; with the randomisation at least 80% of the
+images per second without; 4 views per scene at least 2.5x one.
 
     python benchmarks/generate_bench.py [--images 48] [--out benchmarks/results/generate.json]
 """
@@ -33,7 +34,7 @@ SCENES = (
 )
 
 
-def run(width: int, height: int, workers: int, images: int, randomize=()) -> dict:
+def run(width: int, height: int, workers: int, images: int, randomize=(), views: int = 1) -> dict:
     config = GenerateConfig(
         "kitchen-train",
         num_images=images,
@@ -41,6 +42,7 @@ def run(width: int, height: int, workers: int, images: int, randomize=()) -> dic
         width=width,
         height=height,
         randomize=randomize,
+        views_per_scene=views,
     )
     arrivals: list[float] = []
     with tempfile.TemporaryDirectory() as tmp:
@@ -56,6 +58,7 @@ def run(width: int, height: int, workers: int, images: int, randomize=()) -> dic
     steady = (len(arrivals) - workers) / (arrivals[-1] - arrivals[workers - 1])
     return {
         "images": report.generated,
+        "scenes": config.scenes,
         "seconds": report.seconds,
         "images_per_s": report.images_per_second,
         "steady_images_per_s": steady,
@@ -100,6 +103,20 @@ def main() -> None:
             "steady_ratio_to_plain": ratio,
         }
         print(f"320x240 with {key}: {ratio:.2f}x plain (steady state)")
+    views: dict = {}
+    for workers in (1, 2):
+        plain = results["runs"]["320x240"][f"workers_{workers}"]
+        four = run(320, 240, workers, args.images, views=4)
+        views[f"workers_{workers}"] = {
+            "views_per_scene_4": four,
+            "ratio_to_one_view": four["images_per_s"] / plain["images_per_s"],
+            "steady_ratio_to_one_view": four["steady_images_per_s"] / plain["steady_images_per_s"],
+        }
+        print(
+            f"320x240, {workers} worker(s), 4 views per scene: {four['images_per_s']:.2f} img/s, "
+            f"{views[f'workers_{workers}']['ratio_to_one_view']:.2f}x one view"
+        )
+    results["views_per_scene"] = views
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(results, indent=2))
     print(f"wrote {args.out}")

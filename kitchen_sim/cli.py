@@ -4,7 +4,7 @@
     kitchen-sim generate --split NAME --num-images N --out DIR [--seed S] [--workers K]
                          [--width W --height H] [--backend local|ray] [--resume|--overwrite]
                          [--randomize KNOB=VALUE | --randomize transfer ...]
-                         [--randomize-share P]
+                         [--randomize-share P] [--views-per-scene K]
     kitchen-sim gallery --out PNG [--split NAME] [--count 12] [--randomize ...]
     kitchen-sim stats DIR [--out PNG]
     kitchen-sim regenerate DIR --image-id N --out DIR
@@ -180,6 +180,14 @@ def get_parser() -> argparse.ArgumentParser:
         default="local",
         help="local processes, or a Ray cluster (RAY_ADDRESS, or a local one)",
     )
+    gen.add_argument(
+        "--views-per-scene",
+        type=positive_int,
+        default=1,
+        metavar="K",
+        help="labelled views of each built scene: Baxter's base, head and the doors drawn "
+        "again per view (default 1: every image its own scene)",
+    )
     _size_args(gen)
     _render_args(gen, DATASET_RENDER.shadow_size, DATASET_RENDER.multisamples)
     _randomize_arg(gen)
@@ -324,6 +332,7 @@ def cmd_generate(args: argparse.Namespace) -> str:
             render=RenderSettings(args.shadow_size, args.multisamples),
             randomize=sum(args.randomize, ()),
             randomize_share=args.randomize_share,
+            views_per_scene=args.views_per_scene,
         )
         report = generate(
             args.out,
@@ -336,17 +345,18 @@ def cmd_generate(args: argparse.Namespace) -> str:
         )
     except (ValueError, GenerateError) as exc:
         raise CliError(str(exc)) from None
+    images = f"{config.num_images} images of {config.scenes} scenes"
     if report.generated == 0 and report.done_before == config.num_images:
-        return f"{args.out}: {config.split} is already complete ({config.num_images} images)"
+        return f"{args.out}: {config.split} is already complete ({images})"
     return (
-        f"{args.out}: {config.split} complete, {config.num_images} images "
+        f"{args.out}: {config.split} complete, {images} "
         f"({report.generated} generated now, {report.done_before} before), "
         f"{report.images_per_second:.2f} images/s"
     )
 
 
 def cmd_gallery(args: argparse.Namespace) -> str:
-    from kitchen_sim.generate import GenerateConfig, GenerateError, render_item
+    from kitchen_sim.generate import GenerateConfig, GenerateError, render_scene
 
     try:
         config = GenerateConfig(
@@ -366,7 +376,7 @@ def cmd_gallery(args: argparse.Namespace) -> str:
     rows = -(-args.count // columns)
     grid = Image.new("RGB", (columns * args.width, rows * args.height), "white")
     for k in range(args.count):
-        tile = Image.open(io.BytesIO(render_item(config, k).png))
+        tile = Image.open(io.BytesIO(render_scene(config, [k])[0].png))
         grid.paste(tile, ((k % columns) * args.width, (k // columns) * args.height))
     from kitchen_sim import dataset
 
@@ -389,7 +399,7 @@ def cmd_stats(args: argparse.Namespace) -> str:
 def cmd_regenerate(args: argparse.Namespace) -> str:
     from kitchen_sim import dataset
     from kitchen_sim.generate import item_from_spec, row_config
-    from kitchen_sim.scene.spec import SceneSpec
+    from kitchen_sim.scene.spec import SceneSpec, View
 
     try:
         rows = dataset.read_manifest(args.folder)
@@ -400,7 +410,9 @@ def cmd_regenerate(args: argparse.Namespace) -> str:
         raise CliError(f"{args.folder} has no image with id {args.image_id} (ids 1..{len(rows)})")
     out = _writable_dir(args.out)
     config = row_config(row)
-    item, scene, view = item_from_spec(SceneSpec.from_dict(row["scene"]), config, row["index"])
+    seen = View.from_dict(row["view"]) if "view" in row else None
+    spec = SceneSpec.from_dict(row["scene"])
+    item, scene, view = item_from_spec(spec, config, row["index"], view=seen)
     return _write_view(out, scene, view, item.png, config.labels, config.render)
 
 

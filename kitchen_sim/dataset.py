@@ -212,6 +212,21 @@ class Split:
             info["overrides_share"] = share
         return info
 
+    def ranges(
+        self, base_seed: int, index: int, overrides: Overrides = (), share: float = 1.0
+    ) -> Randomization:
+        """The ranges scene `index` is drawn from: `randomization`'s, the `overrides`
+        where the scene takes them (`sample`), `PHOTO_VIEW`'s camera where it is a photo."""
+        from kitchen_sim.scene.sampling import photo_view, takes_overrides
+
+        seed = self.scene_seed(base_seed, index)
+        if not takes_overrides(seed, share):
+            overrides = ()
+        rand = self.randomization(index, overrides)
+        if not self.close(index) and photo_view(seed, rand.photo_view_probability):
+            rand = override(rand, tuple(PHOTO_VIEW.items()))
+        return rand
+
     def sample(
         self, base_seed: int, index: int, overrides: Overrides = (), share: float = 1.0
     ) -> SceneSpec:
@@ -220,17 +235,12 @@ class Split:
         stream) take the `overrides`; the others are the split's own, the same scenes that
         a dataset without overrides holds."""
         from kitchen_sim.scene import ROOMS
-        from kitchen_sim.scene.sampling import photo_view, takes_overrides
         from kitchen_sim.scene.styles import palette
 
         seed = self.scene_seed(base_seed, index)
         room = self.rooms[index % len(self.rooms)]
         palettes = [palette(p) for p in self.palettes]
-        if not takes_overrides(seed, share):
-            overrides = ()
-        rand = self.randomization(index, overrides)
-        if not self.close(index) and photo_view(seed, rand.photo_view_probability):
-            rand = override(rand, tuple(PHOTO_VIEW.items()))
+        rand = self.ranges(base_seed, index, overrides, share)
         if room == "kitchen":
             return ROOMS[room](seed, layouts=self.layouts, palettes=palettes, rand=rand)
         return ROOMS[room](seed, palettes=palettes, rand=rand)

@@ -1,7 +1,9 @@
 """Parallel, resumable dataset generation.
 
 Every image is a pure function of (split, base seed, index, size, render settings, label
-thresholds), so the output is the same whatever the number of workers or the backend.
+thresholds, views per scene), so the output is the same whatever the number of workers or
+the backend. With K views per scene, images K*s .. K*s + K-1 are views of scene s, built
+once (`sampling.draw_view`: Baxter's base and head, the doors drawn again per view).
 
 On disk, while a run is in progress::
 
@@ -23,20 +25,22 @@ import json
 import os
 import shutil
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import asdict, dataclass, field
 from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
+import mujoco
 import numpy as np
 
 from kitchen_sim import dataset, sensor
 from kitchen_sim.labels import LabelledFrame, LabelParams, render_labelled
-from kitchen_sim.render import DATASET_RENDER, RenderSettings
+from kitchen_sim.render import DATASET_RENDER, Renderer, RenderSettings
 from kitchen_sim.scene.builder import Scene
-from kitchen_sim.scene.spec import SceneSpec
+from kitchen_sim.scene.sampling import draw_view
+from kitchen_sim.scene.spec import SceneSpec, View
 
 PROGRESS = ".progress"
 # Dataset frames: shadows on, no multisampling (4x MSAA costs ~40% more on the CPU).
@@ -62,6 +66,8 @@ class GenerateConfig:
     randomize: tuple[tuple[str, Any], ...] = ()
     # the share of the images that take `randomize`; the others are the split's own scenes
     randomize_share: float = 1.0
+    # labelled views of each built scene (1: every image its own scene)
+    views_per_scene: int = 1
 
     def __post_init__(self) -> None:
         split = dataset.split(self.split)  # raises for an unknown split
@@ -75,6 +81,8 @@ class GenerateConfig:
             )
         if self.randomize_share < 1 and not self.randomize:
             raise GenerateError("--randomize-share goes with --randomize: the share that takes it")
+        if self.views_per_scene < 1:
+            raise GenerateError(f"--views-per-scene must be >= 1, got {self.views_per_scene}")
         if self.num_images <= 0:
             raise GenerateError(f"--num-images must be positive, got {self.num_images}")
         if self.num_images > dataset.SEEDS_PER_BASE:
@@ -84,10 +92,26 @@ class GenerateConfig:
         if self.width <= 0 or self.height <= 0:
             raise GenerateError(f"image size must be positive, got {self.width}x{self.height}")
 
+    @property
+    def scenes(self) -> int:
+        """How many scenes (kitchens, rooms) the images are views of."""
+        return -(-self.num_images // self.views_per_scene)
+
     def sample(self, index: int) -> SceneSpec:
         """The scene of image `index`."""
         split = dataset.split(self.split)
-        return split.sample(self.seed, index, self.randomize, self.randomize_share)
+        scene = index // self.views_per_scene
+        return split.sample(self.seed, scene, self.randomize, self.randomize_share)
+
+    def view(self, scene: Scene, index: int) -> View | None:
+        """Image `index`'s view of its built `scene`; None with one view per scene (the
+        scene as sampled, as datasets were before views)."""
+        if self.views_per_scene == 1:
+            return None
+        split = dataset.split(self.split)
+        s, v = divmod(index, self.views_per_scene)
+        rand = split.ranges(self.seed, s, self.randomize, self.randomize_share)
+        return draw_view(scene.spec, scene.joint_states, scene.doors, rand, v)
 
     def to_dict(self) -> dict[str, Any]:
         """As JSON holds it (tuples as lists), so a stored config compares equal."""
@@ -95,7 +119,7 @@ class GenerateConfig:
 
 
 # GenerateConfig fields added after datasets were written, with the value those datasets had
-ADDED_FIELDS: dict[str, Any] = {"randomize": [], "randomize_share": 1.0}
+ADDED_FIELDS: dict[str, Any] = {"randomize": [], "randomize_share": 1.0, "views_per_scene": 1}
 
 
 @dataclass
@@ -113,18 +137,29 @@ def file_name(index: int) -> str:
     return f"images/{index:06d}.png"
 
 
-def render_item(config: GenerateConfig, index: int) -> Item:
-    """Sample, build, render and label image `index` of the configured split."""
+def render_scene(config: GenerateConfig, indices: Sequence[int]) -> list[Item]:
+    """Sample and build the scene of images `indices` (views of one scene) once, then
+    render and label each."""
+    from kitchen_sim.scene.build import build
+
     t0 = time.perf_counter()
-    spec = config.sample(index)
-    item, _, _ = item_from_spec(spec, config, index, time.perf_counter() - t0)
-    return item
+    spec = config.sample(indices[0])
+    t1 = time.perf_counter()
+    if config.views_per_scene == 1:
+        return [item_from_spec(spec, config, index, t1 - t0)[0] for index in indices]
+    scene = build(spec)
+    shared = {"sample": (t1 - t0) / len(indices), "build": (time.perf_counter() - t1) / len(indices)}
+    with Renderer(scene.model, config.width, config.height, config.render) as renderer:
+        return [
+            _label(scene, renderer, config, index, config.view(scene, index), dict(shared))[0]
+            for index in indices
+        ]
 
 
 def row_config(row: dict[str, Any]) -> GenerateConfig:
     """The configuration a manifest row's image was generated with (its split, size,
-    render settings and label thresholds): `item_from_spec` with it and the row's scene
-    re-creates the image's PNG bytes and labels exactly."""
+    render settings and label thresholds): `item_from_spec` with it, the row's scene and
+    its view re-creates the image's PNG bytes and labels exactly."""
     r = row["renderer"]
     return GenerateConfig(
         split=row["split"],
@@ -137,31 +172,52 @@ def row_config(row: dict[str, Any]) -> GenerateConfig:
 
 
 def item_from_spec(
-    spec: SceneSpec, config: GenerateConfig, index: int, sample_seconds: float = 0.0
+    spec: SceneSpec,
+    config: GenerateConfig,
+    index: int,
+    sample_seconds: float = 0.0,
+    view: View | None = None,
 ) -> tuple[Item, Scene, LabelledFrame]:
-    """Build, render and label `spec` as image `index` of a dataset made with `config`
-    (what `generate` writes, and `kitchen-sim regenerate` re-creates). Also returns the
-    scene and the labelled frame (depth, segmentation)."""
-    from PIL import Image
-
-    from kitchen_sim.camera import camera_pose
-    from kitchen_sim.render import Renderer
+    """Build, render and label `spec` (seen as `view` has it, where given) as image `index`
+    of a dataset made with `config` (what `generate` writes, and `kitchen-sim regenerate`
+    re-creates). Also returns the scene and the labelled frame (depth, segmentation)."""
     from kitchen_sim.scene.build import build
 
     t1 = time.perf_counter()
     scene = build(spec)
-    data = scene.make_data()
-    t2 = time.perf_counter()
+    seconds = {"sample": sample_seconds, "build": time.perf_counter() - t1}
     with Renderer(scene.model, config.width, config.height, config.render) as renderer:
-        view = render_labelled(scene, data, renderer, config.labels)
+        item, frame = _label(scene, renderer, config, index, view, seconds)
+    return item, scene, frame
+
+
+def _label(
+    scene: Scene,
+    renderer: Renderer,
+    config: GenerateConfig,
+    index: int,
+    view: View | None,
+    seconds: dict[str, float],
+) -> tuple[Item, LabelledFrame]:
+    """Render and label `scene` as `view` has it (None: as sampled) as image `index`;
+    `seconds` holds the time spent before, and gets the time of each stage here."""
+    from PIL import Image
+
+    from kitchen_sim.camera import camera_pose
+
+    spec = scene.spec
+    t2 = time.perf_counter()
+    data = mujoco.MjData(scene.model)
+    scene.reset(data, view)
+    labelled = render_labelled(scene, data, renderer, config.labels)
     t3 = time.perf_counter()
-    noise = np.random.default_rng([spec.seed, sensor.NOISE_STREAM])
-    rgb = sensor.apply(view.frame.rgb, spec.sensor, noise)
+    stream = [spec.seed, sensor.NOISE_STREAM] + ([] if view is None else [view.index])
+    rgb = sensor.apply(labelled.frame.rgb, spec.sensor, np.random.default_rng(stream))
     buf = io.BytesIO()
     Image.fromarray(rgb).save(buf, format="PNG")
     t4 = time.perf_counter()
     pose = camera_pose(scene.model, data, scene.camera)
-    k = view.frame.intrinsics
+    k = labelled.frame.intrinsics
     manifest = {
         "image_id": index + 1,
         "file_name": file_name(index),
@@ -180,9 +236,9 @@ def item_from_spec(
             "cy": k.cy,
             "pitch_deg": spec.robot.camera.pitch_deg,
             "fovy_deg": spec.robot.camera.fovy_deg,
-            "head_pan": spec.robot.head_pan,
+            "head_pan": spec.robot.head_pan if view is None else view.head_pan,
         },
-        "joint_states": scene.joint_states,
+        "joint_states": scene.joint_states if view is None else view.joint_states,
         "renderer": {
             "width": config.width,
             "height": config.height,
@@ -192,14 +248,11 @@ def item_from_spec(
         "label_params": config.labels.to_dict(),
         "scene": spec.to_dict(),
     }
-    anns = [dataset.coco_annotation(0, index + 1, lb) for lb in view.labels]
-    seconds = {
-        "sample": sample_seconds,
-        "build": t2 - t1,
-        "render_label": t3 - t2,
-        "encode": t4 - t3,
-    }
-    return Item(index, buf.getvalue(), anns, manifest, seconds), scene, view
+    if view is not None:  # the scene as built, and how this image sees it
+        manifest["view"] = view.to_dict()
+    anns = [dataset.coco_annotation(0, index + 1, lb) for lb in labelled.labels]
+    seconds = {**seconds, "render_label": t3 - t2, "encode": t4 - t3}
+    return Item(index, buf.getvalue(), anns, manifest, seconds), labelled
 
 
 # -- the run ------------------------------------------------------------------------------
@@ -275,11 +328,20 @@ def _prepare(out: Path, config: GenerateConfig, resume: bool, overwrite: bool) -
 
 
 def _draws_as_before(out: Path, config: GenerateConfig, index: int) -> bool:
-    """Whether image `index`'s scene, as sampled now, is the one its progress file holds
-    (a dataset resumed under another version of the scene sampler would mix two)."""
-    written = json.loads((out / PROGRESS / f"{index:06d}.json").read_text())["manifest"]["scene"]
+    """Whether image `index`'s scene and view, as drawn now, are the ones its progress file
+    holds (a dataset resumed under another version of the samplers would mix two)."""
+    from kitchen_sim.scene.build import build
+
+    written = json.loads((out / PROGRESS / f"{index:06d}.json").read_text())["manifest"]
     spec = config.sample(index)
-    return bool(written == json.loads(json.dumps(spec.to_dict())))
+    if written["scene"] != _as_json(spec.to_dict()):
+        return False
+    view = config.view(build(spec), index) if "view" in written else None
+    return view is None or bool(written["view"] == _as_json(view.to_dict()))
+
+
+def _as_json(value: Any) -> Any:
+    return json.loads(json.dumps(value))
 
 
 def _save(out: Path, item: Item) -> None:
@@ -321,36 +383,38 @@ def _finish(out: Path, config: GenerateConfig) -> None:
     shutil.rmtree(out / PROGRESS)
 
 
-Backend = Callable[[GenerateConfig, list[int], int], Iterator[Item]]
+# a backend renders each list of image indices (the views to do of one scene) with
+# `render_scene`, with up to `workers` scenes at once, and yields their items
+Backend = Callable[[GenerateConfig, list[list[int]], int], Iterator[Item]]
 
 
-def _local(config: GenerateConfig, todo: list[int], workers: int) -> Iterator[Item]:
+def _local(config: GenerateConfig, todo: list[list[int]], workers: int) -> Iterator[Item]:
     if workers == 1:
-        for index in todo:
-            yield render_item(config, index)
+        for indices in todo:
+            yield from render_scene(config, indices)
         return
     # spawn, not fork: each worker makes its own OpenGL context
     with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
-        pending: set[Future[Item]] = set()
+        pending: set[Future[list[Item]]] = set()
         queue = iter(todo)
         try:
             while True:
                 while len(pending) < 2 * workers:
-                    next_index = next(queue, None)
-                    if next_index is None:
+                    indices = next(queue, None)
+                    if indices is None:
                         break
-                    pending.add(pool.submit(render_item, config, next_index))
+                    pending.add(pool.submit(render_scene, config, indices))
                 if not pending:
                     return
                 finished, pending = wait(pending, return_when=FIRST_COMPLETED)
                 for future in finished:
-                    yield future.result()
+                    yield from future.result()
         finally:
             for future in pending:
                 future.cancel()
 
 
-def _ray(config: GenerateConfig, todo: list[int], workers: int) -> Iterator[Item]:
+def _ray(config: GenerateConfig, todo: list[list[int]], workers: int) -> Iterator[Item]:
     try:
         import ray
     except ImportError:
@@ -363,21 +427,21 @@ def _ray(config: GenerateConfig, todo: list[int], workers: int) -> Iterator[Item
             include_dashboard=False,
             log_to_driver=False,
         )
-    remote = ray.remote(num_cpus=1)(render_item)
+    remote = ray.remote(num_cpus=1)(render_scene)
     pending: list[Any] = []
     queue = iter(todo)
     try:
         while True:
             while len(pending) < 2 * workers:
-                index = next(queue, None)
-                if index is None:
+                indices = next(queue, None)
+                if indices is None:
                     break
-                pending.append(remote.remote(config, index))
+                pending.append(remote.remote(config, indices))
             if not pending:
                 return
             finished, pending = ray.wait(pending, num_returns=1)
             for ref in finished:
-                yield ray.get(ref)
+                yield from ray.get(ref)
     finally:
         for ref in pending:
             ray.cancel(ref)
@@ -414,11 +478,14 @@ def generate(
     if (out / "annotations.json").is_file() and not (out / PROGRESS).is_dir():
         report.complete = True
         return report
-    todo = [i for i in range(config.num_images) if i not in done]
+    todo: dict[int, list[int]] = {}  # scene -> its views still to do
+    for i in range(config.num_images):
+        if i not in done:
+            todo.setdefault(i // config.views_per_scene, []).append(i)
     start = time.perf_counter()
     bar = _bar(config.num_images, len(done), config.split, progress)
     try:
-        for item in BACKENDS[backend](config, todo, workers):
+        for item in BACKENDS[backend](config, list(todo.values()), workers):
             t = time.perf_counter()
             _save(out, item)
             item.seconds["write"] = time.perf_counter() - t

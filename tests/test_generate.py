@@ -51,6 +51,8 @@ def test_dataset_loads_in_pycocotools_and_matches_its_manifest(reference):
         image = coco.loadImgs(row["image_id"])[0]
         assert image["file_name"] == row["file_name"] and (reference / row["file_name"]).is_file()
         assert row["split"] == "kitchen-train" and row["scene"]["seed"] == row["seed"]
+        assert "view" not in row  # one view per scene: each image its own kitchen, as before
+    assert len({row["seed"] for row in rows}) == 6
     anns = coco.loadAnns(coco.getAnnIds())
     assert anns and all("visibility" in a and "full_bbox" in a for a in anns)
     assert sorted(a["id"] for a in anns) == list(range(1, len(anns) + 1))
@@ -161,6 +163,7 @@ def test_output_folder_safety(reference, tmp_path, capsys):
         (["--split", "kitchen-train", "--randomize", "blur_sigma"], "KNOB=NUMBER"),
         (["--split", "kitchen-train", "--randomize-share", "1.5"], "in [0, 1]"),
         (["--split", "kitchen-train", "--randomize-share", "0.5"], "goes with --randomize"),
+        (["--split", "kitchen-train", "--views-per-scene", "0"], "positive integer"),
     ],
 )
 def test_bad_generate_arguments(args, message, tmp_path, capsys):
@@ -277,3 +280,72 @@ def test_kitchen_splits_mix_in_the_close_views_baxter_acts_from(reference):
     assert all(indoor.sample(0, i).robot.camera.pitch_deg < close[0] for i in range(4))
     info = json.loads((reference / "annotations.json").read_text())["info"]["randomization"]
     assert info["close_every"] == 3 and info["close_view"]["camera_pitch_deg"] == list(close)
+
+
+def test_views_of_one_kitchen_differ_and_regenerate_byte_for_byte(tmp_path, capsys):
+    config = dataclasses.replace(CONFIG, num_images=5, views_per_scene=3)
+    assert config.scenes == 2
+    out = tmp_path / "views"
+    crash = RuntimeError("killed after two images")
+
+    def die(item):
+        if item.index == 1:
+            raise crash
+
+    with pytest.raises(RuntimeError, match="killed"):  # mid-kitchen: view 2 of kitchen 0 left
+        generate(out, config, progress=False, on_item=die)
+    assert not (out / "annotations.json").exists()
+    report = generate(out, config, resume=True, progress=False)
+    assert (report.done_before, report.generated) == (2, 3)
+    rows = dataset.read_manifest(out)
+    assert [r["seed"] for r in rows] == [rows[0]["seed"]] * 3 + [rows[3]["seed"]] * 2
+    assert [r["view"]["index"] for r in rows] == [0, 1, 2, 0, 1]
+    first = rows[0]
+    assert tuple(first["view"]["pos"]) == tuple(first["scene"]["robot"]["pos"])
+    poses = [tuple(r["camera"]["position"]) for r in rows[:3]]
+    assert len(set(poses)) == 3  # Baxter stands and looks elsewhere in each view
+    rand = dataset.split("kitchen-train").ranges(config.seed, 0)
+    half = (rand.head_pan[1] - rand.head_pan[0]) / 2
+    for r in rows[1:3]:
+        assert abs(r["view"]["head_pan"] - first["scene"]["robot"]["head_pan"]) <= half
+        assert r["view"]["pos"][1] >= 0 and r["camera"]["head_pan"] == r["view"]["head_pan"]
+    images = [(out / r["file_name"]).read_bytes() for r in rows[:3]]
+    assert len(set(images)) == 3
+    whole = tmp_path / "whole"  # the same dataset, never interrupted
+    generate(whole, config, progress=False)
+    names = ["annotations.json", "manifest.jsonl", *(f"images/{i:06d}.png" for i in range(5))]
+    assert all((whole / n).read_bytes() == (out / n).read_bytes() for n in names)
+    for image_id in (3, 5):
+        again = tmp_path / f"again{image_id}"
+        assert main(["regenerate", str(out), "--image-id", str(image_id), "--out", str(again)]) == 0
+        png = (out / f"images/{image_id - 1:06d}.png").read_bytes()
+        assert (again / "rgb.png").read_bytes() == png
+        stored = json.loads((out / "annotations.json").read_text())["annotations"]
+        regenerated = json.loads((again / "annotations.json").read_text())["annotations"]
+        assert [a["bbox"] for a in regenerated] == [
+            a["bbox"] for a in stored if a["image_id"] == image_id
+        ]
+    capsys.readouterr()
+    assert main(["stats", str(out), "--out", str(tmp_path / "stats.png")]) == 0
+    assert "images 5" in capsys.readouterr().out
+
+
+def test_a_view_redraws_doors_and_keeps_knobs():
+    from kitchen_sim.scene.build import build
+    from kitchen_sim.scene.sampling import draw_view
+
+    split = dataset.split("kitchen-train")
+    rand = dataclasses.replace(split.ranges(0, 0), open_probability=1.0)
+    scene = build(split.sample(0, 0))
+    assert scene.doors and all(v != 0 for v in scene.doors.values())
+    view = draw_view(scene.spec, scene.joint_states, scene.doors, rand, 1)
+    assert set(scene.doors) <= set(view.joint_states)  # every door ajar at probability 1
+    for name, state in view.joint_states.items():
+        if name in scene.doors:
+            lo, hi = sorted((rand.opening[0] * scene.doors[name], rand.opening[1] * scene.doors[name]))
+            assert lo <= state <= hi
+        else:  # a knob, lever or switch: as the scene has it
+            assert state == scene.joint_states[name]
+    assert draw_view(scene.spec, scene.joint_states, scene.doors, rand, 1) == view
+    same = draw_view(scene.spec, scene.joint_states, scene.doors, rand, 0)
+    assert same.pos == scene.spec.robot.pos and same.joint_states == scene.joint_states

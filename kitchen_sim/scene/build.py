@@ -148,4 +148,4 @@ def build(spec: SceneSpec) -> Scene:
     # attaching consumes a spec; the cached one is copied
     mj.attach(_robot(robot.camera).copy(), prefix="baxter/", frame=frame)
     model = mj.compile()
-    return Scene(spec, model, tuple(b.areas), dict(b.joint_states))
+    return Scene(spec, model, tuple(b.areas), dict(b.joint_states), dict(b.doors))

@@ -17,7 +17,7 @@ import numpy as np
 
 from kitchen_sim.ontology import category
 from kitchen_sim.scene import meshes
-from kitchen_sim.scene.spec import RGBA, SceneSpec
+from kitchen_sim.scene.spec import RGBA, SceneSpec, View
 from kitchen_sim.scene.styles import texture_file
 
 WHITE: RGBA = (1.0, 1.0, 1.0, 1.0)  # a textured surface shows its texture's own colours
@@ -79,6 +79,8 @@ class Scene:
         model: the compiled MuJoCo model.
         areas: functional areas, in instance-id order.
         joint_states: initial qpos of articulated joints by name (doors, drawers, knobs...).
+        doors: the fully open qpos of every door, drawer, flap and leaf, by joint name (what
+            another view of the scene may leave ajar: `sampling.draw_view`).
         camera: name of the robot's head camera in the model.
     """
 
@@ -86,18 +88,27 @@ class Scene:
     model: mujoco.MjModel
     areas: tuple[FunctionalArea, ...]
     joint_states: dict[str, float] = field(default_factory=dict)
+    doors: dict[str, float] = field(default_factory=dict)
     camera: str = "baxter/head_camera"
 
-    def reset(self, data: mujoco.MjData) -> None:
-        """Reset `data` to the scene's initial state: robot at home, articulations as sampled."""
+    def reset(self, data: mujoco.MjData, view: View | None = None) -> None:
+        """Reset `data` to the scene's initial state: robot at home, articulations as
+        sampled; or as `view` has them (Baxter's base moved in the model, its head turned,
+        the joints at the view's states)."""
         from kitchen_sim.robot.baxter import apply_home
 
+        head_pan, joint_states = self.spec.robot.head_pan, self.joint_states
+        if view is not None:
+            head_pan, joint_states = view.head_pan, view.joint_states
+            root = self.model.body("baxter/base").id
+            self.model.body_pos[root][:2] = view.pos
+            self.model.body_quat[root] = yaw_quat(view.yaw)
         mujoco.mj_resetData(self.model, data)
         apply_home(self.model, data, prefix="baxter/")
         pan = self.model.joint("baxter/head_pan").qposadr[0]
-        data.qpos[pan] = self.spec.robot.head_pan
-        data.ctrl[self.model.actuator("baxter/head_pan").id] = self.spec.robot.head_pan
-        for name, value in self.joint_states.items():
+        data.qpos[pan] = head_pan
+        data.ctrl[self.model.actuator("baxter/head_pan").id] = head_pan
+        for name, value in joint_states.items():
             data.qpos[self.model.joint(name).qposadr[0]] = value
         mujoco.mj_forward(self.model, data)
 
@@ -124,6 +135,7 @@ class SceneBuilder:
         self.spec = spec
         self.areas: list[FunctionalArea] = []
         self.joint_states: dict[str, float] = {}
+        self.doors: dict[str, float] = {}
         self._materials: dict[tuple, str] = {}
         self._meshes: dict[tuple, str] = {}
         self._names: dict[str, int] = {}
@@ -344,9 +356,11 @@ class SceneBuilder:
         damping: float = 1.0,
         friction: float = 0.5,
         pos: Sequence[float] = (0, 0, 0),
+        door: bool = False,
     ) -> str:
         """Add a hinge or slide joint, closed at 0 and fully open at `open_to` (rad or m),
-        held by friction at `opening * open_to`.
+        held by friction at `opening * open_to`; a `door` (a door, drawer, flap or leaf) is
+        recorded in `doors`.
 
         Returns:
             The joint's name; a non-zero initial value is recorded in `joint_states`.
@@ -366,4 +380,6 @@ class SceneBuilder:
         value = float(np.clip(opening, 0.0, 1.0)) * open_to
         if value != 0.0:
             self.joint_states[name] = value
+        if door:
+            self.doors[name] = open_to
         return name

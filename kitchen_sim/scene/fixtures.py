@@ -260,7 +260,7 @@ class FixtureFactory:
         """A hinged door; `side` is where its hinge is ("left" or "right")."""
         sign = 1.0 if side == "left" else -1.0
         body = parent.add_body(pos=[hinge_x, front_y - DOOR / 2, z0 + height / 2])
-        self.b.joint(body, "hinge", (0, 0, 1), sign * DOOR_OPEN, opening)
+        self.b.joint(body, "hinge", (0, 0, 1), sign * DOOR_OPEN, opening, door=True)
         self.b.box(
             body,
             (width / 2, DOOR / 2, height / 2),
@@ -292,7 +292,7 @@ class FixtureFactory:
         b = self.b
         body = parent.add_body(pos=[x0 + width / 2, depth - DOOR / 2, z0 + height / 2])
         inner = depth - 0.08
-        b.joint(body, "slide", (0, 1, 0), 0.8 * inner, opening)
+        b.joint(body, "slide", (0, 1, 0), 0.8 * inner, opening, door=True)
         b.box(
             body,
             (width / 2 - 0.002, DOOR / 2, height / 2 - 0.002),

@@ -251,7 +251,7 @@ def room_door(fx: FixtureFactory, body: Body, f: FurnitureSpec, fixture: str) ->
         )
     b.box(body, (w / 2 + 0.07, 0.02, 0.035), (0, 0.02, h + 0.035), material=fx.interior)
     leaf = body.add_body(pos=[-w / 2, 0.025, 0.0])
-    b.joint(leaf, "hinge", (0, 0, 1), 1.3, f.opening("leaf"))
+    b.joint(leaf, "hinge", (0, 0, 1), 1.3, f.opening("leaf"), door=True)
     b.box(
         leaf,
         (w / 2 - 0.003, 0.02, h / 2 - 0.003),

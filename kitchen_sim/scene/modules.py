@@ -221,7 +221,7 @@ def _flap(
 ) -> Body:
     """A door hinged along its bottom edge (oven, dishwasher), open as `m` names it."""
     body = run_body.add_body(pos=[m.x + m.width / 2, d - DOOR / 2, z0])
-    fx.b.joint(body, "hinge", (1, 0, 0), FLAP_OPEN, m.opening(name))
+    fx.b.joint(body, "hinge", (1, 0, 0), FLAP_OPEN, m.opening(name), door=True)
     fx.b.box(
         body,
         (m.width / 2 - 0.004, DOOR / 2, h / 2),
@@ -256,7 +256,7 @@ def fridge(fx: FixtureFactory, run_body: Body, run: RunSpec, m: ModuleSpec, fixt
     ):
         height = z1 - z0
         body = run_body.add_body(pos=[x0 + w - 0.002, d - DOOR / 2, z0 + height / 2])
-        b.joint(body, "hinge", (0, 0, 1), -DOOR_OPEN, m.opening(name))
+        b.joint(body, "hinge", (0, 0, 1), -DOOR_OPEN, m.opening(name), door=True)
         b.box(
             body,
             ((w - 0.004) / 2, DOOR / 2, height / 2 - 0.002),

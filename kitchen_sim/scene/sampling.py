@@ -30,9 +30,11 @@ from kitchen_sim.scene.spec import (
     Randomization,
     RobotPlacement,
     RunSpec,
+    SceneSpec,
     SensorSpec,
     ShapeSpec,
     Style,
+    View,
 )
 from kitchen_sim.scene.styles import ROLES, finishes, role_textures, textures
 
@@ -117,6 +119,8 @@ PHOTO_STREAM = 17  # photo_view's generator
 SHAPE_STREAM = 19  # sample_shapes' generator
 OVERRIDE_STREAM = 23  # takes_overrides' generator
 HARDWARE_STREAM = 29  # sample_hardware's generator
+VIEW_STREAM = 31  # draw_view's generator: default_rng([scene seed, VIEW_STREAM, view])
+VIEW_LATERAL = 0.15  # a view's base moves up to this far sideways, metres
 
 
 def sample_hardware(rng: np.random.Generator, rand: Randomization) -> Hardware:
@@ -210,6 +214,38 @@ def place_robot(
     y = max(front_y - uniform(rng, rand.base_distance), 0.0)  # never behind the back wall
     yaw = math.pi / 2 + uniform(rng, rand.base_heading)
     return RobotPlacement((x, y), yaw, uniform(rng, rand.head_pan) if pan is None else pan, camera)
+
+
+def draw_view(
+    spec: SceneSpec,
+    joint_states: dict[str, float],
+    doors: dict[str, float],
+    rand: Randomization,
+    index: int,
+) -> View:
+    """View `index` of the scene `spec` built (its initial `joint_states` and its `doors`'
+    fully open positions: `Scene`'s), drawn from the scene seed's own stream: view 0 is the
+    scene as sampled; the others move Baxter's base about the scene's placement (across
+    the width of `rand.base_distance` nearer or further, up to `VIEW_LATERAL` sideways,
+    never behind the back wall or into a side wall), draw its heading from
+    `rand.base_heading` and turn its head across the width of `rand.head_pan` about the
+    scene's pan, and open each door and drawer as `rand.open_probability` and
+    `rand.opening` say (knobs, levers and switches keep their states)."""
+    robot = spec.robot
+    if index == 0:
+        return View(0, robot.pos, robot.yaw, robot.head_pan, dict(joint_states))
+    rng = np.random.default_rng([spec.seed, VIEW_STREAM, index])
+    near = (rand.base_distance[1] - rand.base_distance[0]) / 2
+    pan = (rand.head_pan[1] - rand.head_pan[0]) / 2
+    x = float(np.clip(robot.pos[0] + uniform(rng, (-VIEW_LATERAL, VIEW_LATERAL)), 0.4, spec.size[0] - 0.4))
+    y = max(robot.pos[1] + uniform(rng, (-near, near)), 0.0)
+    yaw = math.pi / 2 + uniform(rng, rand.base_heading)
+    head_pan = robot.head_pan + uniform(rng, (-pan, pan))
+    states = {k: v for k, v in joint_states.items() if k not in doors}
+    for name, fraction in openings(rng, rand, list(doors)).items():
+        if fraction > 0:
+            states[name] = fraction * doors[name]
+    return View(index, (x, y), yaw, head_pan, states)
 
 
 def outlets_and_switches(

@@ -431,6 +431,26 @@ class RobotPlacement:
 
 
 @dataclass(frozen=True)
+class View:
+    """One of the views of a built scene (`kitchen-sim generate --views-per-scene`): where
+    Baxter's base stands and how its head turns, and every articulated joint's state (its
+    doors and drawers drawn again). The head camera's pitch and lens are the scene's."""
+
+    index: int  # 0 is the scene as sampled
+    pos: Vec2
+    yaw: float
+    head_pan: float
+    joint_states: dict[str, float]
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> View:
+        return cls(d["index"], tuple(d["pos"]), d["yaw"], d["head_pan"], dict(d["joint_states"]))
+
+
+@dataclass(frozen=True)
 class SceneSpec:
     """Everything needed to build one scene, exactly."""
 
