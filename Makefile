@@ -13,7 +13,7 @@ $(BIN)/activate:
 	$(BIN)/pip install --quiet --upgrade pip
 
 $(VENV)/.installed: pyproject.toml | $(BIN)/activate
-	$(BIN)/pip install --quiet -e '.[dev,ray,detect,dm,rl]'
+	$(BIN)/pip install --quiet -e '.[dev,ray,detect,dm,rl,onnx]'
 	touch $@
 
 demo: $(VENV)/.installed

@@ -11,9 +11,11 @@ over the first checkpoint named; selective search alone (fast and quality) for r
 At 640x480 the images are the dataset's, upscaled (bicubic), so every detector sees the same
 pixels; the learned detector runs at its checkpoint's own scale times the upscaling (one
 that detects 320x240 renders at 480x360 detects their 640x480 upscales at 960x720).
+Each learned detector is timed again as its exported ONNX graph in ONNX Runtime (NAME-onnx:
+`dfsu export`, the same boxes), F1 and AP included.
 Targets (issue "Learned proposals"): the learned detector <= 0.15 s per 320x240 image and
 <= 0.5 s per 640x480 image on 2 cores, >= 3x faster than fast selective search +
-classification.
+classification; (issue "Speed and scale") <= 0.03 s and <= 0.12 s, exported or not.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ import os
 import platform
 import tempfile
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -55,6 +58,31 @@ def at_scale(detector: Detector, factor: float) -> Detector:
         transform.min_size = tuple(round(s * factor) for s in transform.min_size)
         transform.max_size = round(transform.max_size * factor)
     return detector
+
+
+def onnx_entry(path: Path, data, images: dict[str, list[np.ndarray]], width: int) -> dict:
+    """The learned detector's exported graph in ONNX Runtime (`dfsu.learned.onnx`): F1 and
+    AP on the dataset, seconds per image at every size (a graph per scale)."""
+    from dfsu.learned.onnx import OnnxRcnn, export_onnx
+
+    meta = read_meta(path)
+    threshold = meta.detector.score_threshold
+    entry: dict = {"checkpoint": str(path), "mode": "rcnn", "runtime": "onnx"}
+    with tempfile.TemporaryDirectory() as tmp:
+        for (size_width, _), (size, ims) in zip(SIZES, images.items(), strict=True):
+            graph = OnnxRcnn(export_onnx(path, Path(tmp) / f"{size}.onnx", size_width / width))
+            if size_width == width:
+                curve = replace(meta.detector, score_threshold=min(0.05, threshold))
+                found = detect_dataset(Detector(graph, "rcnn", config=curve), data)
+                metrics = evaluate_results(found, threshold, width, data.images[0].shape[1])
+                entry.update(
+                    f1=metrics["operating_point"]["f1"],
+                    ap50=metrics["coco"]["ap50"],
+                    threshold=threshold,
+                )
+            detector = Detector(graph, "rcnn", config=meta.detector)
+            entry[f"seconds_{size}"] = seconds_per_image(detector, ims)
+    return entry
 
 
 def main() -> None:
@@ -115,16 +143,20 @@ def main() -> None:
                     Detector.from_checkpoint(path, proposal_cache=Path(cache)), size_width / width
                 )
                 entry[f"seconds_{size}"] = seconds_per_image(detector, ims)
-        first = first or entry
-        for size in images:
-            entry[f"speedup_{size}"] = first[f"seconds_{size}"] / entry[f"seconds_{size}"]
-        results["detectors"][name] = entry
-        print(
-            f"{name}: F1 {entry['f1']:.3f} AP@0.5 {entry['ap50']:.3f}; "
-            + ", ".join(
-                f"{s} {entry[f'seconds_{s}']:.3f} s ({entry[f'speedup_{s}']:.1f}x)" for s in images
+        entries = {name: entry}
+        if entry["mode"] == "rcnn":
+            entries[f"{name}-onnx"] = onnx_entry(Path(path), data, images, width)
+        for key, e in entries.items():
+            first = first or e
+            for size in images:
+                e[f"speedup_{size}"] = first[f"seconds_{size}"] / e[f"seconds_{size}"]
+            results["detectors"][key] = e
+            print(
+                f"{key}: F1 {e['f1']:.3f} AP@0.5 {e['ap50']:.3f}; "
+                + ", ".join(
+                    f"{s} {e[f'seconds_{s}']:.3f} s ({e[f'speedup_{s}']:.1f}x)" for s in images
+                )
             )
-        )
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(results, indent=2))
     print(f"wrote {args.out}")

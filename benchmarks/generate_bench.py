@@ -105,17 +105,18 @@ def main() -> None:
         print(f"320x240 with {key}: {ratio:.2f}x plain (steady state)")
     views: dict = {}
     for workers in (1, 2):
-        plain = results["runs"]["320x240"][f"workers_{workers}"]
-        four = run(320, 240, workers, args.images, views=4)
+        # one view and four in turn, twice: the machine's speed drifts between runs apart
+        pairs = [
+            (run(320, 240, workers, args.images), run(320, 240, workers, args.images, views=4))
+            for _ in range(2)
+        ]
+        ratio = sum(p["seconds"] for p, _ in pairs) / sum(f["seconds"] for _, f in pairs)
         views[f"workers_{workers}"] = {
-            "views_per_scene_4": four,
-            "ratio_to_one_view": four["images_per_s"] / plain["images_per_s"],
-            "steady_ratio_to_one_view": four["steady_images_per_s"] / plain["steady_images_per_s"],
+            "views_per_scene_1": [p for p, _ in pairs],
+            "views_per_scene_4": [f for _, f in pairs],
+            "ratio_4_to_1": ratio,
         }
-        print(
-            f"320x240, {workers} worker(s), 4 views per scene: {four['images_per_s']:.2f} img/s, "
-            f"{views[f'workers_{workers}']['ratio_to_one_view']:.2f}x one view"
-        )
+        print(f"320x240, {workers} worker(s): 4 views per scene {ratio:.2f}x one")
     results["views_per_scene"] = views
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(results, indent=2))

@@ -6,13 +6,14 @@
                [--category-map NAME=CATEGORY] [--init CKPT] [--preset quick|paper]
                [--epochs N] [--lr LR] [--backbone-lr F]
     torchrun --nproc-per-node N -m dfsu.cli train --arch rcnn ...   (N processes)
-    dfsu detect --checkpoint CKPT IMAGE... --out DIR [--extra-proposals N]
+    dfsu export --checkpoint CKPT [--format onnx] [--out GRAPH.onnx]
+    dfsu detect --checkpoint CKPT IMAGE... --out DIR [--extra-proposals N] [--runtime onnx]
     dfsu evaluate (--checkpoint CKPT | --detections RESULTS.json) --data DIR --out REPORT
     dfsu evaluate --checkpoint CKPT --data PHOTOS --category-map NAME=CATEGORY --out REPORT
-                  [--box-scale S] [--extra-proposals N]
+                  [--box-scale S] [--extra-proposals N]   (evaluate: [--runtime torch|onnx])
     dfsu reproduce --out DIR [--preset quick|paper] [--photos DIR --category-map NAME=CAT]
     dfsu reach-eval --checkpoint CKPT [--task reach|act] [--policy detector|find] [--episodes N]
-                    [--target NAME] [--video GIF]
+                    [--target NAME] [--video GIF] [--runtime torch|onnx]
     dfsu proposals-recall --data DIR [--mode quality|fast] [--num-images N]
     dfsu categories
 
@@ -175,8 +176,18 @@ def get_parser() -> argparse.ArgumentParser:
     )
     train.add_argument("--quiet", action="store_true")
 
+    export = sub.add_parser(
+        "export", help="write a learned detector as an ONNX graph (pre- and post-processing in)"
+    )
+    export.add_argument("--checkpoint", type=Path, required=True)
+    export.add_argument("--format", choices=("onnx",), default="onnx")
+    export.add_argument(
+        "--out", type=Path, default=None, help="graph path (default: beside CKPT, .onnx)"
+    )
+
     detect = sub.add_parser("detect", help="detect functional areas in images")
     detect.add_argument("--checkpoint", type=Path, required=True)
+    _runtime_arg(detect)
     detect.add_argument("images", type=Path, nargs="+")
     detect.add_argument("--out", type=Path, required=True)
     detect.add_argument("--threshold", type=probability, default=None, help="score threshold")
@@ -199,6 +210,7 @@ def get_parser() -> argparse.ArgumentParser:
     ev.add_argument(
         "--extra-proposals", type=non_negative_int, default=0, help=EXTRA_PROPOSALS_HELP
     )
+    _runtime_arg(ev)
     ev.add_argument(
         "--threshold",
         type=probability,
@@ -227,6 +239,7 @@ def get_parser() -> argparse.ArgumentParser:
         "KitchenAct-v0 (--task act), with a checkpoint",
     )
     reach.add_argument("--checkpoint", type=Path, required=True, help="a dfsu checkpoint")
+    _runtime_arg(reach)
     reach.add_argument(
         "--threshold",
         type=probability,
@@ -244,6 +257,16 @@ def get_parser() -> argparse.ArgumentParser:
     recall.add_argument("--num-images", type=positive_int, default=20)
     recall.add_argument("--out", type=Path, default=None, help="JSON report path")
     return parser
+
+
+def _runtime_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--runtime",
+        choices=("torch", "onnx"),
+        default="torch",
+        help="onnx: the learned detector's exported graph in ONNX Runtime (dfsu export; "
+        "exported beside the checkpoint at first use)",
+    )
 
 
 def data_source(text: str) -> tuple[Path, float]:
@@ -422,9 +445,12 @@ def cmd_detect(args: argparse.Namespace) -> str:
     try:
         _check_extra_proposals(args)
         detector = Detector.from_checkpoint(
-            args.checkpoint, extra_proposals=args.extra_proposals, **overrides
+            args.checkpoint,
+            extra_proposals=args.extra_proposals,
+            runtime=args.runtime,
+            **overrides,
         )
-    except CheckpointError as exc:
+    except (CheckpointError, ValueError) as exc:
         raise CliError(str(exc)) from None
     results = []
     out = args.out
@@ -470,6 +496,7 @@ def cmd_evaluate(args: argparse.Namespace) -> str:
                 args.out,
                 _progress(False),
                 extra_proposals=args.extra_proposals,
+                runtime=args.runtime,
             )
         else:
             data = load_detection_data(args.data)
@@ -488,7 +515,7 @@ def cmd_evaluate(args: argparse.Namespace) -> str:
             h, w = data.images[0].shape[1:]
             metrics = evaluate_results(results, args.threshold, w, h)
             write_report(args.out, args.detections.name, metrics, data, results, args.threshold)
-    except (CheckpointError, CategoryMapError, FileNotFoundError) as exc:
+    except (CheckpointError, CategoryMapError, FileNotFoundError, ValueError) as exc:
         raise CliError(str(exc)) from None
     op = metrics["operating_point"]
     return (
@@ -508,9 +535,15 @@ def _evaluate_photos(args: argparse.Namespace) -> str:
         cmap = CategoryMap.parse(args.category_map, dataset_categories(args.data), args.box_scale)
         _check_extra_proposals(args)
         metrics = evaluate_photos(
-            args.checkpoint, args.data, cmap, args.out, _progress(False), args.extra_proposals
+            args.checkpoint,
+            args.data,
+            cmap,
+            args.out,
+            _progress(False),
+            args.extra_proposals,
+            args.runtime,
         )
-    except (CategoryMapError, CheckpointError, FileNotFoundError) as exc:
+    except (CategoryMapError, CheckpointError, FileNotFoundError, ValueError) as exc:
         raise CliError(str(exc)) from None
     op, coco = metrics["operating_point"], metrics["coco"]
     lines = [
@@ -556,10 +589,23 @@ def cmd_reach_eval(args: argparse.Namespace) -> str:
     from dfsu.core.detector import Detector
 
     try:
-        detector = Detector.from_checkpoint(args.checkpoint, score_threshold=args.threshold)
-    except CheckpointError as exc:
+        detector = Detector.from_checkpoint(
+            args.checkpoint, runtime=args.runtime, score_threshold=args.threshold
+        )
+    except (CheckpointError, ValueError) as exc:
         raise CliError(str(exc)) from None
     return reach_eval(args, detector, f"{args.checkpoint} at threshold {args.threshold}")
+
+
+def cmd_export(args: argparse.Namespace) -> str:
+    from dfsu.core.checkpoint import CheckpointError
+    from dfsu.learned.onnx import export_onnx
+
+    try:
+        path = export_onnx(args.checkpoint, args.out)
+    except (CheckpointError, OSError) as exc:
+        raise CliError(str(exc)) from None
+    return f"{args.checkpoint} -> {path} ({path.stat().st_size / 1e6:.1f} MB, ONNX opset 17)"
 
 
 def cmd_recall(args: argparse.Namespace) -> str:
@@ -589,6 +635,7 @@ def cmd_categories(args: argparse.Namespace) -> str:
 COMMANDS = {
     "categories": cmd_categories,
     "train": cmd_train,
+    "export": cmd_export,
     "detect": cmd_detect,
     "evaluate": cmd_evaluate,
     "reproduce": cmd_reproduce,

@@ -152,11 +152,12 @@ def evaluate_checkpoint(
     progress: Progress | None = None,
     proposals: SplitProposals | None = None,
     extra_proposals: int = 0,
+    runtime: str = "torch",
 ) -> dict[str, Any]:
     """Run a checkpoint over a dataset and write its report to `out` (reused if there, made
-    with as many extra proposals). Without `proposals`, selective search runs inside the
-    timed detection, from an empty cache. `extra_proposals` as in
-    `dfsu.core.detector.Detector`."""
+    with as many extra proposals and the same runtime). Without `proposals`, selective
+    search runs inside the timed detection, from an empty cache. `extra_proposals` and
+    `runtime` as in `dfsu.core.detector.Detector.from_checkpoint`."""
     from dfsu.core.data import load_detection_data
     from dfsu.core.detector import curve_detector
     from dfsu.core.evaluate import detect_dataset, evaluate_results, write_report
@@ -164,12 +165,15 @@ def evaluate_checkpoint(
     metrics_path = out / "metrics.json"
     if metrics_path.is_file():
         metrics = json.loads(metrics_path.read_text())
-        if metrics.get("extra_proposals", 0) == extra_proposals:
+        if (metrics.get("extra_proposals", 0), metrics.get("runtime", "torch")) == (
+            extra_proposals,
+            runtime,
+        ):
             return metrics
     data = load_detection_data(data_dir)
     with tempfile.TemporaryDirectory() as empty:
         cache = proposals.cache if proposals else Path(empty)
-        detector, meta = curve_detector(checkpoint, cache, extra_proposals)
+        detector, meta = curve_detector(checkpoint, cache, extra_proposals, runtime)
         seconds = 0.0
         if proposals is not None and meta.mode != "rcnn":
             seconds = proposals.seconds_per_image(data_dir, data, detector.proposals)
@@ -181,6 +185,7 @@ def evaluate_checkpoint(
     metrics = {
         **evaluate_results(results, threshold, w, h),
         "extra_proposals": extra_proposals,
+        "runtime": runtime,
         "seconds_per_image": seconds,
     }
     title = f"{meta.backbone} {meta.mode} round {meta.round} on {data_dir.name}"

@@ -148,7 +148,10 @@ def render_scene(config: GenerateConfig, indices: Sequence[int]) -> list[Item]:
     if config.views_per_scene == 1:
         return [item_from_spec(spec, config, index, t1 - t0)[0] for index in indices]
     scene = build(spec)
-    shared = {"sample": (t1 - t0) / len(indices), "build": (time.perf_counter() - t1) / len(indices)}
+    shared = {
+        "sample": (t1 - t0) / len(indices),
+        "build": (time.perf_counter() - t1) / len(indices),
+    }
     with Renderer(scene.model, config.width, config.height, config.render) as renderer:
         return [
             _label(scene, renderer, config, index, config.view(scene, index), dict(shared))[0]
@@ -400,10 +403,10 @@ def _local(config: GenerateConfig, todo: list[list[int]], workers: int) -> Itera
         try:
             while True:
                 while len(pending) < 2 * workers:
-                    indices = next(queue, None)
-                    if indices is None:
+                    views = next(queue, None)
+                    if views is None:
                         break
-                    pending.add(pool.submit(render_scene, config, indices))
+                    pending.add(pool.submit(render_scene, config, views))
                 if not pending:
                     return
                 finished, pending = wait(pending, return_when=FIRST_COMPLETED)

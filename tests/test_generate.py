@@ -342,7 +342,9 @@ def test_a_view_redraws_doors_and_keeps_knobs():
     assert set(scene.doors) <= set(view.joint_states)  # every door ajar at probability 1
     for name, state in view.joint_states.items():
         if name in scene.doors:
-            lo, hi = sorted((rand.opening[0] * scene.doors[name], rand.opening[1] * scene.doors[name]))
+            lo, hi = sorted(
+                (rand.opening[0] * scene.doors[name], rand.opening[1] * scene.doors[name])
+            )
             assert lo <= state <= hi
         else:  # a knob, lever or switch: as the scene has it
             assert state == scene.joint_states[name]

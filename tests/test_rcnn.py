@@ -3,6 +3,7 @@
 import csv
 import dataclasses
 import json
+import shutil
 
 import numpy as np
 import pytest
@@ -415,3 +416,68 @@ def test_presets_train_at_the_scale_they_detect_at(preset):
     params = RCNN_PRESETS[preset].params
     sizes = sorted(params.train_sizes)
     assert sizes[0] < params.min_size < sizes[-1] and params.min_size in sizes
+
+
+def test_an_exported_graph_detects_as_the_checkpoint_does(trained, held_out, tmp_path, capsys):
+    import pickle
+
+    import onnx
+
+    checkpoint = trained[1]
+    graph = tmp_path / "detector.onnx"
+    args = ["export", "--checkpoint", str(checkpoint), "--out", str(graph)]
+    assert main(args) == 0 and "ONNX opset 17" in capsys.readouterr().out
+    assert {p.key for p in onnx.load(str(graph)).metadata_props} >= {"dfsu_checkpoint_sha256"}
+    torch_detector = Detector.from_checkpoint(checkpoint, score_threshold=0.05)
+    onnx_detector = Detector.from_checkpoint(checkpoint, runtime="onnx", score_threshold=0.05)
+    assert checkpoint.with_suffix(".onnx").is_file()  # exported beside it at first use
+    images = [held_out.rgb(i) for i in range(len(held_out))]
+    images.append(np.asarray(Image.fromarray(images[0]).resize((320, 240))))  # another size
+    compared = 0
+    for rgb in images:
+        a, b = torch_detector(rgb), onnx_detector(rgb)
+        assert len(a) == len(b) and np.array_equal(a.labels, b.labels)
+        np.testing.assert_allclose(b.boxes, a.boxes, atol=0.05)
+        np.testing.assert_allclose(b.scores, a.scores, atol=1e-4)
+        compared += len(a)
+    assert compared > 0
+    again = pickle.loads(pickle.dumps(onnx_detector))  # as a vector env's worker gets it
+    np.testing.assert_array_equal(again(images[0]).boxes, onnx_detector(images[0]).boxes)
+    # a graph exported from another checkpoint is exported again, not used
+    stale = onnx.load(str(checkpoint.with_suffix(".onnx")))
+    for prop in stale.metadata_props:
+        if prop.key == "dfsu_checkpoint_sha256":
+            prop.value = "0" * 64
+    onnx.save(stale, str(checkpoint.with_suffix(".onnx")))
+    fresh = Detector.from_checkpoint(checkpoint, runtime="onnx")
+    assert fresh.model.metadata["dfsu_checkpoint_sha256"] != "0" * 64
+    with pytest.raises(ValueError, match="torch runtime"):
+        Detector.from_checkpoint(checkpoint, runtime="onnx", extra_proposals=5)
+    with pytest.raises(ValueError, match="unknown runtime"):
+        Detector.from_checkpoint(checkpoint, runtime="tensorrt")
+
+
+def test_evaluate_and_detect_run_the_exported_graph(trained, held_out_folder, tmp_path, capsys):
+    from dfsu.core.checkpoint import CheckpointMeta, save_checkpoint
+    from dfsu.paper.models import build_model
+
+    lines = {}
+    for runtime in ("torch", "onnx"):
+        args = ["evaluate", "--checkpoint", str(trained[1]), "--data", str(held_out_folder)]
+        assert main([*args, "--out", str(tmp_path / runtime), "--runtime", runtime]) == 0
+        lines[runtime] = capsys.readouterr().out.split("; report")[0]
+        metrics = json.loads((tmp_path / runtime / "metrics.json").read_text())
+        assert metrics["runtime"] == runtime
+    assert lines["onnx"] == lines["torch"] and "F1" in lines["torch"]
+    image = tmp_path / "a.png"
+    shutil.copy(sorted((held_out_folder / "images").glob("*.png"))[0], image)
+    args = ["detect", "--checkpoint", str(trained[1]), str(image), "--out", str(tmp_path / "d")]
+    assert main([*args, "--runtime", "onnx", "--threshold", "0.05"]) == 0
+    assert json.loads((tmp_path / "d" / "detections.json").read_text())
+    paper = tmp_path / "paper.safetensors"
+    save_checkpoint(paper, build_model("small"), CheckpointMeta("small", 64, "crop"))
+    capsys.readouterr()
+    for command in (["export", "--checkpoint", str(paper)], [*args[:2], str(paper), *args[3:]]):
+        assert main([*command, *(["--runtime", "onnx"] if command[0] == "detect" else [])]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "only the learned detector" in err[0], err

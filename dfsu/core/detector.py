@@ -28,6 +28,12 @@ from kitchen_sim.detections import Detections
 
 # The package that builds and runs each mode's model (a `Pipeline`).
 PIPELINES = {"crop": "dfsu.paper", "shared": "dfsu.paper", "rcnn": "dfsu.learned"}
+# What runs a checkpoint: PyTorch, or its exported graph in ONNX Runtime (the module that
+# exports and opens the graphs of the modes that have one: `exported(checkpoint)`)
+RUNTIMES = ("torch", "onnx")
+EXPORTS = {"rcnn": "dfsu.learned.onnx"}
+# Curves and AP need every detection down to this score, up to this many per image
+CURVE_SCORE, CURVE_DETECTIONS = 0.05, 300
 
 
 class Pipeline(Protocol):
@@ -127,22 +133,43 @@ class Detector:
         proposals: ProposalParams | None = None,
         proposal_cache: Path | None = None,
         extra_proposals: int = 0,
+        runtime: str = "torch",
         **overrides: Any,
     ) -> Detector:
         """The detector a checkpoint describes: its model, mode, proposals and operating
         point. `proposals` replaces the proposal settings and `proposal_cache` the folder
-        that caches them; `extra_proposals` is the constructor's; `overrides` replace
-        fields of its `DetectorConfig` (for example `score_threshold=0.1`).
+        that caches them; `extra_proposals` is the constructor's; `runtime` "onnx" runs the
+        learned detector's exported graph in ONNX Runtime (`dfsu.learned.onnx`: the graph
+        beside the checkpoint, exported at first use); `overrides` replace fields of its
+        `DetectorConfig` (for example `score_threshold=0.1`).
 
-        Raises `dfsu.core.checkpoint.CheckpointError` for a missing, damaged or foreign file,
-        `TypeError` for an override that `DetectorConfig` has no field for and
-        `ValueError` for extra proposals to a checkpoint of the paper's pipeline.
+        Raises `dfsu.core.checkpoint.CheckpointError` for a missing, damaged or foreign file
+        (or a runtime that does not run it), `TypeError` for an override that
+        `DetectorConfig` has no field for and `ValueError` for an unknown runtime or extra
+        proposals to a checkpoint of the paper's pipeline or to an exported graph.
         """
         fields = {f.name for f in dataclasses.fields(DetectorConfig)}
         unknown = sorted(set(overrides) - fields)
         if unknown:
             raise TypeError(f"DetectorConfig has no field {unknown}; fields: {sorted(fields)}")
-        model, meta = load_checkpoint(Path(path))
+        if runtime not in RUNTIMES:
+            raise ValueError(f"unknown runtime {runtime!r}; expected one of: {', '.join(RUNTIMES)}")
+        if runtime == "torch":
+            model, meta = load_checkpoint(Path(path))
+        else:
+            meta = read_meta(Path(path))
+            if meta.mode not in EXPORTS:
+                raise CheckpointError(
+                    f"{str(path)!r} is the paper's pipeline (mode {meta.mode}); only the learned "
+                    "detector (dfsu train --arch rcnn) runs as an ONNX graph"
+                )
+            if extra_proposals:
+                raise ValueError("extra proposals need the torch runtime (the graph is fixed)")
+            if overrides.get("nms_iou", meta.detector.nms_iou) != meta.detector.nms_iou:
+                raise ValueError(
+                    "the graph's NMS overlap is the checkpoint's; use the torch runtime"
+                )
+            model = importlib.import_module(EXPORTS[meta.mode]).exported(Path(path))
         config = dataclasses.replace(meta.detector, **overrides)
         return cls(
             model, meta.mode, proposals or meta.proposals, config, proposal_cache, extra_proposals
@@ -156,17 +183,21 @@ class Detector:
 
 
 def curve_detector(
-    path: str | Path, proposal_cache: Path | None = None, extra_proposals: int = 0
+    path: str | Path,
+    proposal_cache: Path | None = None,
+    extra_proposals: int = 0,
+    runtime: str = "torch",
 ) -> tuple[Detector, Any]:
-    """A checkpoint's detector keeping every score down to 0.05 (300 detections per image),
-    for curves and AP, and its metadata, whose operating threshold (`meta.detector`) is the
-    one P/R/F1 are reported at."""
+    """A checkpoint's detector keeping every score down to `CURVE_SCORE` (`CURVE_DETECTIONS`
+    per image), for curves and AP, and its metadata, whose operating threshold
+    (`meta.detector`) is the one P/R/F1 are reported at."""
     meta = read_meta(Path(path))
     detector = Detector.from_checkpoint(
         path,
         proposal_cache=proposal_cache,
         extra_proposals=extra_proposals,
-        score_threshold=min(0.05, meta.detector.score_threshold),
-        max_detections=300,
+        runtime=runtime,
+        score_threshold=min(CURVE_SCORE, meta.detector.score_threshold),
+        max_detections=CURVE_DETECTIONS,
     )
     return detector, meta

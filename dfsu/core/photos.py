@@ -195,9 +195,10 @@ def evaluate_photos(
     out: Path,
     progress: Any = None,
     extra_proposals: int = 0,
+    runtime: str = "torch",
 ) -> dict[str, Any]:
     """Run a checkpoint over a foreign COCO dataset and write its report to `out` (reused if
-    there, made with the same map and extra proposals): P/R/F1 at IoU > 0.5 and COCO AP@0.5
+    there, made with the same map, extra proposals and runtime): P/R/F1 at IoU > 0.5 and COCO AP@0.5
     per mapped class, detections and sample overlays. `extra_proposals` as in
     `dfsu.core.detector.Detector`."""
     import tempfile
@@ -213,14 +214,15 @@ def evaluate_photos(
             metrics["category_map"],
             metrics.get("box_scale", 1.0),
             metrics.get("extra_proposals", 0),
+            metrics.get("runtime", "torch"),
         )
-        if made == (cmap.describe(), cmap.box_scale, extra_proposals):
+        if made == (cmap.describe(), cmap.box_scale, extra_proposals, runtime):
             return metrics
     data = load_photos(folder, cmap)
     if not len(data):
         raise CategoryMapError(f"{folder}: the dataset has no images")
     with tempfile.TemporaryDirectory() as cache:
-        detector, meta = curve_detector(checkpoint, Path(cache), extra_proposals)
+        detector, meta = curve_detector(checkpoint, Path(cache), extra_proposals, runtime)
         start = time.perf_counter()
         results = detect_dataset(
             lambda rgb: cmap.relabel(detector(rgb), rgb.shape[1], rgb.shape[0]), data, progress
@@ -236,6 +238,7 @@ def evaluate_photos(
         "category_map": cmap.describe(),
         "box_scale": cmap.box_scale,
         "extra_proposals": extra_proposals,
+        "runtime": runtime,
         "seconds_per_image": seconds,
     }
     title = f"{Path(checkpoint).name} on {Path(folder).name} ({', '.join(cmap.names)})"

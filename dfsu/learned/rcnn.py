@@ -278,13 +278,27 @@ def build(meta: CheckpointMeta) -> nn.Module:
 
 
 def prepare(detector: Detector) -> None:
-    configure_inference(detector.model, detector.config)
+    if isinstance(detector.model, nn.Module):  # an exported graph applies it in `detect`
+        configure_inference(detector.model, detector.config)
 
 
 def detect(detector: Detector, rgb: np.ndarray, proposals: np.ndarray | None) -> Detections:
     """The image's detections; with `detector.extra_proposals`, that many fast
-    selective-search proposals are classified beside the RPN's (`proposals` is unused)."""
+    selective-search proposals are classified beside the RPN's (`proposals` is unused).
+    An exported graph (`dfsu.learned.onnx`) keeps more than the operating point; its
+    threshold and detection count are applied here, as the RoI heads apply them."""
     from dfsu.core.proposals import ProposalParams, cached_proposals
+
+    if not isinstance(detector.model, nn.Module):
+        boxes, labels, scores = detector.model(rgb)
+        config = detector.config
+        if config.score_threshold < detector.model.min_score:
+            raise ValueError(
+                f"the graph keeps scores above {detector.model.min_score}; a threshold of "
+                f"{config.score_threshold} needs the torch runtime"
+            )
+        keep = np.nonzero(scores > config.score_threshold)[0][: config.max_detections]
+        return Detections(boxes[keep], labels[keep], scores[keep])
 
     extra = None
     if detector.extra_proposals:

@@ -91,6 +91,14 @@ class Scene:
     doors: dict[str, float] = field(default_factory=dict)
     camera: str = "baxter/head_camera"
 
+    def __post_init__(self) -> None:
+        self._root = self.model.body("baxter/base").id
+        # where the spec placed Baxter, as compiled (a view moves it; `reset` puts it back)
+        self._placed = (
+            self.model.body_pos[self._root].copy(),
+            self.model.body_quat[self._root].copy(),
+        )
+
     def reset(self, data: mujoco.MjData, view: View | None = None) -> None:
         """Reset `data` to the scene's initial state: robot at home, articulations as
         sampled; or as `view` has them (Baxter's base moved in the model, its head turned,
@@ -98,11 +106,13 @@ class Scene:
         from kitchen_sim.robot.baxter import apply_home
 
         head_pan, joint_states = self.spec.robot.head_pan, self.joint_states
+        pos, quat = self._placed
         if view is not None:
             head_pan, joint_states = view.head_pan, view.joint_states
-            root = self.model.body("baxter/base").id
-            self.model.body_pos[root][:2] = view.pos
-            self.model.body_quat[root] = yaw_quat(view.yaw)
+            pos = np.array([*view.pos, pos[2]])
+            quat = np.array(yaw_quat(view.yaw))
+        self.model.body_pos[self._root] = pos
+        self.model.body_quat[self._root] = quat
         mujoco.mj_resetData(self.model, data)
         apply_home(self.model, data, prefix="baxter/")
         pan = self.model.joint("baxter/head_pan").qposadr[0]

@@ -237,7 +237,9 @@ def draw_view(
     rng = np.random.default_rng([spec.seed, VIEW_STREAM, index])
     near = (rand.base_distance[1] - rand.base_distance[0]) / 2
     pan = (rand.head_pan[1] - rand.head_pan[0]) / 2
-    x = float(np.clip(robot.pos[0] + uniform(rng, (-VIEW_LATERAL, VIEW_LATERAL)), 0.4, spec.size[0] - 0.4))
+    x = float(
+        np.clip(robot.pos[0] + uniform(rng, (-VIEW_LATERAL, VIEW_LATERAL)), 0.4, spec.size[0] - 0.4)
+    )
     y = max(robot.pos[1] + uniform(rng, (-near, near)), 0.0)
     yaw = math.pi / 2 + uniform(rng, rand.base_heading)
     head_pan = robot.head_pan + uniform(rng, (-pan, pan))
