@@ -55,6 +55,13 @@ class ReproducePreset:
     shared: TrainConfig | None = None  # a pretrained backbone over the same proposals
     rcnn: RcnnTrainConfig | None = None  # the learned detector beside the paper's
     workers: int = 2
+    # views of each kitchen in kitchen-train (`kitchen-sim generate --views-per-scene`): the
+    # same number of images from fewer kitchens; 1 in both presets (docs/datasets.md)
+    views_per_scene: int = 1
+
+    def kitchens(self) -> int:
+        """How many kitchens the training split's images show."""
+        return -(-self.images["kitchen-train"] // self.views_per_scene)
 
 
 def _pretrained_shared(train: TrainConfig) -> TrainConfig:
@@ -112,10 +119,18 @@ def generate_splits(out: Path, preset: ReproducePreset, progress: bool = True) -
     folders = {}
     for split, n in preset.images.items():
         folder = out / "data" / split
+        views = preset.views_per_scene if split == "kitchen-train" else 1
         config = GenerateConfig(
-            split, num_images=n, width=preset.width, height=preset.height, render=preset.render
+            split,
+            num_images=n,
+            width=preset.width,
+            height=preset.height,
+            render=preset.render,
+            views_per_scene=views,
         )
-        _say(f"generate {split}: {n} images at {preset.width}x{preset.height}")
+        _say(
+            f"generate {split}: {n} images of {config.scenes} scenes at {preset.width}x{preset.height}"
+        )
         generate(folder, config, workers=preset.workers, resume=folder.exists(), progress=progress)
         folders[split] = folder
     return folders
@@ -383,7 +398,8 @@ def _summary(preset: ReproducePreset, best: dict, minutes: float) -> str:
     lines = [
         f"# DFSU reproduction ({preset.name} preset)",
         "",
-        f"{preset.images} images at {preset.width}x{preset.height}; backbones "
+        f"{preset.images} images at {preset.width}x{preset.height} (kitchen-train: "
+        f"{preset.kitchens()} kitchens); backbones "
         f"{', '.join(preset.backbones)}; {preset.train.rounds} rounds; {minutes:.1f} minutes.",
         "",
         f"Best on kitchen-test: {best['network']} (F1 {best['kitchen-test']['f1']:.3f}; "

@@ -6,6 +6,7 @@ from dfsu.core.proposals import ProposalParams
 from dfsu.learned.rcnn import RcnnParams, RcnnTrainConfig
 from dfsu.paper.train import PRESETS
 from dfsu.reproduce import ReproducePreset, reproduce
+from kitchen_sim import dataset
 from kitchen_sim.render import RenderSettings
 
 SMALL = dataclasses.replace(
@@ -34,6 +35,7 @@ TINY = ReproducePreset(
         params=RcnnParams(fpn_channels=16, min_size=120, max_size=160, train_sizes=(120,)),
     ),
     workers=1,
+    views_per_scene=2,  # six training images of three kitchens
 )
 
 
@@ -44,6 +46,9 @@ def test_a_tiny_reproduction_writes_the_table_and_figures(tmp_path, monkeypatch,
     assert "Small CNN round 2" in table and "VGG-S Three rounds" in table
     assert "Learned proposals" in table and "s / image" in table
     assert "Lite0 (ImageNet) over selective search" in table
+    assert "(kitchen-train: 3 kitchens)" in (out / "report.md").read_text()
+    seeds = [r["seed"] for r in dataset.read_manifest(out / "data" / "kitchen-train")]
+    assert len(seeds) == 6 and len(set(seeds)) == 3
     for name in (
         "table.md",
         "table.csv",
