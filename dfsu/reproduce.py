@@ -129,7 +129,8 @@ def generate_splits(out: Path, preset: ReproducePreset, progress: bool = True) -
             views_per_scene=views,
         )
         _say(
-            f"generate {split}: {n} images of {config.scenes} scenes at {preset.width}x{preset.height}"
+            f"generate {split}: {n} images of {config.scenes} scenes at "
+            f"{preset.width}x{preset.height}"
         )
         generate(folder, config, workers=preset.workers, resume=folder.exists(), progress=progress)
         folders[split] = folder
