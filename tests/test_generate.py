@@ -351,3 +351,13 @@ def test_a_view_redraws_doors_and_keeps_knobs():
     assert draw_view(scene.spec, scene.joint_states, scene.doors, rand, 1) == view
     same = draw_view(scene.spec, scene.joint_states, scene.doors, rand, 0)
     assert same.pos == scene.spec.robot.pos and same.joint_states == scene.joint_states
+    # a view moves Baxter in the model; a reset without one puts it back as compiled
+    from kitchen_sim.camera import camera_pose
+
+    data = scene.make_data()
+    before = camera_pose(scene.model, data, scene.camera).position.copy()
+    scene.reset(data, view)
+    moved = camera_pose(scene.model, data, scene.camera).position.copy()
+    scene.reset(data)
+    assert not np.allclose(moved, before)
+    assert np.array_equal(camera_pose(scene.model, data, scene.camera).position, before)
