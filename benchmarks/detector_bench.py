@@ -35,7 +35,7 @@ from PIL import Image
 
 from dfsu.core.checkpoint import read_meta
 from dfsu.core.data import load_detection_data
-from dfsu.core.detector import Detector
+from dfsu.core.detector import CURVE_SCORE, Detector
 from dfsu.core.evaluate import detect_dataset, evaluate_results
 from dfsu.core.proposals import ProposalParams, selective_search
 
@@ -72,7 +72,7 @@ def onnx_entry(path: Path, data, images: dict[str, list[np.ndarray]], width: int
         for (size_width, _), (size, ims) in zip(SIZES, images.items(), strict=True):
             graph = OnnxRcnn(export_onnx(path, Path(tmp) / f"{size}.onnx", size_width / width))
             if size_width == width:
-                curve = replace(meta.detector, score_threshold=min(0.05, threshold))
+                curve = replace(meta.detector, score_threshold=min(CURVE_SCORE, threshold))
                 found = detect_dataset(Detector(graph, "rcnn", config=curve), data)
                 metrics = evaluate_results(found, threshold, width, data.images[0].shape[1])
                 entry.update(
@@ -127,7 +127,7 @@ def main() -> None:
         threshold = read_meta(Path(path)).detector.score_threshold
         with tempfile.TemporaryDirectory() as cache:  # scores down to 0.05, as dfsu evaluate
             detector = Detector.from_checkpoint(
-                path, proposal_cache=Path(cache), score_threshold=min(0.05, threshold)
+                path, proposal_cache=Path(cache), score_threshold=min(CURVE_SCORE, threshold)
             )
             metrics = evaluate_results(detect_dataset(detector, data), threshold, width, height)
             entry = {

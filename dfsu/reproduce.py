@@ -27,6 +27,7 @@ from dfsu.learned.rcnn import RCNN_PRESETS, RcnnTrainConfig
 from dfsu.paper.train import PRESETS as TRAIN_PRESETS
 from dfsu.paper.train import TrainConfig
 from kitchen_sim.dataset import write_bytes, write_json
+from kitchen_sim.generate import GenerateConfig, generate
 from kitchen_sim.render import DATASET_RENDER, RenderSettings
 
 # The paper's Table (precision, recall, F1) on SUN kitchens and NYU rooms.
@@ -59,9 +60,16 @@ class ReproducePreset:
     # same number of images from fewer kitchens; 1 in both presets (docs/datasets.md)
     views_per_scene: int = 1
 
-    def kitchens(self) -> int:
-        """How many kitchens the training split's images show."""
-        return -(-self.images["kitchen-train"] // self.views_per_scene)
+    def generate_config(self, split: str) -> GenerateConfig:
+        """How the reproduction generates `split` (views of each kitchen: kitchen-train's)."""
+        return GenerateConfig(
+            split,
+            num_images=self.images[split],
+            width=self.width,
+            height=self.height,
+            render=self.render,
+            views_per_scene=self.views_per_scene if split == "kitchen-train" else 1,
+        )
 
 
 def _pretrained_shared(train: TrainConfig) -> TrainConfig:
@@ -114,20 +122,10 @@ def _say(message: str) -> None:
 
 
 def generate_splits(out: Path, preset: ReproducePreset, progress: bool = True) -> dict[str, Path]:
-    from kitchen_sim.generate import GenerateConfig, generate
-
     folders = {}
     for split, n in preset.images.items():
         folder = out / "data" / split
-        views = preset.views_per_scene if split == "kitchen-train" else 1
-        config = GenerateConfig(
-            split,
-            num_images=n,
-            width=preset.width,
-            height=preset.height,
-            render=preset.render,
-            views_per_scene=views,
-        )
+        config = preset.generate_config(split)
         _say(
             f"generate {split}: {n} images of {config.scenes} scenes at "
             f"{preset.width}x{preset.height}"
@@ -400,7 +398,7 @@ def _summary(preset: ReproducePreset, best: dict, minutes: float) -> str:
         f"# DFSU reproduction ({preset.name} preset)",
         "",
         f"{preset.images} images at {preset.width}x{preset.height} (kitchen-train: "
-        f"{preset.kitchens()} kitchens); backbones "
+        f"{preset.generate_config('kitchen-train').scenes} kitchens); backbones "
         f"{', '.join(preset.backbones)}; {preset.train.rounds} rounds; {minutes:.1f} minutes.",
         "",
         f"Best on kitchen-test: {best['network']} (F1 {best['kitchen-test']['f1']:.3f}; "

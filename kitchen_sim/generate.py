@@ -111,7 +111,7 @@ class GenerateConfig:
         split = dataset.split(self.split)
         s, v = divmod(index, self.views_per_scene)
         rand = split.ranges(self.seed, s, self.randomize, self.randomize_share)
-        return draw_view(scene.spec, scene.joint_states, scene.doors, rand, v)
+        return draw_view(scene, rand, v)
 
     def to_dict(self) -> dict[str, Any]:
         """As JSON holds it (tuples as lists), so a stored config compares equal."""

@@ -338,7 +338,7 @@ def test_a_view_redraws_doors_and_keeps_knobs():
     rand = dataclasses.replace(split.ranges(0, 0), open_probability=1.0)
     scene = build(split.sample(0, 0))
     assert scene.doors and all(v != 0 for v in scene.doors.values())
-    view = draw_view(scene.spec, scene.joint_states, scene.doors, rand, 1)
+    view = draw_view(scene, rand, 1)
     assert set(scene.doors) <= set(view.joint_states)  # every door ajar at probability 1
     for name, state in view.joint_states.items():
         if name in scene.doors:
@@ -348,8 +348,8 @@ def test_a_view_redraws_doors_and_keeps_knobs():
             assert lo <= state <= hi
         else:  # a knob, lever or switch: as the scene has it
             assert state == scene.joint_states[name]
-    assert draw_view(scene.spec, scene.joint_states, scene.doors, rand, 1) == view
-    same = draw_view(scene.spec, scene.joint_states, scene.doors, rand, 0)
+    assert draw_view(scene, rand, 1) == view
+    same = draw_view(scene, rand, 0)
     assert same.pos == scene.spec.robot.pos and same.joint_states == scene.joint_states
     # a view moves Baxter in the model; a reset without one puts it back as compiled
     from kitchen_sim.camera import camera_pose

@@ -278,8 +278,15 @@ def build(meta: CheckpointMeta) -> nn.Module:
 
 
 def prepare(detector: Detector) -> None:
-    if isinstance(detector.model, nn.Module):  # an exported graph applies it in `detect`
+    """Apply the operating point: to the RoI heads, or (an exported graph, which keeps
+    more) in `detect`, where it must lie within what the graph keeps."""
+    if isinstance(detector.model, nn.Module):
         configure_inference(detector.model, detector.config)
+    elif detector.config.score_threshold < detector.model.min_score:
+        raise ValueError(
+            f"the graph keeps scores above {detector.model.min_score}; a threshold of "
+            f"{detector.config.score_threshold} needs the torch runtime"
+        )
 
 
 def detect(detector: Detector, rgb: np.ndarray, proposals: np.ndarray | None) -> Detections:
@@ -292,11 +299,6 @@ def detect(detector: Detector, rgb: np.ndarray, proposals: np.ndarray | None) ->
     if not isinstance(detector.model, nn.Module):
         boxes, labels, scores = detector.model(rgb)
         config = detector.config
-        if config.score_threshold < detector.model.min_score:
-            raise ValueError(
-                f"the graph keeps scores above {detector.model.min_score}; a threshold of "
-                f"{config.score_threshold} needs the torch runtime"
-            )
         keep = np.nonzero(scores > config.score_threshold)[0][: config.max_detections]
         return Detections(boxes[keep], labels[keep], scores[keep])
 

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from kitchen_sim.robot.baxter import HeadCamera
+from kitchen_sim.scene.builder import Scene
 from kitchen_sim.scene.fixtures import Surface, module_surfaces
 from kitchen_sim.scene.furniture import furniture_surfaces
 from kitchen_sim.scene.objects import CATALOGUE
@@ -30,7 +31,6 @@ from kitchen_sim.scene.spec import (
     Randomization,
     RobotPlacement,
     RunSpec,
-    SceneSpec,
     SensorSpec,
     ShapeSpec,
     Style,
@@ -216,24 +216,18 @@ def place_robot(
     return RobotPlacement((x, y), yaw, uniform(rng, rand.head_pan) if pan is None else pan, camera)
 
 
-def draw_view(
-    spec: SceneSpec,
-    joint_states: dict[str, float],
-    doors: dict[str, float],
-    rand: Randomization,
-    index: int,
-) -> View:
-    """View `index` of the scene `spec` built (its initial `joint_states` and its `doors`'
-    fully open positions: `Scene`'s), drawn from the scene seed's own stream: view 0 is the
+def draw_view(scene: Scene, rand: Randomization, index: int) -> View:
+    """View `index` of a built `scene`, drawn from its seed's own stream: view 0 is the
     scene as sampled; the others move Baxter's base about the scene's placement (across
     the width of `rand.base_distance` nearer or further, up to `VIEW_LATERAL` sideways,
     never behind the back wall or into a side wall), draw its heading from
     `rand.base_heading` and turn its head across the width of `rand.head_pan` about the
     scene's pan, and open each door and drawer as `rand.open_probability` and
     `rand.opening` say (knobs, levers and switches keep their states)."""
+    spec, doors = scene.spec, scene.doors
     robot = spec.robot
     if index == 0:
-        return View(0, robot.pos, robot.yaw, robot.head_pan, dict(joint_states))
+        return View(0, robot.pos, robot.yaw, robot.head_pan, dict(scene.joint_states))
     rng = np.random.default_rng([spec.seed, VIEW_STREAM, index])
     near = (rand.base_distance[1] - rand.base_distance[0]) / 2
     pan = (rand.head_pan[1] - rand.head_pan[0]) / 2
@@ -243,7 +237,7 @@ def draw_view(
     y = max(robot.pos[1] + uniform(rng, (-near, near)), 0.0)
     yaw = math.pi / 2 + uniform(rng, rand.base_heading)
     head_pan = robot.head_pan + uniform(rng, (-pan, pan))
-    states = {k: v for k, v in joint_states.items() if k not in doors}
+    states = {k: v for k, v in scene.joint_states.items() if k not in doors}
     for name, fraction in openings(rng, rand, list(doors)).items():
         if fraction > 0:
             states[name] = fraction * doors[name]
