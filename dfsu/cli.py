@@ -411,6 +411,7 @@ def _train_rcnn(args: argparse.Namespace) -> str:
         checkpoint = train_rcnn(sets, args.out, config, _progress(args.quiet))
     except (RunMismatch, FloatingPointError, CheckpointError) as exc:
         raise CliError(str(exc)) from None
+    distributed.leave()
     images = " + ".join(str(len(ts.data)) for ts in sets)
     start_from = f" from {args.init}" if args.init else ""
     return (

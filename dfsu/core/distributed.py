@@ -20,15 +20,25 @@ T = TypeVar("T")
 
 
 def init_from_env() -> None:
-    """Join the process group that `torchrun` describes (nothing for one process), and
-    leave it when the process ends (a gloo group left standing aborted a process as it
-    exited: "terminate called without an active exception")."""
+    """Join the process group that `torchrun` describes (nothing for one process); it is
+    left at the process's end if `leave` has not left it (a gloo group left standing
+    aborted a process as it exited: "terminate called without an active exception")."""
     if int(os.environ.get("WORLD_SIZE", "1")) > 1 and not dist.is_initialized():
         dist.init_process_group("nccl" if torch.cuda.is_available() else "gloo")
-        atexit.register(_leave)
+        atexit.register(_destroy)
 
 
-def _leave() -> None:
+def leave() -> None:
+    """Leave the process group once every process is done with it (nothing for one
+    process): the processes meet, then each takes its group down. Without the meeting, a
+    process that left first closed its connections under the other's last work, and the
+    other aborted as it exited (one run in six, two processes on 2 cores)."""
+    if dist.is_initialized():
+        dist.barrier()
+        dist.destroy_process_group()
+
+
+def _destroy() -> None:
     if dist.is_initialized():
         dist.destroy_process_group()
 
