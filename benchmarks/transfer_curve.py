@@ -6,7 +6,8 @@ optimiser steps:
 
 - scratch: the ImageNet trunk on the N photos alone;
 - finetune: the renders-trained checkpoint fine-tuned on the N photos;
-- cotrain: the renders-trained checkpoint trained on renders and the N photos, drawn 1:1.
+- cotrain: the renders-trained checkpoint trained on renders and the N photos, drawn
+  `--render-weight` : 1 (default 2: docs/real-photos.md).
 
 Each is scored on the development photos (handle AP@0.5, recall and precision at its
 operating threshold, boxes as drawn and grown x1.35 as evaluation documents for renders'
@@ -20,6 +21,7 @@ is rewritten after each point.
         --photos PHOTOS/doordetect-train --dev PHOTOS/doordetect-dev \\
         --kitchen-test out/reproduce-quick/data/kitchen-test --work out/transfer \\
         [--sizes 0,50,150,398] [--seeds 0] [--seeds-at 50=0,1,2] [--steps 150] \\
+        [--ways scratch,finetune,cotrain] [--render-weight 2] \\
         [--out benchmarks/results/transfer_curve.json]
 """
 
@@ -94,9 +96,10 @@ def train_seconds(run: Path) -> float:
 def plan(args: argparse.Namespace) -> list[tuple[str, int, int]]:
     """(way, N, seed) of every point, the first seed's curve first."""
     points = [("renders", 0, 0)] if 0 in args.sizes else []
-    points += [(way, n, seed) for seed in args.seeds for n in args.sizes if n for way in WAYS]
+    ways = args.ways
+    points += [(way, n, seed) for seed in args.seeds for n in args.sizes if n for way in ways]
     for n, seeds in args.seeds_at.items():
-        points += [(way, n, s) for s in seeds for way in WAYS if s not in args.seeds]
+        points += [(way, n, s) for s in seeds for way in ways if s not in args.seeds]
     return points
 
 
@@ -178,10 +181,18 @@ def main() -> None:
     parser.add_argument("--seeds", default="0")
     parser.add_argument("--seeds-at", default="", help="N=SEED,SEED,... (more seeds at one N)")
     parser.add_argument("--steps", type=int, default=150, help="optimiser steps per run")
+    parser.add_argument("--ways", default=",".join(WAYS), help="which ways to train")
+    parser.add_argument(
+        "--render-weight", type=float, default=2.0, help="renders' share per photo, co-training"
+    )
     parser.add_argument("--out", type=Path, default=Path("benchmarks/results/transfer_curve.json"))
     args = parser.parse_args()
     args.sizes = [int(n) for n in args.sizes.split(",")]
     args.seeds = [int(s) for s in args.seeds.split(",")]
+    unknown = set(args.ways.split(",")) - set(WAYS)
+    if unknown:
+        parser.error(f"--ways: unknown {sorted(unknown)}; choose from {', '.join(WAYS)}")
+    args.ways = [w for w in WAYS if w in args.ways.split(",")]
     n_at, _, seeds_at = args.seeds_at.partition("=")
     args.seeds_at = {int(n_at): [int(s) for s in seeds_at.split(",")]} if n_at else {}
 
@@ -199,7 +210,7 @@ def main() -> None:
             subset = handle_subset(photos, seed, n)
             sets = [TrainingSet(subset, 1.0, f"{args.photos.name}[{n}]")]
             if way == "cotrain":
-                sets.insert(0, TrainingSet(renders, 1.0, args.renders.name))
+                sets.insert(0, TrainingSet(renders, args.render_weight, args.renders.name))
             config = run_config(way, args.checkpoint, args.steps, seed)
             print(f"[{time.strftime('%H:%M:%S')}] train {name}", flush=True)
             checkpoint = train_rcnn(sets, folder / "run", config)
@@ -214,6 +225,7 @@ def main() -> None:
                 "machine": {"cpu": platform.processor() or platform.machine(),
                             "cores": os.cpu_count(), "torch_threads": torch.get_num_threads()},
                 "steps_per_run": args.steps,
+                "render_weight": args.render_weight,
                 "batch_size": RCNN_PRESETS["finetune"].batch_size,
                 "scale": dataclasses.asdict(RCNN_PRESETS["finetune"].params),
                 "category_map": CATEGORY_MAP,

@@ -38,7 +38,18 @@ PIECE_DEPTH = 0.006  # metres: the outermost of a part, which the fingers hold
 FINGER_SWEEP = 0.036  # metres from the middle: the open fingers' outer faces
 STALL_STEPS, STALL_MOTION = 15, 0.005  # no more than this far (rad or m) in that many steps
 FEEL_STEPS = 5  # steps after closing to feel a part in hand before trying again
-BAR_ASPECT = 1.6  # a box this much taller than wide (or wider than tall) shows a bar
+# what the depth in a detection's box shows (`seen_skill`)
+# metres along the fingers about the lifted front: the part, and what is just behind it (a
+# lever faucet's: all of it, from the spout's end over the sink back to the lever on top)
+SEEN_DEPTH, FAUCET_DEPTH = 0.06, 0.25
+LEVER_FAUCET = 0.15  # metres: a faucet's box this tall shows a mixer with its lever on top
+SEEN_POINTS = 12  # fewer seen points than this show nothing to act on
+ROCKER_RELIEF = 0.007  # a switch's rocker stands this far out of its plate (outlets' sockets 3 mm)
+ROCKER_TILT = 0.002  # metres one half of a rocker stands further out than the other, tilted
+PLATE_RADIUS = 0.035  # metres about a switch's lifted centre: its plate, not the wall beside
+LEVER_TOP = 0.012  # a mixer's lever: its points this near the faucet's top
+# the family of action a detection's category asks for (grasp to open: doors and drawers alike)
+FAMILY_OF = {"turn_fire": "stove_knob", "turn_water": "faucet", "turn_electricity": "switch"}
 
 
 def _hand_axes(fingers: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -260,14 +271,40 @@ def true_skill(env: KitchenActEnv) -> Skill:
     # the piece to hold: the geoms that reach within PIECE_DEPTH of the front
     owner = np.concatenate([[g] * len(area_points(env.model, env.data, [g])) for g in ids])
     held = np.isin(owner, np.unique(owner[depth >= front - PIECE_DEPTH]))
-    cap = points[depth >= front - PIECE_DEPTH]
-    roll = grasp_roll(env.fingers, long_axis(cap, env.fingers))
+    return grasp_skill(env, points, held, a.family)
+
+
+def grasp_skill(
+    env: KitchenActEnv,
+    points: np.ndarray,
+    held: np.ndarray,
+    family: str,
+    round_piece: bool = False,
+) -> Skill:
+    """The grasp of the piece that `held` (a mask) picks out of a part's surface `points`
+    (world; the rest is what lies behind and beside it): across its long axis, at its
+    middle, the fingers' ends stopping short of what stands behind the piece where they
+    sweep as they close (a stove knob's face behind its pointer; not a knob's stem between
+    them). The middle is half the piece's width behind its front; or, for a `round_piece`
+    (a bar or a ball seen from one side, the near side only), the centre of the circle
+    (across a bar) or sphere that fits its points best (`round_centre`)."""
+    out = -env.fingers
+    depth = points @ out
+    front = depth[held].max()
+    cap = points[held & (depth >= front - PIECE_DEPTH)]
+    axis = long_axis(cap, env.fingers)
+    roll = grasp_roll(env.fingers, axis)
     closing = closing_line(env.fingers, roll)
     centre = cap.mean(axis=0)
     width = np.ptp(points[held] @ closing)
     grasp = centre + out * (front - width / 2 - centre @ out)
-    # the fingers' ends stop short of what stands behind the piece where they sweep as
-    # they close (a stove knob's face behind its pointer; not a knob's stem between them)
+    fitted = round_centre(points[held], axis) if round_piece else None
+    if fitted is not None and np.linalg.norm(fitted[0] - grasp) < width:
+        grasp, radius = fitted  # the piece is what lies on the fitted surface
+        off = points - grasp
+        if axis is not None:
+            off -= np.outer(off @ axis, axis)
+        held, width = np.linalg.norm(off, axis=1) < radius + 0.002, 2 * radius
     rest = points[~held] - grasp
     across = np.cross(closing, env.fingers)
     c = np.abs(rest @ closing)
@@ -275,7 +312,88 @@ def true_skill(env: KitchenActEnv) -> Skill:
     room = 0.012
     if under.any():
         room = min(room, float(-(rest[under] @ out).max()) - 0.003)
-    return Skill(env, grasp, roll, depth=max(room, 0.0), stop_on_touch=a.family == "stove_knob")
+    return Skill(env, grasp, roll, depth=max(room, 0.0), stop_on_touch=family == "stove_knob")
+
+
+def _press_skill(env: KitchenActEnv, point: np.ndarray, points: np.ndarray) -> Skill | None:
+    """The press of a switch seen as `points` about its plate's lifted `point`: its rocker
+    is what stands out of the plate; the half of it that stands further out is pressed, the
+    upper one where it is flush (a rocker at the end of its travel that pressing its lower
+    half cannot turn). None without a rocker (an outlet's sockets stand 3 mm out)."""
+    out = -env.fingers * [1.0, 1.0, 0.0]  # the wall's normal: the fingers may pitch down
+    out /= np.linalg.norm(out)
+    depth = points @ out
+    across = points - point
+    across -= np.outer(across @ out, out)
+    plate = np.linalg.norm(across, axis=1) < PLATE_RADIUS
+    points, depth = points[plate], depth[plate]
+    if not len(points):
+        return None
+    rocker = depth > np.median(depth) + ROCKER_RELIEF / 2
+    if rocker.sum() < SEEN_POINTS or depth.max() - np.median(depth) < ROCKER_RELIEF:
+        return None
+    points, depth = points[rocker], depth[rocker]
+    z = points[:, 2]
+    middle = (z.min() + z.max()) / 2
+    upper, lower = depth[z > middle].max(initial=-np.inf), depth[z <= middle].max(initial=-np.inf)
+    press = -1 if lower > upper + ROCKER_TILT else 1
+    grasp = points.mean(axis=0)
+    grasp[2] = middle + press * 0.3 * (z.max() - z.min())
+    return Skill(env, grasp + out * (depth.max() - grasp @ out), 0.0, press)
+
+
+def seen_skill(env: KitchenActEnv, point: np.ndarray, box: np.ndarray) -> Skill | None:
+    """The skill for a detection of the episode's category from what the head camera's depth
+    shows inside its `box` about its lifted `point` (`KitchenReachEnv.detection_target`),
+    as the true geometry's (`true_skill`) but from seen surface points: the piece held is
+    what stands out nearest the hand (a faucet's: its highest points, the lever over the
+    spout), a switch is pressed on the half of its rocker that stands out. None where the
+    points show nothing to act on: too few, or a plate without a rocker (an outlet)."""
+    family = FAMILY_OF.get(category(env.target_category).name, "door")
+    pose, k = env.seen_pose, env.seen_intrinsics
+    mixer = (
+        family == "faucet"
+        and (box[3] - box[1]) * pose.world_to_camera(point[None])[0, 2] / k.fy > LEVER_FAUCET
+    )
+    points = env.box_points(box)
+    out = -env.fingers
+    depth = points @ out
+    near = np.abs(depth - point @ out) < (FAUCET_DEPTH if mixer else SEEN_DEPTH)
+    points, depth = points[near], depth[near]
+    if len(points) < SEEN_POINTS:
+        return None
+    if family == "switch":
+        return _press_skill(env, point, points)
+    if mixer:  # the lever alone, as the true geometry holds it (not the body beneath)
+        points = points[points[:, 2] >= points[:, 2].max() - LEVER_TOP]
+        return grasp_skill(env, points, np.ones(len(points), bool), family)
+    if family == "faucet":  # a handle: the cross-bar on top of its post
+        held = points[:, 2] >= points[:, 2].max() - LEVER_TOP
+        return grasp_skill(env, points, held, family)
+    held = depth >= depth.max() - PIECE_DEPTH
+    return grasp_skill(env, points, held, family, round_piece=family in ("drawer", "door"))
+
+
+def round_centre(points: np.ndarray, axis: np.ndarray | None) -> tuple[np.ndarray, float] | None:
+    """The centre and radius of the sphere (`axis` None) or of the cylinder about `axis`
+    whose surface fits `points` best (an algebraic least-squares fit: |p - c|^2 = r^2 is
+    linear in c and r^2 - |c|^2), the centre on the cylinder's axis halfway between the
+    points' ends along it (nearer parts show more pixels: their mean lies off the middle);
+    None where they are too few or lie on a line or plane."""
+    if len(points) < SEEN_POINTS:
+        return None
+    middle = points.mean(axis=0)
+    flat = points - middle
+    if axis is not None:
+        along = flat @ axis
+        middle = middle + axis * (along.min() + along.max()) / 2
+        flat = flat - np.outer(along, axis)
+    a = np.column_stack([2 * flat, np.ones(len(flat))])
+    solution, _, rank, _ = np.linalg.lstsq(a, (flat**2).sum(axis=1), rcond=None)
+    if rank < (3 if axis is not None else 4):
+        return None
+    centre = solution[:3]
+    return middle + centre, float(np.sqrt(max(solution[3] + centre @ centre, 0.0)))
 
 
 class SkillPolicy:
@@ -290,30 +408,24 @@ class SkillPolicy:
 
 
 class DetectionSkillPolicy:
-    """See, choose, reach, act: the best reachable detection of the target category lifts to
-    3-D with the head camera's depth (`KitchenReachEnv.detection_target`); its box's shape
-    tells a bar's direction (a tall box, a vertical bar; a wide one, a horizontal bar); the
-    category chooses the skill. With no such detection the arm holds still."""
+    """See, choose, reach, act: the best reachable detection of the target category whose
+    box the head camera's depth shows something to act on in (`seen_skill`) lifts to 3-D
+    (`KitchenReachEnv.detection_target`); the category chooses the skill, the seen points
+    where and how to grasp or press. With no such detection the arm holds still."""
 
     def reset(self, env: KitchenActEnv, obs: dict[str, Any]) -> None:
         self.env = env
         seen = Detections.from_array(obs["detections"]) if "detections" in obs else None
-        target = env.detection_target(seen)
-        self.skill: Skill | None = None
-        if target is None:
-            return
-        front, (x0, y0, x1, y1) = target
-        w, h = x1 - x0, y1 - y0
-        out = -env.fingers
-        if category(env.target_category).name == "turn_electricity":
-            self.skill = Skill(env, front + np.array([0.0, 0.0, 0.012]), 0.0, press=1)
-            return
-        axis = None
-        if h > BAR_ASPECT * w:
-            axis = np.array([0.0, 0.0, 1.0])
-        elif w > BAR_ASPECT * h:
-            axis = np.cross([0.0, 0.0, 1.0], out)
-        self.skill = Skill(env, front - out * 0.008, grasp_roll(env.fingers, axis))
+        skills: dict[tuple[float, ...], Skill] = {}
+
+        def accept(point: np.ndarray, box: np.ndarray) -> bool:
+            skill = seen_skill(env, point, box)
+            if skill is not None:
+                skills[tuple(box)] = skill
+            return skill is not None
+
+        target = env.detection_target(seen, accept=accept)
+        self.skill = None if target is None else skills[tuple(target[1])]
 
     def act(self, obs: dict[str, Any]) -> np.ndarray:
         if self.skill is None:

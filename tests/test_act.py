@@ -9,7 +9,15 @@ import kitchen_sim  # noqa: F401  (registers the environments)
 from kitchen_sim.envs import FAMILIES, KitchenActEnv
 from kitchen_sim.envs.act import OPEN_SLIDE, SLIDE
 from kitchen_sim.policies import RandomPolicy, run_episode
-from kitchen_sim.skills import SkillPolicy, closing_line, grasp_roll
+from kitchen_sim.skills import (
+    DetectionSkillPolicy,
+    SkillPolicy,
+    closing_line,
+    grasp_roll,
+    round_centre,
+    seen_skill,
+    true_skill,
+)
 
 # a seed per family whose scripted skill succeeds (from true positions)
 SKILL_SEEDS = {"drawer": 101, "door": 101, "stove_knob": 101, "faucet": 101, "switch": 104}
@@ -124,4 +132,59 @@ def test_the_goal_is_the_joints_state_and_the_skill_reaches_it():
     achieved = np.array([[0.0], [0.5], [1.2]])
     assert env.compute_reward(achieved, np.full((3, 1), 0.5), None).tolist() == [-1, 0, 0]
     assert env.compute_reward(achieved, achieved, None).tolist() == [0, 0, 0]  # relabelled
+    env.close()
+
+
+def test_round_centre_finds_a_ball_and_a_bar_from_their_near_side():
+    rng = np.random.default_rng(0)
+    near = rng.normal(size=(400, 3))
+    near /= np.linalg.norm(near, axis=1, keepdims=True)
+    near = near[near[:, 1] < -0.5]  # the cap a camera on -y sees
+    centre = np.array([1.0, 2.0, 0.8])
+    fitted, radius = round_centre(centre + 0.02 * near, None)
+    assert np.allclose(fitted, centre, atol=1e-9) and abs(radius - 0.02) < 1e-9
+    bar = np.array([0.0, 0.0, 1.0])
+    t = rng.uniform(-0.06, 0.06, 300)
+    angle = rng.uniform(-2.2, -0.9, 300)  # the bar's near third, around its axis
+    ring = 0.007 * np.stack([np.cos(angle), np.sin(angle), np.zeros(300)], axis=1)
+    fitted, radius = round_centre(centre + ring + np.outer(t, bar), bar)
+    middle = centre + bar * (t.min() + t.max()) / 2  # halfway between the bar's seen ends
+    assert np.allclose(fitted, middle, atol=1e-9) and abs(radius - 0.007) < 1e-9
+    assert round_centre(centre + 0.02 * near[:5], None) is None  # too few points
+
+
+@pytest.mark.parametrize("family, seed", [("drawer", 2001), ("door", 2002), ("faucet", 2000)])
+def test_what_the_depth_shows_grasps_where_the_true_geometry_does(family, seed):
+    """From the true labels' boxes and the head camera's depth, the grasp lands within a
+    centimetre of the simulator's own (a bar, a knob, a mixer's lever over its spout)."""
+    env = KitchenActEnv(family=family, image=False, image_size=(320, 240))
+    obs, _ = env.reset(seed=seed)
+    policy = DetectionSkillPolicy()
+    policy.reset(env, obs)
+    true = true_skill(env)
+    assert policy.skill is not None
+    assert np.linalg.norm(policy.skill.grasp - true.grasp) < 0.01
+    result = run_episode(env, DetectionSkillPolicy(), seed=seed)
+    env.close()
+    assert result["success"], result
+
+
+def test_a_switch_is_pressed_on_its_raised_half_and_an_outlet_not_at_all():
+    env = KitchenActEnv(family="switch", image=False, image_size=(320, 240))
+    obs, _ = env.reset(seed=2010)  # a rocker tilted on: its lower half stands out
+    policy = DetectionSkillPolicy()
+    policy.reset(env, obs)
+    assert policy.skill is not None and policy.skill.press
+    assert abs(policy.skill.grasp[2] - true_skill(env).grasp[2]) < 0.005
+    outlets = []
+    for seed in range(2000, 2020):
+        env.reset(seed=seed)
+        outlets = [lb for lb in env._frame_labels if lb.part == "outlet"]
+        if outlets:
+            break
+    assert outlets, "no outlet in view in 20 switch episodes"
+    for lb in outlets:
+        box = np.asarray(lb.bbox, float)
+        centre = env.box_points(box).mean(axis=0)
+        assert seen_skill(env, centre, box) is None  # sockets, no rocker: nothing to press
     env.close()

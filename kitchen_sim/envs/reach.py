@@ -4,7 +4,7 @@ calls)."""
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import gymnasium as gym
@@ -417,10 +417,13 @@ class KitchenReachEnv(gym.Env):
         detections: Detections | None = None,
         depth_percentile: float = 25.0,
         reach_margin: float = 0.05,
+        accept: Callable[[np.ndarray, np.ndarray], bool] | None = None,
     ) -> tuple[np.ndarray, np.ndarray] | None:
         """The world point and the box (x0, y0, x1, y1) of the best-scoring detection of
         the target category among those whose point the active arm reaches with
         `reach_margin` metres to spare, else among those it reaches at all, or None.
+        `accept(point, box)`, where given, passes over the detections it returns False for
+        (a skill that finds nothing to act on there).
 
         A box lifts through the self-filtered depth of the view the detector saw: its
         centre, at a low percentile of the depths in the box's central third (functional
@@ -435,7 +438,7 @@ class KitchenReachEnv(gym.Env):
         if not len(mine):
             return None
         seen = self._head
-        depth = np.where(self.robot_pixels(seen.segmentation), np.inf, seen.depth)
+        depth = self._seen_depth()
         k, pose = seen.intrinsics, seen.pose
         edge = None
         for box in mine.sorted().boxes:
@@ -450,11 +453,41 @@ class KitchenReachEnv(gym.Env):
                 continue
             z = np.percentile(patch, depth_percentile)
             point = backproject(np.array([[cx, cy]]), np.array([z]), pose, k)[0]
+            if accept is not None and not accept(point, box):
+                continue
             if self.reachable(point, margin=reach_margin):
                 return point, box
             if edge is None and self.reachable(point):
                 edge = point, box
         return edge
+
+    def box_points(self, box: np.ndarray) -> np.ndarray:
+        """World points `[N, 3]` of the pixels inside `box` (x0, y0, x1, y1) in the view the
+        detector saw, lifted by its self-filtered depth (none where it sees Baxter or
+        nothing): what a depth camera tells of the area a detection points to."""
+        depth = self._seen_depth()
+        x0, y0, x1, y1 = np.asarray(box, float)
+        rows = np.arange(int(max(0, y0)), int(min(depth.shape[0], np.ceil(y1))))
+        cols = np.arange(int(max(0, x0)), int(min(depth.shape[1], np.ceil(x1))))
+        v, u = np.meshgrid(rows, cols, indexing="ij")
+        z = depth[v, u]
+        keep = np.isfinite(z) & (z > 0)
+        uv = np.stack([u[keep], v[keep]], axis=1) + 0.5  # pixel centres
+        return backproject(uv, z[keep], self._head.pose, self._head.intrinsics)
+
+    @property
+    def seen_pose(self) -> CameraPose:
+        """The head camera's pose in the view the detector saw."""
+        return self._head.pose
+
+    @property
+    def seen_intrinsics(self) -> Intrinsics:
+        """The head camera's intrinsics in the view the detector saw."""
+        return self._head.intrinsics
+
+    def _seen_depth(self) -> np.ndarray:
+        seen = self._head
+        return np.where(self.robot_pixels(seen.segmentation), np.inf, seen.depth)
 
     # -- observations -------------------------------------------------------------------
     def head_view(
