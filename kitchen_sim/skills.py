@@ -280,6 +280,7 @@ def grasp_skill(
     held: np.ndarray,
     family: str,
     round_piece: bool = False,
+    axis: np.ndarray | None = None,
 ) -> Skill:
     """The grasp of the piece that `held` (a mask) picks out of a part's surface `points`
     (world; the rest is what lies behind and beside it): across its long axis, at its
@@ -287,12 +288,13 @@ def grasp_skill(
     sweep as they close (a stove knob's face behind its pointer; not a knob's stem between
     them). The middle is half the piece's width behind its front; or, for a `round_piece`
     (a bar or a ball seen from one side, the near side only), the centre of the circle
-    (across a bar) or sphere that fits its points best (`round_centre`)."""
+    (across a bar) or sphere that fits its points best (`round_centre`). The long axis is
+    the cap's (`long_axis`) unless `axis` is given."""
     out = -env.fingers
     depth = points @ out
     front = depth[held].max()
     cap = points[held & (depth >= front - PIECE_DEPTH)]
-    axis = long_axis(cap, env.fingers)
+    axis = long_axis(cap, env.fingers) if axis is None else axis
     roll = grasp_roll(env.fingers, axis)
     closing = closing_line(env.fingers, roll)
     centre = cap.mean(axis=0)
@@ -367,9 +369,10 @@ def seen_skill(env: KitchenActEnv, point: np.ndarray, box: np.ndarray) -> Skill 
     if mixer:  # the lever alone, as the true geometry holds it (not the body beneath)
         points = points[points[:, 2] >= points[:, 2].max() - LEVER_TOP]
         return grasp_skill(env, points, np.ones(len(points), bool), family)
-    if family == "faucet":  # a handle: the cross-bar on top of its post
-        held = points[:, 2] >= points[:, 2].max() - LEVER_TOP
-        return grasp_skill(env, points, held, family)
+    if family == "faucet":  # a handle: all of it, its post and cross-bar, not the counter
+        rim = np.cross([0.0, 0.0, 1.0], out)  # its post's front rim, level across the hand
+        held = points[:, 2] > points[:, 2].min() + 0.005
+        return grasp_skill(env, points, held, family, axis=rim / np.linalg.norm(rim))
     held = depth >= depth.max() - PIECE_DEPTH
     return grasp_skill(env, points, held, family, round_piece=family in ("drawer", "door"))
 

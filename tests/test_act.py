@@ -153,17 +153,22 @@ def test_round_centre_finds_a_ball_and_a_bar_from_their_near_side():
     assert round_centre(centre + 0.02 * near[:5], None) is None  # too few points
 
 
-@pytest.mark.parametrize("family, seed", [("drawer", 2001), ("door", 2002), ("faucet", 2000)])
-def test_what_the_depth_shows_grasps_where_the_true_geometry_does(family, seed):
+@pytest.mark.parametrize(
+    "family, seed, within",
+    [("drawer", 2001, 0.01), ("door", 2002, 0.01), ("faucet", 2000, 0.01), ("faucet", 2018, 0.015)],
+)
+def test_what_the_depth_shows_grasps_where_the_true_geometry_does(family, seed, within):
     """From the true labels' boxes and the head camera's depth, the grasp lands within a
-    centimetre of the simulator's own (a bar, a knob, a mixer's lever over its spout)."""
+    centimetre or so of the simulator's own (a bar, a knob, a mixer's lever over its spout,
+    a two-handle faucet's handle: the seen rim of its post lies lower than the true one)."""
     env = KitchenActEnv(family=family, image=False, image_size=(320, 240))
     obs, _ = env.reset(seed=seed)
     policy = DetectionSkillPolicy()
     policy.reset(env, obs)
     true = true_skill(env)
     assert policy.skill is not None
-    assert np.linalg.norm(policy.skill.grasp - true.grasp) < 0.01
+    assert np.linalg.norm(policy.skill.grasp - true.grasp) < within
+    assert abs(np.cos(policy.skill.roll - true.roll)) > 0.99  # the same closing line
     result = run_episode(env, DetectionSkillPolicy(), seed=seed)
     env.close()
     assert result["success"], result
