@@ -7,7 +7,8 @@ optimiser steps:
 - scratch: the ImageNet trunk on the N photos alone;
 - finetune: the renders-trained checkpoint fine-tuned on the N photos;
 - cotrain: the renders-trained checkpoint trained on renders and the N photos, drawn
-  `--render-weight` : 1 (default 2: docs/real-photos.md).
+  `--render-weight` : 1, at a peak rate of `--cotrain-lr` (defaults 1:1 and 3e-4, which
+  keep the renders' F1 best: docs/real-photos.md).
 
 Each is scored on the development photos (handle AP@0.5, recall and precision at its
 operating threshold, boxes as drawn and grown x1.35 as evaluation documents for renders'
@@ -21,7 +22,7 @@ is rewritten after each point.
         --photos PHOTOS/doordetect-train --dev PHOTOS/doordetect-dev \\
         --kitchen-test out/reproduce-quick/data/kitchen-test --work out/transfer \\
         [--sizes 0,50,150,398] [--seeds 0] [--seeds-at 50=0,1,2] [--steps 150] \\
-        [--ways scratch,finetune,cotrain] [--render-weight 2] \\
+        [--ways scratch,finetune,cotrain] [--render-weight 1] [--cotrain-lr 3e-4] \\
         [--out benchmarks/results/transfer_curve.json]
 """
 
@@ -58,11 +59,15 @@ def handle_subset(photos: DetectionData, seed: int, n: int) -> DetectionData:
     return photos.subset(np.random.default_rng(seed).permutation(with_handles)[:n])
 
 
-def run_config(way: str, checkpoint: Path, steps: int, seed: int) -> RcnnTrainConfig:
+def run_config(
+    way: str, checkpoint: Path, steps: int, seed: int, cotrain_lr: float
+) -> RcnnTrainConfig:
     base: RcnnTrainConfig = RCNN_PRESETS["finetune"]
     config = dataclasses.replace(
         base, epochs=EPOCHS, epoch_images=steps * base.batch_size // EPOCHS, seed=seed
     )
+    if way == "cotrain":
+        config = dataclasses.replace(config, lr=cotrain_lr)
     return config if way == "scratch" else fine_tune(config, checkpoint)
 
 
@@ -183,8 +188,9 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=150, help="optimiser steps per run")
     parser.add_argument("--ways", default=",".join(WAYS), help="which ways to train")
     parser.add_argument(
-        "--render-weight", type=float, default=2.0, help="renders' share per photo, co-training"
+        "--render-weight", type=float, default=1.0, help="renders' share per photo, co-training"
     )
+    parser.add_argument("--cotrain-lr", type=float, default=3e-4, help="co-training's peak rate")
     parser.add_argument("--out", type=Path, default=Path("benchmarks/results/transfer_curve.json"))
     args = parser.parse_args()
     args.sizes = [int(n) for n in args.sizes.split(",")]
@@ -211,7 +217,7 @@ def main() -> None:
             sets = [TrainingSet(subset, 1.0, f"{args.photos.name}[{n}]")]
             if way == "cotrain":
                 sets.insert(0, TrainingSet(renders, args.render_weight, args.renders.name))
-            config = run_config(way, args.checkpoint, args.steps, seed)
+            config = run_config(way, args.checkpoint, args.steps, seed, args.cotrain_lr)
             print(f"[{time.strftime('%H:%M:%S')}] train {name}", flush=True)
             checkpoint = train_rcnn(sets, folder / "run", config)
             seconds = train_seconds(folder / "run")
@@ -226,6 +232,7 @@ def main() -> None:
                             "cores": os.cpu_count(), "torch_threads": torch.get_num_threads()},
                 "steps_per_run": args.steps,
                 "render_weight": args.render_weight,
+                "cotrain_lr": args.cotrain_lr,
                 "batch_size": RCNN_PRESETS["finetune"].batch_size,
                 "scale": dataclasses.asdict(RCNN_PRESETS["finetune"].params),
                 "category_map": CATEGORY_MAP,
