@@ -48,6 +48,7 @@ ROCKER_RELIEF = 0.007  # a switch's rocker stands this far out of its plate (out
 ROCKER_TILT = 0.002  # metres one half of a rocker stands further out than the other, tilted
 PLATE_RADIUS = 0.035  # metres about a switch's lifted centre: its plate, not the wall beside
 LEVER_TOP = 0.012  # a mixer's lever: its points this near the faucet's top
+ON_COUNTER = 0.005  # a faucet handle's box: its points this near the lowest are the counter
 # the family of action a detection's category asks for (grasp to open: doors and drawers alike)
 FAMILY_OF = {"turn_fire": "stove_knob", "turn_water": "faucet", "turn_electricity": "switch"}
 
@@ -340,7 +341,7 @@ def _press_skill(env: KitchenActEnv, point: np.ndarray, points: np.ndarray) -> S
     upper, lower = depth[z > middle].max(initial=-np.inf), depth[z <= middle].max(initial=-np.inf)
     press = -1 if lower > upper + ROCKER_TILT else 1
     grasp = points.mean(axis=0)
-    grasp[2] = middle + press * 0.3 * (z.max() - z.min())
+    grasp[2] = middle + press * 0.3 * (z.max() - z.min())  # as `true_skill` presses
     return Skill(env, grasp + out * (depth.max() - grasp @ out), 0.0, press)
 
 
@@ -348,9 +349,10 @@ def seen_skill(env: KitchenActEnv, point: np.ndarray, box: np.ndarray) -> Skill 
     """The skill for a detection of the episode's category from what the head camera's depth
     shows inside its `box` about its lifted `point` (`KitchenReachEnv.detection_target`),
     as the true geometry's (`true_skill`) but from seen surface points: the piece held is
-    what stands out nearest the hand (a faucet's: its highest points, the lever over the
-    spout), a switch is pressed on the half of its rocker that stands out. None where the
-    points show nothing to act on: too few, or a plate without a rocker (an outlet)."""
+    what stands out nearest the hand (a mixer's: its highest points, the lever over the
+    spout; a faucet handle's: all of its post above the counter), a switch is pressed on
+    the half of its rocker that stands out. None where the points show nothing to act on:
+    too few, or a plate without a rocker (an outlet)."""
     family = FAMILY_OF.get(category(env.target_category).name, "door")
     pose, k = env.seen_pose, env.seen_intrinsics
     mixer = (
@@ -371,7 +373,7 @@ def seen_skill(env: KitchenActEnv, point: np.ndarray, box: np.ndarray) -> Skill 
         return grasp_skill(env, points, np.ones(len(points), bool), family)
     if family == "faucet":  # a handle: all of it, its post and cross-bar, not the counter
         rim = np.cross([0.0, 0.0, 1.0], out)  # its post's front rim, level across the hand
-        held = points[:, 2] > points[:, 2].min() + 0.005
+        held = points[:, 2] > points[:, 2].min() + ON_COUNTER
         return grasp_skill(env, points, held, family, axis=rim / np.linalg.norm(rim))
     held = depth >= depth.max() - PIECE_DEPTH
     return grasp_skill(env, points, held, family, round_piece=family in ("drawer", "door"))
