@@ -195,10 +195,10 @@ def main() -> None:
     args = parser.parse_args()
     args.sizes = [int(n) for n in args.sizes.split(",")]
     args.seeds = [int(s) for s in args.seeds.split(",")]
-    unknown = set(args.ways.split(",")) - set(WAYS)
-    if unknown:
-        parser.error(f"--ways: unknown {sorted(unknown)}; choose from {', '.join(WAYS)}")
-    args.ways = [w for w in WAYS if w in args.ways.split(",")]
+    ways = set(args.ways.split(","))
+    if ways - set(WAYS):
+        parser.error(f"--ways: unknown {sorted(ways - set(WAYS))}; choose from {', '.join(WAYS)}")
+    args.ways = [w for w in WAYS if w in ways]
     n_at, _, seeds_at = args.seeds_at.partition("=")
     args.seeds_at = {int(n_at): [int(s) for s in seeds_at.split(",")]} if n_at else {}
 

@@ -14,6 +14,7 @@ from PIL import Image
 from pycocotools.coco import COCO
 
 from kitchen_sim import dataset
+from kitchen_sim.camera import camera_pose
 from kitchen_sim.cli import main
 from kitchen_sim.generate import (
     ADDED_FIELDS,
@@ -352,8 +353,6 @@ def test_a_view_redraws_doors_and_keeps_knobs():
     same = draw_view(scene, rand, 0)
     assert same.pos == scene.spec.robot.pos and same.joint_states == scene.joint_states
     # a view moves Baxter in the model; a reset without one puts it back as compiled
-    from kitchen_sim.camera import camera_pose
-
     data = scene.make_data()
     before = camera_pose(scene.model, data, scene.camera).position.copy()
     scene.reset(data, view)

@@ -35,7 +35,7 @@ def leave() -> None:
     other aborted as it exited (one run in six, two processes on 2 cores)."""
     if dist.is_initialized():
         dist.barrier()
-        dist.destroy_process_group()
+        _destroy()
 
 
 def _destroy() -> None:

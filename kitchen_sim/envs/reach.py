@@ -438,7 +438,7 @@ class KitchenReachEnv(gym.Env):
         if not len(mine):
             return None
         seen = self._head
-        depth = self._seen_depth()
+        depth = self.self_filtered(seen.depth, seen.segmentation)
         k, pose = seen.intrinsics, seen.pose
         edge = None
         for box in mine.sorted().boxes:
@@ -465,15 +465,15 @@ class KitchenReachEnv(gym.Env):
         """World points `[N, 3]` of the pixels inside `box` (x0, y0, x1, y1) in the view the
         detector saw, lifted by its self-filtered depth (none where it sees Baxter or
         nothing): what a depth camera tells of the area a detection points to."""
-        depth = self._seen_depth()
+        seen = self._head
         x0, y0, x1, y1 = np.asarray(box, float)
-        rows = np.arange(int(max(0, y0)), int(min(depth.shape[0], np.ceil(y1))))
-        cols = np.arange(int(max(0, x0)), int(min(depth.shape[1], np.ceil(x1))))
-        v, u = np.meshgrid(rows, cols, indexing="ij")
-        z = depth[v, u]
-        keep = np.isfinite(z) & (z > 0)
-        uv = np.stack([u[keep], v[keep]], axis=1) + 0.5  # pixel centres
-        return backproject(uv, z[keep], self._head.pose, self._head.intrinsics)
+        height, width = seen.depth.shape
+        rows = slice(int(max(0, y0)), int(min(height, np.ceil(y1))))
+        cols = slice(int(max(0, x0)), int(min(width, np.ceil(x1))))
+        z = self.self_filtered(seen.depth[rows, cols], seen.segmentation[rows, cols])
+        v, u = np.nonzero(np.isfinite(z) & (z > 0))
+        uv = np.stack([u + cols.start, v + rows.start], axis=1) + 0.5  # pixel centres
+        return backproject(uv, z[v, u], seen.pose, seen.intrinsics)
 
     @property
     def seen_pose(self) -> CameraPose:
@@ -485,9 +485,10 @@ class KitchenReachEnv(gym.Env):
         """The head camera's intrinsics in the view the detector saw."""
         return self._head.intrinsics
 
-    def _seen_depth(self) -> np.ndarray:
-        seen = self._head
-        return np.where(self.robot_pixels(seen.segmentation), np.inf, seen.depth)
+    def self_filtered(self, depth: np.ndarray, segmentation: np.ndarray) -> np.ndarray:
+        """`depth` with `inf` where its `segmentation` shows Baxter itself, as a robot's
+        self-filter removes its own body from what its sensors see."""
+        return np.where(self.robot_pixels(segmentation), np.inf, depth)
 
     # -- observations -------------------------------------------------------------------
     def head_view(
@@ -495,13 +496,12 @@ class KitchenReachEnv(gym.Env):
     ) -> tuple[np.ndarray, np.ndarray, Intrinsics, CameraPose]:
         """The head camera's RGB, depth, intrinsics and pose now.
 
-        With `self_filter`, the depth is `inf` where the camera sees Baxter itself, as a
-        robot's self-filter removes its own body from what its sensors see.
+        With `self_filter`, the depth is `self_filtered`.
         """
         frame = self.head_frame()
         depth = frame.depth
         if self_filter:
-            depth = np.where(self.robot_pixels(frame.segmentation), np.inf, depth)
+            depth = self.self_filtered(depth, frame.segmentation)
         return frame.rgb, depth, frame.intrinsics, frame.pose
 
     def head_frame(self) -> Frame:
