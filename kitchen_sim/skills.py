@@ -23,11 +23,10 @@ import mujoco
 import numpy as np
 
 from kitchen_sim.detections import Detections
-from kitchen_sim.envs.act import HINGE, SLIDE, KitchenActEnv, area_points
+from kitchen_sim.envs.act import HINGE, SLIDE, STANDOFF, KitchenActEnv, area_points
 from kitchen_sim.ontology import category
 from kitchen_sim.policies import RandomPolicy
 
-STANDOFF = 0.1  # metres in front of the part to square up at
 TWIST_RADIUS = 0.025  # a hinge this close to the grasp turns it in place: twist the wrist
 ARC_LEAD = 0.2  # radians the pull's goal runs ahead of the hinge's angle
 LINE_LEAD = 0.04  # metres the pull's goal runs ahead along a slide

@@ -6,7 +6,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import kitchen_sim  # noqa: F401  (registers the environments)
-from kitchen_sim.envs import FAMILIES, KitchenActEnv
+from kitchen_sim.envs import FAMILIES, KitchenActEnv, act
 from kitchen_sim.envs.act import OPEN_SLIDE, SLIDE
 from kitchen_sim.policies import RandomPolicy, run_episode
 from kitchen_sim.skills import (
@@ -192,4 +192,26 @@ def test_a_switch_is_pressed_on_its_raised_half_and_an_outlet_not_at_all():
         box = np.asarray(lb.bbox, float)
         centre = env.box_points(box).mean(axis=0)
         assert seen_skill(env, centre, box) is None  # sockets, no rocker: nothing to press
+    env.close()
+
+
+def test_a_switch_over_a_counter_is_pressed_from_above_it(monkeypatch):
+    env = KitchenActEnv(family="switch", image=False, image_size=(160, 120))
+
+    def pitch() -> float:  # of the fingers, down from the rocker's own normal
+        return float(np.degrees(np.arccos(-env.fingers @ env.affordance.normal)))
+
+    env.reset(seed=1002)  # a switch on a clear wall: pressed level
+    assert pitch() < 1.0
+    obs, _ = env.reset(seed=1000)  # over a counter: level, the forearm would sink into it
+    assert 15.0 < pitch() < 25.0 and env.fingers[2] < 0.0
+    monkeypatch.setattr(act, "SWITCH_PITCHES", np.radians([0.0]))
+    assert env._approach(env.targets[0], env.side) is None
+    policy = SkillPolicy()
+    policy.reset(env, obs)
+    while True:
+        obs, _, terminated, truncated, info = env.step(policy.act(obs))
+        if terminated or truncated:
+            break
+    assert info["is_success"] and sum(int(w.number) for w in env.data.warning) == 0
     env.close()

@@ -12,7 +12,7 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 
-from kitchen_sim.envs.base import REACH_RANDOMIZATION
+from kitchen_sim.envs.base import REACH_RANDOMIZATION, ArmIK
 from kitchen_sim.envs.goal import GOAL_OBSERVATION, KitchenReachGoalEnv
 from kitchen_sim.envs.reach import KitchenReachEnv
 from kitchen_sim.labels import AreaLabel, geom_surface_points
@@ -22,6 +22,7 @@ from kitchen_sim.scene.spec import Randomization
 
 # the action families, with what success asks of the fixture's joint (radians or metres)
 HINGE, SLIDE = int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)
+FREE = int(mujoco.mjtJoint.mjJNT_FREE)
 FAMILIES = ("drawer", "door", "stove_knob", "faucet", "switch")
 OPEN_HINGE = np.radians(25.0)  # doors, fridge, oven and dishwasher flaps
 OPEN_SLIDE = 0.12  # drawers
@@ -45,6 +46,11 @@ BASE_DISTANCE = {
 APPROACH_PITCH = np.radians([40.0, 0.0])
 # faucets: over the lever, all but level (steeper, the forearm meets the wall cabinets)
 FAUCET_PITCH = np.radians(10.0)
+# switches: the levelest of these at which the arm is clear (over a counter, a level press
+# puts the forearm in it)
+SWITCH_PITCHES = np.radians([0.0, 20.0, 35.0, 50.0])
+STANDOFF = 0.1  # metres in front of a part: where a skill squares up before going in
+PENETRATION = 0.002  # metres: an arm's link deeper than this in something passes through it
 UNDER = 0.86  # metres: parts below a counter slab's underside
 START = (0.55, -0.3)  # the hand starts this far ahead of (along the fingers) and above the shoulder
 ORIENTATION_COST = 0.1  # the hand square to the front, as a grasp needs (reach: 0.03)
@@ -141,9 +147,11 @@ class KitchenActEnv(KitchenReachEnv):
     open (knobs and bar handles of hinged doors, drawers, the fridge, oven and dishwasher),
     turn_fire (stove knobs), turn_water (faucet levers and handles) and turn_electricity
     (switches; outlets have nothing to move). Each episode draws a family of `FAMILIES`
-    (`family` names one) and a first target of it; the other areas of its category that
-    have a joint, face Baxter and are within reach are targets too. Nothing is set by
-    hand: the fingers' contacts and friction move the fixture's joint.
+    (`family` names one) and a first target of it that the arm can act on from where
+    Baxter stands (posed with its tip on it, the arm sinks into nothing but the target's
+    fixture: `_approach`); the other areas of its category that have a joint, face Baxter
+    and are within reach are targets too. Nothing is set by hand: the fingers' contacts and
+    friction move the fixture's joint.
 
     Success, which ends the episode, is a target's joint moved far enough from where it
     started: hinged doors and flaps 25 degrees open, drawers 12 cm, stove knobs 60 degrees,
@@ -156,7 +164,8 @@ class KitchenActEnv(KitchenReachEnv):
     | roll | wrist roll speed, times `max_roll_step` rad per step, about the fingers |
     | grip | finger goal: -1 wide open, +1 closed (linear between) |
     With "ee" control the fingers point into the target's front (pitched down 40 degrees at
-    counter height, 10 over faucets, level below a counter's edge and at switches),
+    counter height, 10 over faucets, level below a counter's edge; at switches level, or
+    the least of 20, 35 or 50 degrees that keeps the forearm out of a counter below),
     level across at roll 0; the roll turns them about that direction.
 
     ## Observation space (Dict)
@@ -258,6 +267,10 @@ class KitchenActEnv(KitchenReachEnv):
         if chosen is None:
             return None
         (first, *_), side = chosen
+        fingers = self._approach(first, side)
+        if fingers is None:
+            return None
+        self._fingers = fingers
         others = [
             lb
             for lb in facing
@@ -270,6 +283,83 @@ class KitchenActEnv(KitchenReachEnv):
     def _draws(self) -> int:
         return 2000  # about 1 kitchen in 200 has a switch within reach: room for bad luck
 
+    def _start_pose(
+        self, ik: ArmIK, data: mujoco.MjData, normal: np.ndarray, fingers: np.ndarray
+    ) -> np.ndarray:
+        """The arm's joints at the start, the hand out in front of a part facing `normal`,
+        already turned along `fingers` (from the ready pose, whose fingers point back at the
+        robot, turning them on the way folds the arm to its limits); the IK's posture is set
+        to them."""
+        ahead = -normal.copy()
+        ahead[2] = 0.0
+        start = self.shoulder(ik.side) + START[0] * ahead / np.linalg.norm(ahead)
+        start[2] += START[1]
+        ik.task.set_orientation_cost(ORIENTATION_COST)
+        ik.command = None
+        q = ik.solve(data, start, iterations=200, fingers=fingers)
+        ik.posture.set_target(ik.configuration.q)
+        return q
+
+    def _approach(self, target: AreaLabel, side: str) -> np.ndarray | None:
+        """The direction the fingers go in along to act on `target` with the arm `side`:
+        into its front, pitched down as its family asks (40 degrees at counter height, 10
+        over faucets, level below a counter's edge); a switch's, the levelest of
+        `SWITCH_PITCHES` that is clear. Clear: Baxter's arm, solved from the start pose with
+        its tip `STANDOFF` before the area's centre and then on it, sinks into nothing but
+        the target's own fixture and loose objects (a level press of a switch over a
+        counter puts the forearm in the counter). None where no pitch is clear: no skill
+        reaches the target from where Baxter stands."""
+        assert self.scene is not None
+        a = self._affordances[target.instance_id]
+        geoms = self.scene.areas[target.instance_id - 1].geoms
+        centre = self._area_centre(geoms)
+        if a.family == "switch":
+            pitches = SWITCH_PITCHES
+        elif a.family == "faucet":
+            pitches = np.array([FAUCET_PITCH])
+        else:
+            pitches = APPROACH_PITCH[[1 if centre[2] < UNDER else 0]]
+        m = self.model
+        fixture = m.body_rootid[m.geom_bodyid[m.geom(geoms[0]).id]]
+        ik = self._iks.setdefault(side, ArmIK(side))
+        for pitch in pitches:
+            fingers = -a.normal * np.cos(pitch) + np.array([0.0, 0.0, -np.sin(pitch)])
+            ik.place(self.scene)  # each try from the ready pose, as the episode starts
+            arm = ik.scene_adr[ik.arm]
+            data = mujoco.MjData(m)
+            data.qpos[:] = self.data.qpos
+            data.qpos[arm] = self._start_pose(ik, data, a.normal, fingers)
+            for point in (centre - STANDOFF * fingers, centre):
+                data.qpos[arm] = ik.solve(data, point, iterations=300, fingers=fingers)
+                if self._arm_blocked(data, side, fixture):
+                    break
+            else:
+                return fingers
+        return None
+
+    def _arm_blocked(self, data: mujoco.MjData, side: str, fixture: int) -> bool:
+        """Whether the arm `side`'s links, posed in `data`, sink more than `PENETRATION`
+        into anything but the body tree `fixture`, loose objects and Baxter itself."""
+        m = self.model
+        mujoco.mj_fwdPosition(m, data)
+        names = [m.body(b).name for b in range(m.nbody)]
+        mine = f"baxter/{side}_"
+        for c in data.contact[: data.ncon]:
+            if c.dist > -PENETRATION:
+                continue
+            arm, other = c.geom1, c.geom2
+            if names[m.geom_bodyid[other]].startswith(mine):
+                arm, other = other, arm
+            if not names[m.geom_bodyid[arm]].startswith(mine) or names[
+                m.geom_bodyid[other]
+            ].startswith("baxter/"):
+                continue
+            root = m.body_rootid[m.geom_bodyid[other]]
+            loose = m.body_jntnum[root] > 0 and m.jnt_type[m.body_jntadr[root]] == FREE
+            if root != fixture and not loose:
+                return True
+        return False
+
     def _begin(self) -> None:
         assert self.scene is not None
         t = self.targets[0]
@@ -281,27 +371,12 @@ class KitchenActEnv(KitchenReachEnv):
         self._finger = self.model.joint(f"baxter/{self.side[0]}_gripper_l_finger_joint")
         self._grip_act = self.model.actuator(f"baxter/{self.side}_gripper").id
         self._roll = 0.0
-        down = np.array([0.0, 0.0, -1.0])
-        # into the front, pitched down (level under a counter's edge and at switches): so
-        # Baxter's wrist reaches counter height
-        low = self._area_centre(self.scene.areas[t.instance_id - 1].geoms)[2] < UNDER
-        p = APPROACH_PITCH[1 if low or self.affordance.family == "switch" else 0]
-        p = FAUCET_PITCH if self.affordance.family == "faucet" else p
-        self.fingers = -self.affordance.normal * np.cos(p) + down * np.sin(p)
-        self._ik.task.set_orientation_cost(ORIENTATION_COST)
-        # start with the hand out in front, already turned that way (from the ready pose,
-        # whose fingers point back at the robot, turning them folds the arm to its limits)
-        ahead = -self.affordance.normal.copy()
-        ahead[2] = 0.0
-        start = self.shoulder() + START[0] * ahead / np.linalg.norm(ahead)
-        start[2] += START[1]
-        self._ik.command = None
-        q = self._ik.solve(self.data, start, iterations=200, fingers=self.fingers)
+        self.fingers = self._fingers  # as `_choose_targets` found them clear
+        q = self._start_pose(self._ik, self.data, self.affordance.normal, self.fingers)
         self.data.qpos[self._qadr] = q
         self.data.ctrl[self._act] = q
         self.data.qvel[self._dadr] = 0.0
         mujoco.mj_forward(self.model, self.data)
-        self._ik.posture.set_target(self._ik.configuration.q)
         self._tip_goal = self.tip_position
         super()._begin()
 
