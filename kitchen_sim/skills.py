@@ -31,6 +31,8 @@ TWIST_RADIUS = 0.025  # a hinge this close to the grasp turns it in place: twist
 ARC_LEAD = 0.2  # radians the pull's goal runs ahead of the hinge's angle
 LINE_LEAD = 0.04  # metres the pull's goal runs ahead along a slide
 CLOSE_STEPS = 8
+PRESS_DEPTH = 0.03  # metres a shut hand pushes past where it touches
+PRESS_GAIN = 0.02  # of what success needs: a press that gains less in STALL_STEPS stalls
 INSERT_SPEED = 0.5  # of full speed going in: a centimetre to spare beside a knob
 ACT_SPEED = 0.3  # of full speed once the part is held: a door is heavy
 PIECE_DEPTH = 0.006  # metres: the outermost of a part, which the fingers hold
@@ -47,6 +49,7 @@ ROCKER_RELIEF = 0.007  # a switch's rocker stands this far out of its plate (out
 ROCKER_TILT = 0.002  # metres one half of a rocker stands further out than the other, tilted
 PLATE_RADIUS = 0.035  # metres about a switch's lifted centre: its plate, not the wall beside
 LEVER_TOP = 0.012  # a mixer's lever: its points this near the faucet's top
+LEVER_CLEAR = 0.02  # metres over a lever's top: the shut fingers' tip, clear of it
 ON_COUNTER = 0.005  # a faucet handle's box: its points this near the lowest are the counter
 # the family of action a detection's category asks for (grasp to open: doors and drawers alike)
 FAMILY_OF = {"turn_fire": "stove_knob", "turn_water": "faucet", "turn_electricity": "switch"}
@@ -95,10 +98,15 @@ class Skill:
     Args:
         grasp: where the fingers close (world, metres): the part's middle, at its depth.
         roll: the wrist roll at which they close across the part.
-        press: +1 or -1 for a rocker press (the upper or lower half), 0 to grasp.
+        press: +1 or -1 for a press with the hand shut (a rocker's upper or lower half,
+            a lever), 0 to grasp.
         depth: how far past `grasp` the fingers' ends go (metres).
         stop_on_touch: go in only until the fingers' ends touch (a knob's pointer stands
             a centimetre off its face).
+        push: for a press, the direction the shut hand pushes from `grasp` once there
+            (world, unit); None: on along the fingers, through a rocker's face.
+        then: for a press, the skill to go on with where it stalls (the part's joint
+            gains less than `PRESS_GAIN` of what success needs in `STALL_STEPS` steps).
     """
 
     def __init__(
@@ -109,6 +117,8 @@ class Skill:
         press: int = 0,
         depth: float = 0.012,
         stop_on_touch: bool = False,
+        push: np.ndarray | None = None,
+        then: Skill | None = None,
     ):
         self.env = env
         self.depth = depth
@@ -117,11 +127,19 @@ class Skill:
         self.roll = roll
         self.press = press
         self.out = -env.fingers  # from the part towards where the hand comes from
+        self.push = env.fingers if push is None else np.asarray(push, np.float64)
+        self._through = push is None  # a rocker is gone through; a lever is pushed from above
+        self.then = then
+        self.handed_over = False
+        self.best, self.since = -np.inf, 0
         self.stage = "align"
         self.steps = 0
         self.joint: int | None = None
 
     def action(self) -> np.ndarray:
+        if self.handed_over:
+            assert self.then is not None
+            return self.then.action()
         env = self.env
         self.steps += 1
         tip = env.tip_position
@@ -133,7 +151,10 @@ class Skill:
             if aligned and abs(env._roll - self.roll) < 0.05:
                 self.stage, self.steps = "insert", 0
             return self._to(standoff, self.roll, grip)
-        inside = self.grasp - self.out * (0.03 if self.press else self.depth)
+        if self.press:
+            inside = self.grasp + self.push * (PRESS_DEPTH if self._through else 0.0)
+        else:
+            inside = self.grasp - self.out * self.depth
         if self.stage == "insert":
             touched = self.stop_on_touch and bool(self._touched(("_tip",), "ahead"))
             if touched or np.linalg.norm(inside - tip) < 0.006 or self.steps > 40:
@@ -209,8 +230,15 @@ class Skill:
     def _act(self, tip: np.ndarray) -> np.ndarray:
         env = self.env
         a = env.affordance
-        if self.press:  # push on through the rocker's half
-            return self._to(self.grasp - self.out * 0.03, self.roll, 1.0, ACT_SPEED)
+        if self.press:  # push on through the rocker's half, or the lever down
+            if self.then is not None:
+                if env.progress > self.best + PRESS_GAIN:
+                    self.best, self.since = env.progress, 0
+                self.since += 1
+                if self.since > STALL_STEPS:  # it does not give: the other way
+                    self.handed_over = True
+                    return self.action()
+            return self._to(self.grasp + self.push * PRESS_DEPTH, self.roll, 1.0, ACT_SPEED)
         if self.joint is None:
             self._feel()
             if self.joint is None:
@@ -271,7 +299,10 @@ def true_skill(env: KitchenActEnv) -> Skill:
     # the piece to hold: the geoms that reach within PIECE_DEPTH of the front
     owner = np.concatenate([[g] * len(area_points(env.model, env.data, [g])) for g in ids])
     held = np.isin(owner, np.unique(owner[depth >= front - PIECE_DEPTH]))
-    return grasp_skill(env, points, held, a.family)
+    grasp = grasp_skill(env, points, held, a.family)
+    if a.family == "faucet" and abs(env.data.xaxis[a.joint][2]) < 0.5:  # a mixer's lever
+        return _lever_skill(env, points, then=grasp)
+    return grasp
 
 
 def grasp_skill(
@@ -315,6 +346,20 @@ def grasp_skill(
     if under.any():
         room = min(room, float(-(rest[under] @ out).max()) - 0.003)
     return Skill(env, grasp, roll, depth=max(room, 0.0), stop_on_touch=family == "stove_knob")
+
+
+def _lever_skill(env: KitchenActEnv, points: np.ndarray, then: Skill) -> Skill:
+    """A mixer's lever, seen as `points` (its top at least), hinged at its front on the
+    faucet and reaching back over the counter: pushed down at its middle from above with
+    the hand shut (held at its front, it has little arm to turn, and the fingers closing
+    about it there may meet the faucet's body); where that stalls (the wrist on the spout,
+    or a lever that turns the other way), go on with `then` (its grasp)."""
+    out = -env.fingers
+    depth = points @ out
+    grasp = points.mean(axis=0)  # across the lever; along it, the middle of its length
+    grasp += out * ((depth.min() + depth.max()) / 2 - grasp @ out)
+    grasp[2] = points[:, 2].max() + LEVER_CLEAR
+    return Skill(env, grasp, 0.0, press=1, push=np.array([0.0, 0.0, -1.0]), then=then)
 
 
 def _press_skill(env: KitchenActEnv, point: np.ndarray, points: np.ndarray) -> Skill | None:
@@ -369,7 +414,8 @@ def seen_skill(env: KitchenActEnv, point: np.ndarray, box: np.ndarray) -> Skill 
         return _press_skill(env, point, points)
     if mixer:  # the lever alone, as the true geometry holds it (not the body beneath)
         points = points[points[:, 2] >= points[:, 2].max() - LEVER_TOP]
-        return grasp_skill(env, points, np.ones(len(points), bool), family)
+        grasp = grasp_skill(env, points, np.ones(len(points), bool), family)
+        return _lever_skill(env, points, then=grasp)
     if family == "faucet":  # a handle: all of it, its post and cross-bar, not the counter
         rim = np.cross([0.0, 0.0, 1.0], out)  # its post's front rim, level across the hand
         held = points[:, 2] > points[:, 2].min() + ON_COUNTER

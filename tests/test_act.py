@@ -215,3 +215,24 @@ def test_a_switch_over_a_counter_is_pressed_from_above_it(monkeypatch):
             break
     assert info["is_success"] and sum(int(w.number) for w in env.data.warning) == 0
     env.close()
+
+
+def test_a_mixers_lever_is_pushed_down_from_above():
+    env = KitchenActEnv(family="faucet", image=False, image_size=(160, 120))
+    obs, info = env.reset(seed=1003)
+    assert info["target_part"] == "faucet"  # a mixer: its lever hinged across the hand
+    skill = true_skill(env)
+    lever = env.model.jnt_bodyid[env.affordance.joint]
+    top = max(env.data.geom_xpos[g][2] for g in range(env.model.ngeom)
+              if env.model.geom_bodyid[g] == lever)  # fmt: skip
+    assert skill.press and skill.push[2] == -1.0 and skill.grasp[2] > top
+    start = _joint_value(env)
+    policy = SkillPolicy()
+    policy.reset(env, obs)
+    while True:
+        obs, _, terminated, truncated, info = env.step(policy.act(obs))
+        if terminated or truncated:
+            break
+    assert info["is_success"] and not policy.skill.handed_over  # pushed, never grasped
+    assert _joint_value(env) - start >= 0.3 and obs["gripper"][0] < 0.2  # shut throughout
+    env.close()

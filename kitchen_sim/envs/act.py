@@ -44,8 +44,8 @@ BASE_DISTANCE = {
 # the fingers' pitch down: level fingers fold Baxter's arm at counter height; under a
 # counter's edge, steeper ones would hit it
 APPROACH_PITCH = np.radians([40.0, 0.0])
-# faucets: over the lever, all but level (steeper, the forearm meets the wall cabinets)
-FAUCET_PITCH = np.radians(10.0)
+# faucets: over the lever (pushed down from above it) and the handles
+FAUCET_PITCH = np.radians(25.0)
 # switches: the levelest of these at which the arm is clear (over a counter, a level press
 # puts the forearm in it)
 SWITCH_PITCHES = np.radians([0.0, 20.0, 35.0, 50.0])
