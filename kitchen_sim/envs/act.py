@@ -33,10 +33,13 @@ SWITCH = "turn_electricity"  # switches (outlets have no joint: nothing to do)
 FACING = np.cos(np.radians(60.0))  # a front faces Baxter within 60 degrees
 # Where Baxter stands, metres from the front it faces, per family: a step further back than
 # to reach for what it pulls or turns at counter height (room for the hand in front of the
-# part, and for a door to swing); close in for faucets and wall switches behind the counter
+# part), a step more for doors (a door's handle, a dishwasher flap's above all, swings
+# towards it: nearer, the wrist reached its range's end as it swung; further, the fridge's
+# handles came up, which it cannot open); close in for faucets and wall switches behind
+# the counter
 BASE_DISTANCE = {
     "drawer": (0.8, 0.95),
-    "door": (0.8, 0.95),
+    "door": (0.9, 1.05),
     "stove_knob": (0.8, 0.95),
     "faucet": (0.4, 0.5),
     "switch": (0.4, 0.5),
