@@ -167,7 +167,7 @@ class KitchenActEnv(KitchenReachEnv):
     | roll | wrist roll speed, times `max_roll_step` rad per step, about the fingers |
     | grip | finger goal: -1 wide open, +1 closed (linear between) |
     With "ee" control the fingers point into the target's front (pitched down 40 degrees at
-    counter height, 10 over faucets, level below a counter's edge; at switches level, or
+    counter height, 25 over faucets, level below a counter's edge; at switches level, or
     the least of 20, 35 or 50 degrees that keeps the forearm out of a counter below),
     level across at roll 0; the roll turns them about that direction.
 
@@ -305,7 +305,7 @@ class KitchenActEnv(KitchenReachEnv):
 
     def _approach(self, target: AreaLabel, side: str) -> np.ndarray | None:
         """The direction the fingers go in along to act on `target` with the arm `side`:
-        into its front, pitched down as its family asks (40 degrees at counter height, 10
+        into its front, pitched down as its family asks (40 degrees at counter height, 25
         over faucets, level below a counter's edge); a switch's, the levelest of
         `SWITCH_PITCHES` that is clear. Clear: Baxter's arm, solved from the start pose with
         its tip `STANDOFF` before the area's centre and then on it, sinks into nothing but
