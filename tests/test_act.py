@@ -30,6 +30,16 @@ def drawer_env():
     e.close()
 
 
+def _skill_episode(env: KitchenActEnv, policy: SkillPolicy, obs: dict) -> tuple[dict, dict]:
+    """Run `policy` from the reset observation `obs` to the episode's end: its last
+    observation and info."""
+    policy.reset(env, obs)
+    while True:
+        obs, _, terminated, truncated, info = env.step(policy.act(obs))
+        if terminated or truncated:
+            return obs, info
+
+
 def _joint_value(env: KitchenActEnv) -> float:
     return float(env.data.qpos[env.model.jnt_qposadr[env.affordance.joint]])
 
@@ -208,11 +218,7 @@ def test_a_switch_over_a_counter_is_pressed_from_above_it(monkeypatch):
     monkeypatch.setattr(act, "SWITCH_PITCHES", np.radians([0.0]))
     assert env._approach(env.targets[0], env.side) is None
     policy = SkillPolicy()
-    policy.reset(env, obs)
-    while True:
-        obs, _, terminated, truncated, info = env.step(policy.act(obs))
-        if terminated or truncated:
-            break
+    obs, info = _skill_episode(env, policy, obs)
     assert info["is_success"] and sum(int(w.number) for w in env.data.warning) == 0
     env.close()
 
@@ -228,11 +234,7 @@ def test_a_mixers_lever_is_pushed_down_from_above():
     assert skill.press and skill.push[2] == -1.0 and skill.grasp[2] > top
     start = _joint_value(env)
     policy = SkillPolicy()
-    policy.reset(env, obs)
-    while True:
-        obs, _, terminated, truncated, info = env.step(policy.act(obs))
-        if terminated or truncated:
-            break
+    obs, info = _skill_episode(env, policy, obs)
     assert info["is_success"] and not policy.skill.handed_over  # pushed, never grasped
     assert _joint_value(env) - start >= 0.3 and obs["gripper"][0] < 0.2  # shut throughout
     env.close()
