@@ -227,17 +227,21 @@ class Skill:
         d = self.env.data
         return d.xmat[self.body].reshape(3, 3) @ local + d.xpos[self.body]
 
+    def _stalled(self, moved: float, gain: float) -> bool:
+        """Whether how far the part has `moved` has grown by less than `gain` in the last
+        `STALL_STEPS` steps (called once a step while acting)."""
+        if moved > self.best + gain:
+            self.best, self.since = moved, 0
+        self.since += 1
+        return self.since > STALL_STEPS
+
     def _act(self, tip: np.ndarray) -> np.ndarray:
         env = self.env
         a = env.affordance
         if self.press:  # push on through the rocker's half, or the lever down
-            if self.then is not None:
-                if env.progress > self.best + PRESS_GAIN:
-                    self.best, self.since = env.progress, 0
-                self.since += 1
-                if self.since > STALL_STEPS:  # it does not give: the other way
-                    self.handed_over = True
-                    return self.action()
+            if self.then is not None and self._stalled(env.progress, PRESS_GAIN):
+                self.handed_over = True  # it does not give: the other way
+                return self.action()
             return self._to(self.grasp + self.push * PRESS_DEPTH, self.roll, 1.0, ACT_SPEED)
         if self.joint is None:
             self._feel()
@@ -248,10 +252,7 @@ class Skill:
         m, d = env.model, env.data
         moved = float(d.qpos[m.jnt_qposadr[self.joint]])
         moved = moved * (a.sign if self.joint == a.joint else 1.0)
-        if moved > self.best + STALL_MOTION:
-            self.best, self.since = moved, 0
-        self.since += 1
-        if self.since > STALL_STEPS:  # stuck (an arm at its limits): let go, grasp again
+        if self._stalled(moved, STALL_MOTION):  # an arm at its limits: let go, grasp again
             self.grasp = self._world(self.grasp_local)
             self.stage, self.steps, self.joint = "align", 0, None
             return self._to(tip, self.roll, -1.0)

@@ -273,7 +273,7 @@ class KitchenActEnv(KitchenReachEnv):
         fingers = self._approach(first, side)
         if fingers is None:
             return None
-        self._fingers = fingers
+        self.fingers = fingers
         others = [
             lb
             for lb in facing
@@ -324,6 +324,9 @@ class KitchenActEnv(KitchenReachEnv):
             pitches = APPROACH_PITCH[[1 if centre[2] < UNDER else 0]]
         m = self.model
         fixture = m.body_rootid[m.geom_bodyid[m.geom(geoms[0]).id]]
+        owner = [m.body(b).name for b in m.geom_bodyid]  # each geom's body
+        arm_geoms = np.array([n.startswith(f"baxter/{side}_") for n in owner])
+        robot_geoms = np.array([n.startswith("baxter/") for n in owner])
         ik = self._iks.setdefault(side, ArmIK(side))
         for pitch in pitches:
             fingers = -a.normal * np.cos(pitch) + np.array([0.0, 0.0, -np.sin(pitch)])
@@ -334,28 +337,25 @@ class KitchenActEnv(KitchenReachEnv):
             data.qpos[arm] = self._start_pose(ik, data, a.normal, fingers)
             for point in (centre - STANDOFF * fingers, centre):
                 data.qpos[arm] = ik.solve(data, point, iterations=300, fingers=fingers)
-                if self._arm_blocked(data, side, fixture):
+                if self._arm_blocked(data, arm_geoms, robot_geoms, fixture):
                     break
             else:
                 return fingers
         return None
 
-    def _arm_blocked(self, data: mujoco.MjData, side: str, fixture: int) -> bool:
-        """Whether the arm `side`'s links, posed in `data`, sink more than `PENETRATION`
-        into anything but the body tree `fixture`, loose objects and Baxter itself."""
+    def _arm_blocked(
+        self, data: mujoco.MjData, arm: np.ndarray, robot: np.ndarray, fixture: int
+    ) -> bool:
+        """Whether the arm's geoms (the mask `arm`), posed in `data`, sink more than
+        `PENETRATION` into anything but the body tree `fixture`, loose objects and Baxter
+        itself (the mask `robot`)."""
         m = self.model
         mujoco.mj_fwdPosition(m, data)
-        names = [m.body(b).name for b in range(m.nbody)]
-        mine = f"baxter/{side}_"
         for c in data.contact[: data.ncon]:
-            if c.dist > -PENETRATION:
+            if c.dist > -PENETRATION or arm[c.geom1] == arm[c.geom2]:
                 continue
-            arm, other = c.geom1, c.geom2
-            if names[m.geom_bodyid[other]].startswith(mine):
-                arm, other = other, arm
-            if not names[m.geom_bodyid[arm]].startswith(mine) or names[
-                m.geom_bodyid[other]
-            ].startswith("baxter/"):
+            other = c.geom2 if arm[c.geom1] else c.geom1
+            if robot[other]:
                 continue
             root = m.body_rootid[m.geom_bodyid[other]]
             loose = m.body_jntnum[root] > 0 and m.jnt_type[m.body_jntadr[root]] == FREE
@@ -374,7 +374,6 @@ class KitchenActEnv(KitchenReachEnv):
         self._finger = self.model.joint(f"baxter/{self.side[0]}_gripper_l_finger_joint")
         self._grip_act = self.model.actuator(f"baxter/{self.side}_gripper").id
         self._roll = 0.0
-        self.fingers = self._fingers  # as `_choose_targets` found them clear
         q = self._start_pose(self._ik, self.data, self.affordance.normal, self.fingers)
         self.data.qpos[self._qadr] = q
         self.data.ctrl[self._act] = q
