@@ -1,17 +1,21 @@
 """Reinforcement-learning baseline: SAC with hindsight relabelling (Stable-Baselines3's
-`HerReplayBuffer`, "future" goals) on `KitchenReachGoal-v0` with the ground-truth detector.
-Success rate of the deterministic policy on held-out seeded episodes against environment
-steps, as JSON and as a learning-curve figure. Needs `pip install -e '.[rl]'`.
+`HerReplayBuffer`, "future" goals) on a goal-conditioned kitchen environment with the
+ground-truth detector: `KitchenReachGoal-v0` (the default) or `KitchenActGoal-v0` (one
+action family with `--family`). Success rate of the deterministic policy on held-out seeded
+episodes against environment steps, as JSON and as a learning-curve figure. Needs
+`pip install -e '.[rl]'`.
 
-    python benchmarks/rl_bench.py [--steps 50000] [--eval-every 5000] [--eval-episodes 50]
+    python benchmarks/rl_bench.py [--env KitchenReachGoal-v0|KitchenActGoal-v0]
+        [--family drawer] [--steps 50000] [--eval-every 5000] [--eval-episodes 50]
         [--gamma 0.95] [--reward-type sparse|dense] [--net 64] [--gradient-steps 1]
         [--model AGENT.zip]
         [--out benchmarks/results/rl.json] [--figure benchmarks/results/rl_curve.png]
 
 Target (issue "Reaching that agents can learn"): >= 80% success on 50 held-out seeds
-within 50,000 environment steps on 2 cores. Training episodes draw their kitchens from the
-environment's generator seeded with `--seed`; the held-out episodes are seeded from
-`HELD_OUT` up, kitchens that training never sees.
+within 50,000 environment steps on 2 cores, for reaching (the dashed line of the figure);
+acting has none yet. Training episodes draw their kitchens from the environment's generator
+seeded with `--seed`; the held-out episodes are seeded from `HELD_OUT` up, kitchens that
+training never sees.
 """
 
 from __future__ import annotations
@@ -31,10 +35,12 @@ import torch
 
 import kitchen_sim  # noqa: F401  (sets MUJOCO_GL, registers the envs)
 from kitchen_sim.dataset import write_json
+from kitchen_sim.envs.act import FAMILIES
 from kitchen_sim.policies import evaluate_policy
 from kitchen_sim.visualize import pyplot, save_figure
 
 HELD_OUT = 1_000_000  # first held-out episode seed
+ENVS = ("KitchenReachGoal-v0", "KitchenActGoal-v0")
 
 
 class Agent:
@@ -58,20 +64,24 @@ def success_rate(model: Any, env: Any, episodes: int) -> tuple[float, float]:
     return summary["success_rate"], summary["final_distance"]
 
 
-def plot(curve: list[dict[str, float]], path: Path, title: str) -> None:
+def plot(curve: list[dict[str, float]], path: Path, title: str, target: bool) -> None:
     fig, ax = pyplot().subplots(figsize=(6, 3.6))
     steps = [c["steps"] for c in curve]
     ax.plot(steps, [100 * c["success_rate"] for c in curve], marker="o")
-    ax.axhline(80, color="grey", linestyle="--", linewidth=1, label="target 80%")
+    if target:
+        ax.axhline(80, color="grey", linestyle="--", linewidth=1, label="target 80%")
     ax.set(xlabel="environment steps", ylabel="held-out success (%)", ylim=(0, 100), title=title)
     ax.grid(alpha=0.3)
-    ax.legend(loc="lower right")
+    if target:
+        ax.legend(loc="lower right")
     fig.tight_layout()
     save_figure(fig, path)
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--env", choices=ENVS, default=ENVS[0])
+    parser.add_argument("--family", choices=FAMILIES, default=None, help="KitchenActGoal-v0's")
     parser.add_argument("--steps", type=int, default=50_000)
     parser.add_argument("--eval-every", type=int, default=5_000)
     parser.add_argument("--eval-episodes", type=int, default=50)
@@ -84,6 +94,8 @@ def main() -> None:
     parser.add_argument("--figure", type=Path, default=Path("benchmarks/results/rl_curve.png"))
     parser.add_argument("--model", type=Path, default=None, help="save the trained agent (.zip)")
     args = parser.parse_args()
+    if args.family is not None and args.env != "KitchenActGoal-v0":
+        parser.error("--family is KitchenActGoal-v0's: add --env KitchenActGoal-v0")
     try:
         from stable_baselines3 import SAC, HerReplayBuffer
         from stable_baselines3.common.callbacks import BaseCallback
@@ -91,8 +103,11 @@ def main() -> None:
         raise SystemExit("rl_bench: needs Stable-Baselines3: pip install -e '.[rl]'") from None
 
     torch.set_num_threads(1)  # small networks: threads cost more than they give on 2 cores
-    env = gym.make("KitchenReachGoal-v0", reward_type=args.reward_type)
-    held_out = gym.make("KitchenReachGoal-v0", reward_type=args.reward_type)
+    options: dict[str, Any] = {"reward_type": args.reward_type}
+    if args.family is not None:
+        options["family"] = args.family
+    env = gym.make(args.env, **options)
+    held_out = gym.make(args.env, **options)
     hyper: dict[str, Any] = {
         "learning_rate": 1e-3,
         "buffer_size": args.steps,
@@ -144,7 +159,8 @@ def main() -> None:
     reached = next((c["steps"] for c in curve if c["success_rate"] >= 0.8), None)
     results = {
         "machine": {"platform": platform.platform(), "cpus": os.cpu_count()},
-        "env": f"KitchenReachGoal-v0 (ground-truth detector, {args.reward_type} reward)",
+        "env": f"{args.env} (ground-truth detector, {args.reward_type} reward)",
+        "family": args.family,
         "algorithm": "SAC + HerReplayBuffer (Stable-Baselines3)",
         "hyperparameters": hyper,
         "seed": args.seed,
@@ -156,7 +172,8 @@ def main() -> None:
         "wall_s": total,
     }
     write_json(args.out, results)
-    plot(curve, args.figure, "SAC + HER on KitchenReachGoal-v0")
+    name = args.env if args.family is None else f"{args.env}, {args.family}s"
+    plot(curve, args.figure, f"SAC + HER on {name}", target=args.env == ENVS[0])
     print(json.dumps({k: v for k, v in results.items() if k != "curve"}, indent=1))
     print(f"wrote {args.out} and {args.figure}")
 

@@ -29,6 +29,7 @@ from kitchen_sim.policies import RandomPolicy
 
 TWIST_RADIUS = 0.025  # a hinge this close to the grasp turns it in place: twist the wrist
 ARC_LEAD = 0.2  # radians the pull's goal runs ahead of the hinge's angle
+ARC_STEP = 0.02  # metres at least that it runs ahead along the arc (a faucet handle's is short)
 LINE_LEAD = 0.04  # metres the pull's goal runs ahead along a slide
 CLOSE_STEPS = 8
 PRESS_DEPTH = 0.03  # metres a shut hand pushes past where it touches
@@ -38,6 +39,9 @@ ACT_SPEED = 0.3  # of full speed once the part is held: a door is heavy
 PIECE_DEPTH = 0.006  # metres: the outermost of a part, which the fingers hold
 FINGER_SWEEP = 0.036  # metres from the middle: the open fingers' outer faces
 STALL_STEPS, STALL_MOTION = 15, 0.005  # no more than this far (rad or m) in that many steps
+# a knob twisted in the fingers: the wrist's servo lags its goal ~0.3 rad and the fingers
+# turn ~0.5 rad about the pointer before it turns with them
+TWIST_STALL_STEPS = 30
 FEEL_STEPS = 5  # steps after closing to feel a part in hand before trying again
 # what the depth in a detection's box shows (`seen_skill`)
 # metres along the fingers about the lifted front: the part, and what is just behind it (a
@@ -45,7 +49,10 @@ FEEL_STEPS = 5  # steps after closing to feel a part in hand before trying again
 SEEN_DEPTH, FAUCET_DEPTH = 0.06, 0.25
 LEVER_FAUCET = 0.15  # metres: a faucet's box this tall shows a mixer with its lever on top
 SEEN_POINTS = 12  # fewer seen points than this show nothing to act on
+ROCKER_POINTS = 5  # a switch's rocker seen in fewer points than this is not there
+PAST_REACH = 0.05  # metres past `REACH`: the start pose turns the shoulder away from a target
 ROCKER_RELIEF = 0.007  # a switch's rocker stands this far out of its plate (outlets' sockets 3 mm)
+PRESS_RETRY = 0.018  # metres further out along the rocker a stalled press tries again
 ROCKER_TILT = 0.002  # metres one half of a rocker stands further out than the other, tilted
 PLATE_RADIUS = 0.035  # metres about a switch's lifted centre: its plate, not the wall beside
 LEVER_TOP = 0.012  # a mixer's lever: its points this near the faucet's top
@@ -227,13 +234,13 @@ class Skill:
         d = self.env.data
         return d.xmat[self.body].reshape(3, 3) @ local + d.xpos[self.body]
 
-    def _stalled(self, moved: float, gain: float) -> bool:
+    def _stalled(self, moved: float, gain: float, steps: int = STALL_STEPS) -> bool:
         """Whether how far the part has `moved` has grown by less than `gain` in the last
-        `STALL_STEPS` steps (called once a step while acting)."""
+        `steps` steps (called once a step while acting)."""
         if moved > self.best + gain:
             self.best, self.since = moved, 0
         self.since += 1
-        return self.since > STALL_STEPS
+        return self.since > steps
 
     def _act(self, tip: np.ndarray) -> np.ndarray:
         env = self.env
@@ -252,27 +259,30 @@ class Skill:
         m, d = env.model, env.data
         moved = float(d.qpos[m.jnt_qposadr[self.joint]])
         moved = moved * (a.sign if self.joint == a.joint else 1.0)
-        if self._stalled(moved, STALL_MOTION):  # an arm at its limits: let go, grasp again
-            self.grasp = self._world(self.grasp_local)
-            self.stage, self.steps, self.joint = "align", 0, None
-            return self._to(tip, self.roll, -1.0)
         axis = d.xaxis[self.joint].copy()
-        sign = a.sign if self.joint == a.joint else 1.0
-        if int(m.jnt_type[self.joint]) == SLIDE:
-            goal = self._world(self.held) + sign * axis * LINE_LEAD
-            return self._to(goal, self.roll, 1.0, ACT_SPEED)
         anchor = d.xanchor[self.joint]
         held = self._world(self.held)
         arm = held - anchor
         radial = arm - (arm @ axis) * axis
-        if np.linalg.norm(radial) < TWIST_RADIUS:  # turn the wrist about the hinge
+        slide = int(m.jnt_type[self.joint]) == SLIDE
+        twist = not slide and np.linalg.norm(radial) < TWIST_RADIUS  # turn it in place
+        # an arm at its limits (or a knob slipping in the fingers): let go, grasp again
+        if self._stalled(moved, STALL_MOTION, TWIST_STALL_STEPS if twist else STALL_STEPS):
+            self.grasp = self._world(self.grasp_local)
+            self.stage, self.steps, self.joint = "align", 0, None
+            return self._to(tip, self.roll, -1.0)
+        sign = a.sign if self.joint == a.joint else 1.0
+        if slide:
+            return self._to(held + sign * axis * LINE_LEAD, self.roll, 1.0, ACT_SPEED)
+        if twist:  # turn the wrist about the hinge
             along = float(np.sign(axis @ env.fingers)) or 1.0
             if abs(env._roll) > np.pi - 0.1:  # the wrist's end: let go, turn back, again
                 self.roll = env._roll - np.sign(env._roll) * np.pi  # the same closing line
                 self.stage, self.steps, self.joint = "align", 0, None
             return self._to(held, env._roll + sign * along, 1.0, ACT_SPEED)
-        turn = np.zeros(4)
-        mujoco.mju_axisAngle2Quat(turn, axis, sign * ARC_LEAD)
+        turn = np.zeros(4)  # a lead of at least ARC_STEP along the arc: a small one drives little
+        lead = max(ARC_LEAD, ARC_STEP / max(float(np.linalg.norm(radial)), 1e-6))
+        mujoco.mju_axisAngle2Quat(turn, axis, sign * lead)
         ahead = np.zeros(3)
         mujoco.mju_rotVecQuat(ahead, arm, turn)
         return self._to(anchor + ahead, self.roll, 1.0, ACT_SPEED)
@@ -378,7 +388,7 @@ def _press_skill(env: KitchenActEnv, point: np.ndarray, points: np.ndarray) -> S
     if not len(points):
         return None
     rocker = depth > np.median(depth) + ROCKER_RELIEF / 2
-    if rocker.sum() < SEEN_POINTS or depth.max() - np.median(depth) < ROCKER_RELIEF:
+    if rocker.sum() < ROCKER_POINTS or depth.max() - np.median(depth) < ROCKER_RELIEF:
         return None
     points, depth = points[rocker], depth[rocker]
     z = points[:, 2]
@@ -387,7 +397,9 @@ def _press_skill(env: KitchenActEnv, point: np.ndarray, points: np.ndarray) -> S
     press = -1 if lower > upper + ROCKER_TILT else 1
     grasp = points.mean(axis=0)
     grasp[2] = middle + press * 0.3 * (z.max() - z.min())  # as `true_skill` presses
-    return Skill(env, grasp + out * (depth.max() - grasp @ out), 0.0, press)
+    grasp = grasp + out * (depth.max() - grasp @ out)
+    further = Skill(env, grasp + [0.0, 0.0, press * PRESS_RETRY], 0.0, press)
+    return Skill(env, grasp, 0.0, press, then=further)
 
 
 def seen_skill(env: KitchenActEnv, point: np.ndarray, box: np.ndarray) -> Skill | None:
@@ -475,7 +487,7 @@ class DetectionSkillPolicy:
                 skills[tuple(box)] = skill
             return skill is not None
 
-        target = env.detection_target(seen, accept=accept)
+        target = env.detection_target(seen, accept=accept, beyond=PAST_REACH)
         self.skill = None if target is None else skills[tuple(target[1])]
 
     def act(self, obs: dict[str, Any]) -> np.ndarray:

@@ -418,10 +418,12 @@ class KitchenReachEnv(gym.Env):
         depth_percentile: float = 25.0,
         reach_margin: float = 0.05,
         accept: Callable[[np.ndarray, np.ndarray], bool] | None = None,
+        beyond: float = 0.0,
     ) -> tuple[np.ndarray, np.ndarray] | None:
         """The world point and the box (x0, y0, x1, y1) of the best-scoring detection of
         the target category among those whose point the active arm reaches with
-        `reach_margin` metres to spare, else among those it reaches at all, or None.
+        `reach_margin` metres to spare, else among those it reaches at all, else the
+        nearest of those at most `beyond` metres past its reach, or None.
         `accept(point, box)`, where given, passes over the detections it returns False for
         (a skill that finds nothing to act on there).
 
@@ -441,6 +443,7 @@ class KitchenReachEnv(gym.Env):
         depth = self.self_filtered(seen.depth, seen.segmentation)
         k, pose = seen.intrinsics, seen.pose
         edge = None
+        past: list[tuple[float, np.ndarray, np.ndarray]] = []  # (distance, point, box)
         for box in mine.sorted().boxes:
             x0, y0, x1, y1 = box
             cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
@@ -459,6 +462,10 @@ class KitchenReachEnv(gym.Env):
                 return point, box
             if edge is None and self.reachable(point):
                 edge = point, box
+            elif beyond > 0 and self.reachable(point, margin=-beyond):
+                past.append((float(np.linalg.norm(point - self.shoulder())), point, box))
+        if edge is None and past:
+            edge = min(past, key=lambda p: p[0])[1:]
         return edge
 
     def box_points(self, box: np.ndarray) -> np.ndarray:
