@@ -398,7 +398,7 @@ def _press_skill(env: KitchenActEnv, point: np.ndarray, points: np.ndarray) -> S
     grasp = points.mean(axis=0)
     grasp[2] = middle + press * 0.3 * (z.max() - z.min())  # as `true_skill` presses
     grasp = grasp + out * (depth.max() - grasp @ out)
-    further = Skill(env, grasp + [0.0, 0.0, press * PRESS_RETRY], 0.0, press)
+    further = Skill(env, grasp + np.array([0.0, 0.0, press * PRESS_RETRY]), 0.0, press)
     return Skill(env, grasp, 0.0, press, then=further)
 
 
