@@ -6,6 +6,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import kitchen_sim  # noqa: F401  (registers the environments)
+from kitchen_sim import skills
 from kitchen_sim.envs import FAMILIES, KitchenActEnv, act
 from kitchen_sim.envs.act import OPEN_SLIDE, SLIDE
 from kitchen_sim.policies import RandomPolicy, run_episode
@@ -237,4 +238,42 @@ def test_a_mixers_lever_is_pushed_down_from_above():
     obs, info = _skill_episode(env, policy, obs)
     assert info["is_success"] and not policy.skill.handed_over  # pushed, never grasped
     assert _joint_value(env) - start >= 0.3 and obs["gripper"][0] < 0.2  # shut throughout
+    env.close()
+
+
+def test_a_switch_whose_rockers_top_is_hidden_is_pressed_again_further_up():
+    env = KitchenActEnv(image=False, image_size=(320, 240))
+    obs, info = env.reset(seed=2056)  # a wall cabinet hides the rocker's upper half
+    assert info["family"] == "switch"
+    policy = DetectionSkillPolicy()
+    obs, info = _skill_episode(env, policy, obs)
+    first, again = policy.skill, policy.skill.then
+    assert first.grasp[2] < true_skill(env).grasp[2] - 0.01  # the seen middle lies low
+    assert again is not None and again.grasp[2] > first.grasp[2] + 0.01
+    assert info["is_success"] and first.handed_over
+    env.close()
+
+
+def test_a_knob_just_past_reach_from_the_start_pose_is_still_acted_on():
+    """The start pose turns the shoulder away from the target drawn within its reach: the
+    nearest detection at most `PAST_REACH` beyond it is taken where none is within it."""
+    env = KitchenActEnv(image=False, image_size=(320, 240))
+    obs, info = env.reset(seed=2012)
+    assert info["family"] == "door" and info["target_part"] == "knob"
+    seen = env.detections
+    assert env.detection_target(seen) is None
+    assert env.detection_target(seen, beyond=skills.PAST_REACH) is not None
+    obs, info = _skill_episode(env, DetectionSkillPolicy(), obs)
+    assert info["is_success"]
+    env.close()
+
+
+def test_a_faucet_handle_turns_along_its_short_arc():
+    env = KitchenActEnv(family="faucet", image=False, image_size=(160, 120))
+    obs, info = env.reset(seed=1010)
+    assert info["target_part"] == "faucet_handle"  # hinged about its post, held 2-3 cm off it
+    start = _joint_value(env)
+    obs, info = _skill_episode(env, SkillPolicy(), obs)
+    assert info["is_success"]
+    assert abs(_joint_value(env) - start) >= 0.3
     env.close()
