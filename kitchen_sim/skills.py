@@ -138,10 +138,17 @@ class Skill:
         self._through = push is None  # a rocker is gone through; a lever is pushed from above
         self.then = then
         self.handed_over = False
+        self.missed = False  # an attempt ended with nothing held, or stalled
         self.best, self.since = -np.inf, 0
         self.stage = "align"
         self.steps = 0
         self.joint: int | None = None
+
+    @property
+    def failed(self) -> bool:
+        """Whether its last try has missed: the press it ends with stalled, or a grasp held
+        nothing or stalled (it tries again all the same)."""
+        return self.then.failed if self.handed_over and self.then is not None else self.missed
 
     def action(self) -> np.ndarray:
         if self.handed_over:
@@ -244,21 +251,23 @@ class Skill:
 
     def _act(self, tip: np.ndarray) -> np.ndarray:
         env = self.env
-        a = env.affordance
         if self.press:  # push on through the rocker's half, or the lever down
-            if self.then is not None and self._stalled(env.progress, PRESS_GAIN):
-                self.handed_over = True  # it does not give: the other way
-                return self.action()
+            if self._stalled(env.progress, PRESS_GAIN):
+                self.missed = True
+                if self.then is not None:
+                    self.handed_over = True  # it does not give: the other way
+                    return self.action()
             return self._to(self.grasp + self.push * PRESS_DEPTH, self.roll, 1.0, ACT_SPEED)
         if self.joint is None:
             self._feel()
             if self.joint is None:
                 if self.steps > FEEL_STEPS:  # nothing in hand: open, back off, again
-                    self.stage, self.steps = "align", 0
+                    self.stage, self.steps, self.missed = "align", 0, True
                 return self._to(tip, self.roll, 1.0)
         m, d = env.model, env.data
-        moved = float(d.qpos[m.jnt_qposadr[self.joint]])
-        moved = moved * (a.sign if self.joint == a.joint else 1.0)
+        held_part = env.joint_affordance(self.joint)  # the target's, or another area's
+        sign = 1.0 if held_part is None else held_part.sign
+        moved = sign * float(d.qpos[m.jnt_qposadr[self.joint]])
         axis = d.xaxis[self.joint].copy()
         anchor = d.xanchor[self.joint]
         held = self._world(self.held)
@@ -269,9 +278,8 @@ class Skill:
         # an arm at its limits (or a knob slipping in the fingers): let go, grasp again
         if self._stalled(moved, STALL_MOTION, TWIST_STALL_STEPS if twist else STALL_STEPS):
             self.grasp = self._world(self.grasp_local)
-            self.stage, self.steps, self.joint = "align", 0, None
+            self.stage, self.steps, self.joint, self.missed = "align", 0, None, True
             return self._to(tip, self.roll, -1.0)
-        sign = a.sign if self.joint == a.joint else 1.0
         if slide:
             return self._to(held + sign * axis * LINE_LEAD, self.roll, 1.0, ACT_SPEED)
         if twist:  # turn the wrist about the hinge
@@ -473,8 +481,10 @@ class SkillPolicy:
 class DetectionSkillPolicy:
     """See, choose, reach, act: the best reachable detection of the target category whose
     box the head camera's depth shows something to act on in (`seen_skill`) lifts to 3-D
-    (`KitchenReachEnv.detection_target`); the category chooses the skill, the seen points
-    where and how to grasp or press. With no such detection the arm holds still."""
+    (`KitchenReachEnv.detection_targets`); the category chooses the skill, the seen points
+    where and how to grasp or press. Where a try misses and nothing has moved (a false
+    detection, the wrong part of a faucet), the next detection is tried. With no such
+    detection the arm holds still."""
 
     def reset(self, env: KitchenActEnv, obs: dict[str, Any]) -> None:
         self.env = env
@@ -487,12 +497,15 @@ class DetectionSkillPolicy:
                 skills[tuple(box)] = skill
             return skill is not None
 
-        target = env.detection_target(seen, accept=accept, beyond=PAST_REACH)
-        self.skill = None if target is None else skills[tuple(target[1])]
+        ranked = env.detection_targets(seen, accept=accept, beyond=PAST_REACH)
+        self.skills = [skills[tuple(box)] for _, box in ranked]
+        self.skill = self.skills.pop(0) if self.skills else None
 
     def act(self, obs: dict[str, Any]) -> np.ndarray:
         if self.skill is None:
             return np.zeros(self.env.action_space.shape or (), np.float32)
+        if self.skill.failed and self.skills and float(obs["progress"][0]) < PRESS_GAIN:
+            self.skill = self.skills.pop(0)
         return self.skill.action()
 
 

@@ -382,6 +382,11 @@ class KitchenActEnv(KitchenReachEnv):
         self._tip_goal = self.tip_position
         super()._begin()
 
+    def joint_affordance(self, joint: int) -> Affordance | None:
+        """The affordance of the kitchen's area whose fixture `joint` (an id) moves, if any:
+        which way acting on it moves it."""
+        return next((a for a in self._affordances.values() if a.joint == joint), None)
+
     @property
     def progress(self) -> float:
         """The most that a target's joint has moved along its action, over what success

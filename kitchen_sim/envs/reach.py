@@ -423,9 +423,30 @@ class KitchenReachEnv(gym.Env):
         """The world point and the box (x0, y0, x1, y1) of the best-scoring detection of
         the target category among those whose point the active arm reaches with
         `reach_margin` metres to spare, else among those it reaches at all, else the
-        nearest of those at most `beyond` metres past its reach, or None.
-        `accept(point, box)`, where given, passes over the detections it returns False for
-        (a skill that finds nothing to act on there).
+        nearest of those at most `beyond` metres past its reach, or None: the first of
+        `detection_targets`.
+        """
+        ranked = self.detection_targets(
+            detections, depth_percentile, reach_margin, accept, beyond, first=True
+        )
+        return ranked[0] if ranked else None
+
+    def detection_targets(
+        self,
+        detections: Detections | None = None,
+        depth_percentile: float = 25.0,
+        reach_margin: float = 0.05,
+        accept: Callable[[np.ndarray, np.ndarray], bool] | None = None,
+        beyond: float = 0.0,
+        first: bool = False,
+    ) -> list[tuple[np.ndarray, np.ndarray]]:
+        """The detections (default: this episode's) of the target category that the arm
+        may act on, as (world point, box (x0, y0, x1, y1)), best first: those whose point
+        the active arm reaches with `reach_margin` metres to spare, by score; then those it
+        reaches at all, by score; then, nearest first, those at most `beyond` metres past
+        its reach. `accept(point, box)`, where given, passes over the detections it returns
+        False for (a skill that finds nothing to act on there). With `first`, the search
+        stops at the first well within reach.
 
         A box lifts through the self-filtered depth of the view the detector saw: its
         centre, at a low percentile of the depths in the box's central third (functional
@@ -437,12 +458,11 @@ class KitchenReachEnv(gym.Env):
         mine = (self.detections if detections is None else detections).of_category(
             self.target_category
         )
-        if not len(mine):
-            return None
         seen = self._head
         depth = self.self_filtered(seen.depth, seen.segmentation)
         k, pose = seen.intrinsics, seen.pose
-        edge = None
+        within: list[tuple[np.ndarray, np.ndarray]] = []
+        edge: list[tuple[np.ndarray, np.ndarray]] = []
         past: list[tuple[float, np.ndarray, np.ndarray]] = []  # (distance, point, box)
         for box in mine.sorted().boxes:
             x0, y0, x1, y1 = box
@@ -456,17 +476,20 @@ class KitchenReachEnv(gym.Env):
                 continue
             z = np.percentile(patch, depth_percentile)
             point = backproject(np.array([[cx, cy]]), np.array([z]), pose, k)[0]
-            if accept is not None and not accept(point, box):
+            if not self.reachable(point, margin=-beyond) or (
+                accept is not None and not accept(point, box)
+            ):
                 continue
             if self.reachable(point, margin=reach_margin):
-                return point, box
-            if edge is None and self.reachable(point):
-                edge = point, box
-            elif beyond > 0 and self.reachable(point, margin=-beyond):
+                within.append((point, box))
+                if first:
+                    break
+            elif self.reachable(point):
+                edge.append((point, box))
+            else:
                 past.append((float(np.linalg.norm(point - self.shoulder())), point, box))
-        if edge is None and past:
-            edge = min(past, key=lambda p: p[0])[1:]
-        return edge
+        past.sort(key=lambda p: p[0])
+        return [*within, *edge, *(p[1:] for p in past)]
 
     def box_points(self, box: np.ndarray) -> np.ndarray:
         """World points `[N, 3]` of the pixels inside `box` (x0, y0, x1, y1) in the view the
