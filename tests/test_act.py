@@ -277,3 +277,19 @@ def test_a_faucet_handle_turns_along_its_short_arc():
     assert info["is_success"]
     assert abs(_joint_value(env) - start) >= 0.3
     env.close()
+
+
+def test_where_a_try_moves_nothing_the_next_detection_is_tried():
+    env = KitchenActEnv(image=False, image_size=(320, 240))
+    obs, info = env.reset(seed=2088)  # the best-placed knob's grasp holds nothing
+    assert info["family"] == "door"
+    policy = DetectionSkillPolicy()
+    policy.reset(env, obs)
+    first = policy.skill
+    assert first is not None and policy.skills
+    terminated = truncated = False
+    while not (terminated or truncated):
+        obs, _, terminated, truncated, info = env.step(policy.act(obs))
+    assert first.failed and policy.skill is not first
+    assert info["is_success"]
+    env.close()
