@@ -412,7 +412,7 @@ def _press_skill(env: KitchenActEnv, point: np.ndarray, points: np.ndarray) -> S
 
 def seen_skill(env: KitchenActEnv, point: np.ndarray, box: np.ndarray) -> Skill | None:
     """The skill for a detection of the episode's category from what the head camera's depth
-    shows inside its `box` about its lifted `point` (`KitchenReachEnv.detection_target`),
+    shows inside its `box` about its lifted `point` (`KitchenReachEnv.detection_targets`),
     as the true geometry's (`true_skill`) but from seen surface points: the piece held is
     what stands out nearest the hand (a mixer's: its highest points, the lever over the
     spout; a faucet handle's: all of its post above the counter), a switch is pressed on

@@ -9,6 +9,7 @@ import kitchen_sim  # noqa: F401  (registers the environments)
 from kitchen_sim import skills
 from kitchen_sim.envs import FAMILIES, KitchenActEnv, act
 from kitchen_sim.envs.act import OPEN_SLIDE, SLIDE
+from kitchen_sim.envs.base import REACH
 from kitchen_sim.policies import RandomPolicy, run_episode
 from kitchen_sim.skills import (
     DetectionSkillPolicy,
@@ -261,8 +262,11 @@ def test_a_knob_just_past_reach_from_the_start_pose_is_still_acted_on():
     obs, info = env.reset(seed=2012)
     assert info["family"] == "door" and info["target_part"] == "knob"
     seen = env.detections
-    assert env.detection_target(seen) is None
-    assert env.detection_target(seen, beyond=skills.PAST_REACH) is not None
+    assert env.detection_targets(seen) == []
+    ranked = env.detection_targets(seen, beyond=skills.PAST_REACH)
+    distances = [float(np.linalg.norm(point - env.shoulder())) for point, _ in ranked]
+    assert ranked and distances == sorted(distances)  # nearest first
+    assert distances[-1] < REACH + skills.PAST_REACH
     obs, info = _skill_episode(env, DetectionSkillPolicy(), obs)
     assert info["is_success"]
     env.close()

@@ -408,28 +408,9 @@ class KitchenReachEnv(gym.Env):
         reach_margin: float = 0.05,
     ) -> np.ndarray | None:
         """Where the detections (default: this episode's) say the target is: the world point
-        of `detection_target`, or None."""
-        target = self.detection_target(detections, depth_percentile, reach_margin)
-        return None if target is None else target[0]
-
-    def detection_target(
-        self,
-        detections: Detections | None = None,
-        depth_percentile: float = 25.0,
-        reach_margin: float = 0.05,
-        accept: Callable[[np.ndarray, np.ndarray], bool] | None = None,
-        beyond: float = 0.0,
-    ) -> tuple[np.ndarray, np.ndarray] | None:
-        """The world point and the box (x0, y0, x1, y1) of the best-scoring detection of
-        the target category among those whose point the active arm reaches with
-        `reach_margin` metres to spare, else among those it reaches at all, else the
-        nearest of those at most `beyond` metres past its reach, or None: the first of
-        `detection_targets`.
-        """
-        ranked = self.detection_targets(
-            detections, depth_percentile, reach_margin, accept, beyond, first=True
-        )
-        return ranked[0] if ranked else None
+        of the first of `detection_targets`, or None."""
+        ranked = self.detection_targets(detections, depth_percentile, reach_margin, first=True)
+        return ranked[0][0] if ranked else None
 
     def detection_targets(
         self,
