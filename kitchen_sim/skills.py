@@ -52,7 +52,7 @@ SEEN_POINTS = 12  # fewer seen points than this show nothing to act on
 ROCKER_POINTS = 5  # a switch's rocker seen in fewer points than this is not there
 PAST_REACH = 0.05  # metres past `REACH`: the start pose turns the shoulder away from a target
 ROCKER_RELIEF = 0.007  # a switch's rocker stands this far out of its plate (outlets' sockets 3 mm)
-PRESS_RETRY = 0.018  # metres further out along the rocker a stalled press tries again
+PRESS_RETRY = 0.018  # metres further from the rocker's pivot a stalled press tries again
 ROCKER_TILT = 0.002  # metres one half of a rocker stands further out than the other, tilted
 PLATE_RADIUS = 0.035  # metres about a switch's lifted centre: its plate, not the wall beside
 LEVER_TOP = 0.012  # a mixer's lever: its points this near the faucet's top
@@ -138,7 +138,7 @@ class Skill:
         self._through = push is None  # a rocker is gone through; a lever is pushed from above
         self.then = then
         self.handed_over = False
-        self.missed = False  # an attempt ended with nothing held, or stalled
+        self.missed = False  # a try ended with nothing held, or stalled
         self.best, self.since = -np.inf, 0
         self.stage = "align"
         self.steps = 0
@@ -146,8 +146,8 @@ class Skill:
 
     @property
     def failed(self) -> bool:
-        """Whether its last try has missed: the press it ends with stalled, or a grasp held
-        nothing or stalled (it tries again all the same)."""
+        """Whether a try of it has missed: the press it ends with stalled, or a grasp held
+        nothing or stalled (the skill tries again all the same)."""
         return self.then.failed if self.handed_over and self.then is not None else self.missed
 
     def action(self) -> np.ndarray:
