@@ -6,7 +6,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 export MUJOCO_GL ?= egl
 
-.PHONY: demo render test lint typecheck docs bench clean
+.PHONY: demo render test lint typecheck docs bench clean lerobot
 
 $(BIN)/activate:
 	$(PYTHON) -m venv $(VENV)
@@ -15,6 +15,16 @@ $(BIN)/activate:
 $(VENV)/.installed: pyproject.toml | $(BIN)/activate
 	$(BIN)/pip install --quiet -e '.[dev,ray,detect,dm,rl,onnx]'
 	touch $@
+
+# kitchen-sim demos writes LeRobot datasets; LeRobot pins an older torch: its own venv
+LEROBOT := .venv-lerobot
+$(LEROBOT)/.installed: pyproject.toml
+	$(PYTHON) -m venv $(LEROBOT)
+	$(LEROBOT)/bin/pip install --quiet --upgrade pip
+	$(LEROBOT)/bin/pip install --quiet -e '.[lerobot]'
+	touch $@
+
+lerobot: $(LEROBOT)/.installed
 
 demo: $(VENV)/.installed
 	$(BIN)/dfsu reproduce --out out/reproduce-quick --preset quick
@@ -33,8 +43,9 @@ typecheck: $(VENV)/.installed
 docs: $(VENV)/.installed
 	$(BIN)/mkdocs build --strict --quiet
 
-test: lint typecheck docs
+test: lint typecheck docs $(LEROBOT)/.installed
 	$(BIN)/pytest
+	$(LEROBOT)/bin/pytest tests/test_demos.py
 
 bench: $(VENV)/.installed
 	$(BIN)/python benchmarks/render_bench.py
@@ -42,4 +53,4 @@ bench: $(VENV)/.installed
 	$(BIN)/python benchmarks/env_bench.py
 
 clean:
-	rm -rf $(VENV) out site .pytest_cache .mypy_cache .ruff_cache
+	rm -rf $(VENV) $(LEROBOT) out site .pytest_cache .mypy_cache .ruff_cache

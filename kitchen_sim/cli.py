@@ -219,6 +219,17 @@ def get_parser() -> argparse.ArgumentParser:
         "detector's: dfsu reach-eval)",
     )
     add_reach_arguments(reach, ("oracle", "detector", "find", "random"))
+    demos = sub.add_parser(
+        "demos",
+        help="the scripted skills' successful KitchenAct-v0 episodes as a LeRobot dataset "
+        "(needs LeRobot: pip install -e '.[lerobot]' in its own environment); resumes",
+    )
+    demos.add_argument("--task", choices=("act",), default="act")
+    demos.add_argument("--episodes", type=positive_int, required=True, help="successful ones")
+    demos.add_argument("--out", type=Path, required=True, help="the dataset's folder")
+    demos.add_argument("--family", choices=FAMILIES, default=None, help="default: all, drawn")
+    demos.add_argument("--seed", type=_seed, default=0, help="first episode seed (default 0)")
+    _size_args(demos, 160, 120)
     regen = sub.add_parser("regenerate", help="re-create one image of a dataset from its manifest")
     regen.add_argument("folder", type=Path)
     regen.add_argument("--image-id", type=positive_int, required=True)
@@ -522,6 +533,20 @@ def cmd_reach_eval(args: argparse.Namespace) -> str:
     return reach_eval(args)
 
 
+def cmd_demos(args: argparse.Namespace) -> str:
+    from kitchen_sim.demos import DemoConfig, record_demos
+
+    config = DemoConfig(args.episodes, args.seed, args.family, args.width, args.height)
+    try:
+        record = record_demos(args.out, config)
+    except (ImportError, ValueError, RuntimeError) as exc:
+        raise CliError(str(exc)) from None
+    return (
+        f"{len(record['seeds'])} successful episodes (seeds {record['config']['seed']}.."
+        f"{record['next_seed'] - 1}) in {args.out}, a LeRobot dataset"
+    )
+
+
 COMMANDS = {
     "render": cmd_render,
     "generate": cmd_generate,
@@ -529,6 +554,7 @@ COMMANDS = {
     "stats": cmd_stats,
     "regenerate": cmd_regenerate,
     "reach-eval": cmd_reach_eval,
+    "demos": cmd_demos,
 }
 
 

@@ -1,0 +1,77 @@
+"""kitchen-sim demos: the scripted skills' successful episodes as a LeRobot dataset, read
+back by LeRobot's own loader. LeRobot pins an older torch than the detector's, so these run
+in its own environment (`make test` runs them with `.venv-lerobot/bin/pytest`)."""
+
+import importlib.util
+import json
+
+import pytest
+
+from kitchen_sim import demos
+from kitchen_sim.cli import main
+from kitchen_sim.demos import PROGRESS, REPO_ID, DemoConfig, record_demos
+
+HAS_LEROBOT = importlib.util.find_spec("lerobot") is not None
+needs_lerobot = pytest.mark.skipif(not HAS_LEROBOT, reason="LeRobot's environment runs these")
+
+
+@needs_lerobot
+def test_recorded_demos_resume_and_load_with_lerobots_loader(tmp_path, monkeypatch):
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    out = tmp_path / "demos"
+    argv = ["demos", "--task", "act", "--family", "drawer", "--seed", "101",
+            "--episodes", "2", "--out", str(out)]  # fmt: skip
+    episode, tried = demos._episode, []
+
+    def stopped_at_the_second(env, seed):
+        if tried:
+            raise KeyboardInterrupt
+        tried.append(seed)
+        return episode(env, seed)
+
+    monkeypatch.setattr(demos, "_episode", stopped_at_the_second)
+    assert main(argv) == 130  # Ctrl-C during the second episode
+    stopped = json.loads((out / PROGRESS).read_text())
+    assert stopped["seeds"] == [101] and not stopped["complete"]
+    monkeypatch.setattr(demos, "_episode", episode)
+    assert main(argv) == 0
+    record = json.loads((out / PROGRESS).read_text())
+    assert record["seeds"][0] == 101 and len(record["seeds"]) == 2 and record["complete"]
+
+    dataset = LeRobotDataset(REPO_ID, root=out)
+    assert dataset.num_episodes == 2 and dataset.fps == 50
+    frame = dataset[0]
+    assert tuple(frame["observation.images.head"].shape) == (3, 120, 160)
+    assert tuple(frame["action"].shape) == (5,) and tuple(frame["observation.state"].shape) == (20,)
+    assert "drawer" in frame["task"] or "open" in frame["task"]
+    ends = dataset.meta.episodes["dataset_to_index"]
+    for episode, end in enumerate(ends):  # each episode ends in its success, and only there
+        success = [bool(dataset[i]["next.success"]) for i in range(end - 3, end)]
+        assert success == [False, False, True], (episode, success)
+    image = frame["observation.images.head"].numpy()
+    assert image.std() > 0.01  # a real render, not a blank
+
+
+@needs_lerobot
+def test_a_resumed_run_asking_for_other_demos_is_refused(tmp_path, capsys):
+    out = tmp_path / "demos"
+    record_demos(out, DemoConfig(1, 101, "drawer"), progress=False)
+    capsys.readouterr()  # LeRobot's own progress bars
+    assert main(["demos", "--family", "door", "--seed", "101", "--episodes", "2",
+                 "--out", str(out)]) == 2  # fmt: skip
+    err = capsys.readouterr().err
+    assert "holds demos recorded with" in err and len(err.strip().splitlines()) == 1
+    other = tmp_path / "other"
+    other.mkdir()
+    (other / "notes.txt").write_text("mine")
+    assert main(["demos", "--episodes", "1", "--out", str(other)]) == 2
+    assert "not a demos folder" in capsys.readouterr().err
+
+
+@pytest.mark.skipif(HAS_LEROBOT, reason="the main environment's check: LeRobot not installed")
+def test_without_lerobot_demos_say_how_to_install_it(tmp_path, capsys):
+    assert main(["demos", "--episodes", "1", "--out", str(tmp_path / "d")]) == 2
+    err = capsys.readouterr().err
+    assert "pip install -e '.[lerobot]'" in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "d").exists()
