@@ -18,7 +18,8 @@ from typing import Any
 import numpy as np
 
 from kitchen_sim.dataset import write_json
-from kitchen_sim.ontology import category
+from kitchen_sim.policies import run_episode
+from kitchen_sim.skills import SkillPolicy
 
 PROGRESS = "demos.json"
 REPO_ID = "local/kitchen-act"  # LeRobot's dataset name; the data live in the folder only
@@ -76,28 +77,35 @@ def _state(obs: dict[str, Any]) -> np.ndarray:
     return np.concatenate([np.asarray(obs[key], np.float32).ravel() for key, _ in STATE])
 
 
-def _episode(env: Any, seed: int) -> tuple[list[dict[str, Any]], dict[str, Any]]:
-    """One episode of the scripted skill from `seed`: its frames and its last info."""
-    from kitchen_sim.skills import SkillPolicy
+class _Recorder:
+    """The scripted skill (`SkillPolicy`), keeping what it saw and sent at each step."""
 
-    obs, info = env.reset(seed=seed)
-    policy = SkillPolicy()
-    policy.reset(env, obs)
-    frames = []
-    while True:
-        action = policy.act(obs)
-        image, state = obs["image"], _state(obs)
-        obs, _, terminated, truncated, info = env.step(action)
-        frames.append(
-            {
-                "observation.images.head": image,
-                "observation.state": state,
-                "action": np.asarray(action, np.float32),
-                "next.success": np.array([bool(info["is_success"])]),
-            }
-        )
-        if terminated or truncated:
-            return frames, info
+    def __init__(self) -> None:
+        self.skill = SkillPolicy()
+        self.frames: list[dict[str, Any]] = []
+
+    def reset(self, env: Any, obs: dict[str, Any]) -> None:
+        self.frames = []
+        self.skill.reset(env, obs)
+
+    def act(self, obs: dict[str, Any]) -> np.ndarray:
+        action = np.asarray(self.skill.act(obs), np.float32)
+        self.frames.append(
+            {"observation.images.head": obs["image"], "observation.state": _state(obs),
+             "action": action}
+        )  # fmt: skip
+        return action
+
+
+def _episode(env: Any, seed: int) -> tuple[list[dict[str, Any]], dict[str, Any]]:
+    """One episode of the scripted skill from `seed`: its frames (success, which ends an
+    episode, after the last one only) and `run_episode`'s result."""
+    recorder = _Recorder()
+    result = run_episode(env, recorder, seed)
+    last = len(recorder.frames) - 1
+    for i, frame in enumerate(recorder.frames):
+        frame["next.success"] = np.array([result["success"] and i == last])
+    return recorder.frames, result
 
 
 def record_demos(out: Path, config: DemoConfig, progress: bool = True) -> dict[str, Any]:
@@ -114,14 +122,12 @@ def record_demos(out: Path, config: DemoConfig, progress: bool = True) -> dict[s
     asked = dataclasses.asdict(config)
     if record_path.exists():
         record = json.loads(record_path.read_text())
-        if {k: v for k, v in record["config"].items() if k != "episodes"} != {
-            k: v for k, v in asked.items() if k != "episodes"
-        }:
+        if {**record["config"], "episodes": config.episodes} != asked:  # more may be asked
             raise ValueError(
                 f"{out} holds demos recorded with {record['config']}, not {asked}: "
                 "resume with the same options or record into a new folder"
             )
-        record["config"] = asked
+        record["config"], record["complete"] = asked, False
     elif out.exists() and any(out.iterdir()):
         raise ValueError(f"{out} exists and is not a demos folder (no {PROGRESS}): use a new one")
     else:
@@ -131,15 +137,17 @@ def record_demos(out: Path, config: DemoConfig, progress: bool = True) -> dict[s
         if written == len(record["seeds"]) + 1:
             record["seeds"].append(record["pending"])
         record["pending"] = None
+    if record["seeds"]:  # a resumed run: not complete until it ends
+        write_json(record_path, record)
     env = KitchenActEnv(image=True, image_size=(config.width, config.height), family=config.family)
     bar = tqdm(total=config.episodes, initial=len(record["seeds"]), disable=not progress,
                desc="demos", unit="episode")  # fmt: skip
     try:
         while len(record["seeds"]) < config.episodes:
             seed = record["next_seed"]
-            frames, info = _episode(env, seed)
+            frames, result = _episode(env, seed)
             record["next_seed"] = seed + 1
-            if info["is_success"]:
+            if result["success"]:
                 if record["seeds"]:
                     dataset = dataset_class(REPO_ID, root=out)
                 else:  # frames at the environment's control rate
@@ -148,7 +156,7 @@ def record_demos(out: Path, config: DemoConfig, progress: bool = True) -> dict[s
                         REPO_ID, fps=fps, features=features(config), root=out,
                         robot_type="baxter", use_videos=False,
                     )  # fmt: skip
-                task = f"{category(env.target_category).name}: {info['target_part']}"
+                task = f"{result['target']}: {result['part']}"
                 for frame in frames:
                     dataset.add_frame({**frame, "task": task})
                 record["pending"] = seed

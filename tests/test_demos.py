@@ -38,6 +38,10 @@ def test_recorded_demos_resume_and_load_with_lerobots_loader(tmp_path, monkeypat
     assert main(argv) == 0
     record = json.loads((out / PROGRESS).read_text())
     assert record["seeds"][0] == 101 and len(record["seeds"]) == 2 and record["complete"]
+    more = [*argv[:-3], "3", "--out", str(out)]  # asking for one more: not complete until then
+    monkeypatch.setattr(demos, "_episode", stopped_at_the_second)
+    assert main(more) == 130
+    assert not json.loads((out / PROGRESS).read_text())["complete"]
 
     dataset = LeRobotDataset(REPO_ID, root=out)
     assert dataset.num_episodes == 2 and dataset.fps == 50
