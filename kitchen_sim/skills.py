@@ -227,6 +227,8 @@ class Skill:
                 body = int(m.body_parentid[body])
             if body > 0 and int(m.jnt_type[m.body_jntadr[body]]) in (HINGE, SLIDE):
                 self.joint = int(m.body_jntadr[body])
+                held = self.env.joint_affordance(self.joint)  # the target's, or another area's
+                self.sign = 1.0 if held is None else held.sign  # the way that part opens
                 self.body = body
                 self.held = self._local(self.env.tip_position)
                 self.grasp_local = self._local(self.grasp)
@@ -265,8 +267,7 @@ class Skill:
                     self.stage, self.steps, self.missed = "align", 0, True
                 return self._to(tip, self.roll, 1.0)
         m, d = env.model, env.data
-        held_part = env.joint_affordance(self.joint)  # the target's, or another area's
-        sign = 1.0 if held_part is None else held_part.sign
+        sign = self.sign
         moved = sign * float(d.qpos[m.jnt_qposadr[self.joint]])
         axis = d.xaxis[self.joint].copy()
         anchor = d.xanchor[self.joint]
