@@ -231,3 +231,18 @@ def test_a_checkpoint_detector_goes_straight_into_the_env(one_round, tmp_path, c
     assert json.loads(out.read_text())["summary"]["all"]["episodes"] == 1
     assert main(["reach-eval", "--checkpoint", str(tmp_path / "missing.safetensors")]) == 2
     assert "no checkpoint at" in capsys.readouterr().err
+
+
+def test_crops_cut_once_per_round_train_the_same_weights_as_crops_cut_per_batch(
+    data, tmp_path, monkeypatch
+):
+    import dfsu.paper.train as train_module
+    from dfsu.core.detector import load_checkpoint
+
+    config = dataclasses.replace(TINY, epochs=2, milestones=(1,))
+    weights = []
+    for limit in (train_module.CROP_CACHE_BYTES, 0):  # kept, then too big to keep
+        monkeypatch.setattr(train_module, "CROP_CACHE_BYTES", limit)
+        results = train_rounds(data, tmp_path / f"run{limit}", config)
+        weights.append(load_checkpoint(results[0].checkpoint)[0].state_dict())
+    assert all(torch.equal(weights[0][k], weights[1][k]) for k in weights[0])
