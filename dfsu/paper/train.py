@@ -119,19 +119,17 @@ def _scheduler(opt: torch.optim.Optimizer, config: TrainConfig) -> Any:
 
 
 # a round's training crops are cut once and kept when they fit in this many bytes (the quick
-# preset's 19k 48-px crops: 530 MB; cutting them is a quarter of an epoch), else per batch
+# preset's 19k 48-px crops: 530 MB, 7 s of each 26-s epoch to cut), else in every batch
 CROP_CACHE_BYTES = 2 << 30
 
 
-def _all_crops(data: DetectionData, samples: RegionSamples, size: int) -> torch.Tensor | None:
-    """Every sample's crop `[N, 3, size, size]`, image by image, or None where they would
-    take more than `CROP_CACHE_BYTES`. A crop is the same cut alone or in any batch."""
-    if len(samples) * 3 * size * size * 4 > CROP_CACHE_BYTES:
-        return None
-    crops = torch.empty((len(samples), 3, size, size))
-    for i in np.unique(samples.image_index):
-        sel = np.nonzero(samples.image_index == i)[0]
-        boxes = torch.from_numpy(samples.boxes[sel])
+def _cut(data: DetectionData, samples: RegionSamples, idx: np.ndarray, size: int) -> torch.Tensor:
+    """The crops `[len(idx), 3, size, size]` of samples `idx`, image by image (a crop is the
+    same cut alone or beside any others)."""
+    crops = torch.empty((len(idx), 3, size, size))
+    for i in np.unique(samples.image_index[idx]):
+        sel = np.nonzero(samples.image_index[idx] == i)[0]
+        boxes = torch.from_numpy(samples.boxes[idx[sel]])
         crops[torch.from_numpy(sel)] = crop_regions(image_tensor(data.images[i]), boxes, size)
     return crops
 
@@ -145,20 +143,11 @@ def _crop_batches(
     flip: np.ndarray | None = None,
     cut: torch.Tensor | None = None,
 ):
-    """Yield (crops, labels) for samples in `order`: from `cut` (`_all_crops`), or cropping
-    image by image."""
+    """Yield (crops, labels) for samples in `order`: from `cut` (every sample's crop), or
+    cut per batch."""
     for start in range(0, len(order), batch):
         idx = order[start : start + batch]
-        if cut is not None:
-            crops = cut[torch.from_numpy(idx)]
-        else:
-            crops = torch.empty((len(idx), 3, size, size))
-            for i in np.unique(samples.image_index[idx]):
-                sel = np.nonzero(samples.image_index[idx] == i)[0]
-                boxes = torch.from_numpy(samples.boxes[idx[sel]])
-                crops[torch.from_numpy(sel)] = crop_regions(
-                    image_tensor(data.images[i]), boxes, size
-                )
+        crops = cut[torch.from_numpy(idx)] if cut is not None else _cut(data, samples, idx, size)
         if flip is not None:
             f = torch.from_numpy(flip[start : start + batch])
             crops[f] = crops[f].flip(-1)
@@ -248,9 +237,10 @@ def train_round(
         start_epoch, rows = load_epoch_state(state_path, model, opt, sched)
         history = [EpochLog(**row) for row in rows]
     loss_fn = nn.CrossEntropyLoss()
-    cut = None
-    if config.mode == "crop" and start_epoch < config.epochs:
-        cut = _all_crops(data, train, model.crop_size)
+    size, cut = model.crop_size, None
+    fits = len(train) * 3 * size * size * 4 <= CROP_CACHE_BYTES
+    if config.mode == "crop" and fits and start_epoch < config.epochs:
+        cut = _cut(data, train, np.arange(len(train)), size)
     for epoch in range(start_epoch, config.epochs):
         rng = np.random.default_rng([config.seed, round_index, epoch])
         torch.manual_seed(int(rng.integers(2**31)))
