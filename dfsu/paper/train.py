@@ -253,9 +253,7 @@ def train_round(
             flip = rng.random(len(train)) < 0.5
             batches = (
                 (model(c), y)
-                for c, y in _crop_batches(
-                    data, train, config.batch_size, order, model.crop_size, flip, cut
-                )
+                for c, y in _crop_batches(data, train, config.batch_size, order, size, flip, cut)
             )
         else:
             batches = (
