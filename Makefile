@@ -6,7 +6,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 export MUJOCO_GL ?= egl
 
-.PHONY: demo render test lint typecheck docs bench clean lerobot
+.PHONY: demo render test test-kernels lint typecheck docs bench clean lerobot
 
 $(BIN)/activate:
 	$(PYTHON) -m venv $(VENV)
@@ -46,6 +46,10 @@ docs: $(VENV)/.installed
 test: lint typecheck docs $(LEROBOT)/.installed
 	$(BIN)/pytest
 	$(LEROBOT)/bin/pytest tests/test_demos.py
+
+# the tests that train, again under PyTorch's default, AVX2 and AVX-512 CPU kernels
+test-kernels: $(VENV)/.installed
+	.ci/kernels
 
 bench: $(VENV)/.installed
 	$(BIN)/python benchmarks/render_bench.py

@@ -40,7 +40,7 @@ def views() -> dict[int, LabelledFrame]:
 
 @pytest.fixture(scope="session")
 def tiny_dataset(tmp_path_factory):
-    """A real, tiny kitchen-train dataset: 16 images at 200x150, no shadows."""
+    """A real, tiny kitchen-train dataset: 8 images at 160x120, no shadows."""
     from kitchen_sim.generate import GenerateConfig, generate
 
     out = tmp_path_factory.mktemp("tiny") / "kitchen-train"

@@ -5,8 +5,12 @@ import os
 import subprocess
 import sys
 
+import pytest
+
 from dfsu.core import distributed
 from dfsu.core.checkpoint import read_meta
+
+pytestmark = pytest.mark.trains  # run again under each CPU kernel set (.ci/kernels)
 
 
 def _torchrun(tmp_path, data, run, *extra):

@@ -1,6 +1,8 @@
 import dataclasses
 import json
 
+import pytest
+
 from dfsu.core.photos import CategoryMap
 from dfsu.core.proposals import ProposalParams
 from dfsu.learned.rcnn import RcnnParams, RcnnTrainConfig
@@ -8,6 +10,8 @@ from dfsu.paper.train import PRESETS
 from dfsu.reproduce import ReproducePreset, reproduce
 from kitchen_sim import dataset
 from kitchen_sim.render import RenderSettings
+
+pytestmark = pytest.mark.trains  # run again under each CPU kernel set (.ci/kernels)
 
 SMALL = dataclasses.replace(
     PRESETS["quick"],

@@ -18,6 +18,8 @@ from dfsu.paper.mining import train_rounds
 from dfsu.paper.samples import HARD_NEGATIVE, HARD_POSITIVE
 from dfsu.paper.train import TrainConfig
 
+pytestmark = pytest.mark.trains  # run again under each CPU kernel set (.ci/kernels)
+
 TINY = TrainConfig(
     backbone="small",
     crop_size=32,
@@ -84,7 +86,8 @@ def test_a_tiny_training_run_beats_chance_on_held_out_samples(data, one_round):
     top5 = probs[:, 1:].topk(5).indices.numpy() + 1
     hit5 = np.mean([lab in row for lab, row in zip(labels, top5, strict=True) if lab > 0])
     print(
-        f"held out: foreground AUC {auc:.2f}, top-5 among functional classes {hit5:.2f}, "
+        f"[{torch.backends.cpu.get_cpu_capability()}] held out: foreground AUC {auc:.2f}, "
+        f"top-5 among functional classes {hit5:.2f}, "
         f"accuracy {(pred == labels).mean():.2f}"
     )
     assert auc > 0.8  # functional areas outrank background (chance: 0.5)

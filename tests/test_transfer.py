@@ -25,6 +25,8 @@ from dfsu.learned.rcnn import (
 )
 from kitchen_sim.ontology import NUM_CLASSES
 
+pytestmark = pytest.mark.trains  # run again under each CPU kernel set (.ci/kernels)
+
 TINY = RcnnTrainConfig(
     epochs=6,
     lr=2e-3,
@@ -82,7 +84,9 @@ def test_a_foreign_set_with_a_node_label_trains_as_any_of_its_categories(node_ru
     assert all(set(p.tolist()) <= {5, NUM_CLASSES} for p in data.gt_labels)
     log = [row.split(",") for row in (run / "log.csv").read_text().splitlines()]
     loss = log[0].index("train_loss")
-    assert float(log[-1][loss]) < 0.7 * float(log[1][loss])
+    first, last = float(log[1][loss]), float(log[-1][loss])
+    print(f"[{torch.backends.cpu.get_cpu_capability()}] set-label loss {first:.3f} -> {last:.3f}")
+    assert last < 0.7 * first
     meta = read_meta(checkpoint)
     assert meta.extra["data"][0]["label_sets"] == [[1, 2]] and "init" not in meta.extra
 
