@@ -15,6 +15,8 @@
     dfsu reach-eval --checkpoint CKPT [--task reach|act] [--policy detector|find] [--episodes N]
                     [--target NAME] [--video GIF] [--runtime torch|onnx]
     dfsu proposals-recall --data DIR [--mode quality|fast] [--num-images N]
+    dfsu benchmark detect (--checkpoint CKPT | --detections DIR) [--data DIR] [--name NAME]
+                          [--out RESULT.json] [--photos DIR --category-map NAME=CATEGORY]
     dfsu categories
 
 Bad input ends with a one-line message on stderr and exit status 2; no traceback.
@@ -217,6 +219,44 @@ def get_parser() -> argparse.ArgumentParser:
         default=0.5,
         help="operating score threshold for --detections (default 0.5)",
     )
+
+    bench = sub.add_parser("benchmark", help="the benchmark's tracks (kitchen-sim benchmark)")
+    track = bench.add_subparsers(dest="track", required=True, parser_class=Parser)
+    bdet = track.add_parser(
+        "detect", help="score a detector over the protocol's test splits: a result file"
+    )
+    source = bdet.add_mutually_exclusive_group(required=True)
+    source.add_argument("--checkpoint", type=Path, help="a dfsu checkpoint to run")
+    source.add_argument(
+        "--detections",
+        type=Path,
+        help="any detector's COCO results: a folder with kitchen-test.json and indoor-test.json",
+    )
+    bdet.add_argument(
+        "--data",
+        type=Path,
+        default=Path("out/benchmark"),
+        help="the protocol's splits (made there where missing; default out/benchmark)",
+    )
+    bdet.add_argument(
+        "--photos",
+        type=Path,
+        action="append",
+        default=[],
+        help="a real photo set (COCO) to score the checkpoint on too (repeatable)",
+    )
+    bdet.add_argument(
+        "--category-map",
+        action="append",
+        default=[],
+        metavar="NAME=CATEGORY",
+        help=CATEGORY_MAP_HELP,
+    )
+    bdet.add_argument("--name", help="the leaderboard row's name (default: the source's)")
+    bdet.add_argument(
+        "--out", type=Path, help="result file (default: out/benchmark/results/NAME.json)"
+    )
+    _runtime_arg(bdet)
 
     rep = sub.add_parser("reproduce", help="the paper's whole experiment: data, rounds, table")
     rep.add_argument("--out", type=Path, required=True)
@@ -475,11 +515,15 @@ def cmd_detect(args: argparse.Namespace) -> str:
 
 
 def cmd_evaluate(args: argparse.Namespace) -> str:
-    import json
 
     from dfsu.core.checkpoint import CheckpointError
     from dfsu.core.data import CategoryMapError, load_detection_data
-    from dfsu.core.evaluate import evaluate_results, results_from_coco, write_report
+    from dfsu.core.evaluate import (
+        evaluate_results,
+        read_coco_results,
+        results_from_coco,
+        write_report,
+    )
     from dfsu.reproduce import evaluate_checkpoint
 
     if args.category_map:
@@ -501,18 +545,7 @@ def cmd_evaluate(args: argparse.Namespace) -> str:
             )
         else:
             data = load_detection_data(args.data)
-            try:
-                rows = json.loads(args.detections.read_text())
-            except (OSError, ValueError) as exc:
-                raise CliError(f"cannot read detections {str(args.detections)!r}: {exc}") from None
-            if not isinstance(rows, list) or any(
-                not {"image_id", "category_id", "bbox", "score"} <= set(r) for r in rows
-            ):
-                raise CliError(
-                    f"{args.detections}: expected a COCO results list of "
-                    "{image_id, category_id, bbox, score}"
-                )
-            results = results_from_coco(data, rows)
+            results = results_from_coco(data, read_coco_results(args.detections))
             h, w = data.images[0].shape[1:]
             metrics = evaluate_results(results, args.threshold, w, h)
             write_report(args.out, args.detections.name, metrics, data, results, args.threshold)
@@ -559,6 +592,37 @@ def _evaluate_photos(args: argparse.Namespace) -> str:
         f"classes); {metrics['images']} photos; report {args.out / 'report.md'}"
     )
     return "\n".join(lines)
+
+
+def cmd_benchmark(args: argparse.Namespace) -> str:
+    from dfsu.benchmark import BenchmarkError, detect
+    from dfsu.core.checkpoint import CheckpointError
+    from kitchen_sim.benchmark import VerifyError
+
+    source = args.checkpoint or args.detections
+    if not source.exists():
+        raise CliError(f"{source} does not exist")
+    name = args.name or (source.parent.name if args.checkpoint else source.name)
+    out = args.out or args.data / "results" / f"{name}.json"
+    try:
+        result = detect(
+            args.data,
+            out,
+            name,
+            checkpoint=args.checkpoint,
+            detections=args.detections,
+            runtime=args.runtime,
+            photos=tuple(args.photos),
+            category_map=tuple(args.category_map),
+            progress=_progress(False),
+        )
+    except (BenchmarkError, VerifyError, CheckpointError, FileNotFoundError, ValueError) as exc:
+        raise CliError(str(exc)) from None
+    from kitchen_sim.benchmark import leaderboard
+
+    changed = [s for s, same in result["data_identical"].items() if not same]
+    warning = f"\n(not the protocol's bytes: {', '.join(changed)}; see kitchen-sim verify)"
+    return f"{out}\n{leaderboard([result])}" + (warning if changed else "")
 
 
 def cmd_reproduce(args: argparse.Namespace) -> str:
@@ -634,6 +698,7 @@ def cmd_categories(args: argparse.Namespace) -> str:
 
 
 COMMANDS = {
+    "benchmark": cmd_benchmark,
     "categories": cmd_categories,
     "train": cmd_train,
     "export": cmd_export,

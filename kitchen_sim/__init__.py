@@ -1,12 +1,40 @@
 """DFSU Kitchen simulation: procedural MuJoCo rooms seen from Baxter's head camera, with every
-functional area of the paper's ontology labelled automatically."""
+functional area of the paper's ontology labelled automatically.
+
+What a user imports stands here: the environments (`from kitchen_sim import KitchenActEnv`),
+their policies and the detections type; `import kitchen_sim` registers the environments
+with Gymnasium."""
 
 import os
+from typing import Any
 
 # MuJoCo picks its OpenGL backend when it is first imported; default to headless EGL.
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 __version__ = "0.1.0"
+
+_PUBLIC = {
+    "kitchen_sim.envs": (
+        "KitchenReachEnv",
+        "KitchenReachGoalEnv",
+        "KitchenFindEnv",
+        "KitchenActEnv",
+        "KitchenActGoalEnv",
+    ),
+    "kitchen_sim.policies": ("OraclePolicy", "DetectionPolicy", "FindPolicy", "RandomPolicy"),
+    "kitchen_sim.skills": ("SkillPolicy", "DetectionSkillPolicy"),
+    "kitchen_sim.detections": ("Detections",),
+}
+__all__ = [name for names in _PUBLIC.values() for name in names]
+
+
+def __getattr__(name: str) -> Any:  # lazily: `import kitchen_sim` builds no environment
+    import importlib
+
+    for module, names in _PUBLIC.items():
+        if name in names:
+            return getattr(importlib.import_module(module), name)
+    raise AttributeError(f"module 'kitchen_sim' has no attribute {name!r}")
 
 
 def _register() -> None:

@@ -8,6 +8,12 @@
     kitchen-sim gallery --out PNG [--split NAME] [--count 12] [--randomize ...]
     kitchen-sim stats DIR [--out PNG]
     kitchen-sim regenerate DIR --image-id N --out DIR
+    kitchen-sim benchmark generate --out DIR [--split NAME ...] [--workers K]
+    kitchen-sim benchmark act --policy MODULE:FACTORY [--task NAME ...] [--workers K]
+                          [--episodes N] [--out RESULT.json] [--video DIR]
+    kitchen-sim benchmark table RESULT.json|DIR ... [--out MD]
+    kitchen-sim benchmark protocol   (the whole protocol as JSON)
+    kitchen-sim verify DIR        (a benchmark split, or a folder of them)
     kitchen-sim reach-eval --policy oracle|detector|find|random [--episodes N] [--target NAME]
     kitchen-sim reach-eval --task act --policy oracle|detector|random [--family NAME]
 
@@ -19,6 +25,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import io
+import json
 import sys
 import time
 from collections.abc import Sequence
@@ -234,6 +241,60 @@ def get_parser() -> argparse.ArgumentParser:
     regen.add_argument("folder", type=Path)
     regen.add_argument("--image-id", type=positive_int, required=True)
     regen.add_argument("--out", type=Path, required=True, help="output folder")
+
+    from kitchen_sim.benchmark import DETECTION_SPLITS, EPISODES, TASKS, VERSION
+
+    bench = sub.add_parser("benchmark", help=f"the benchmark's protocol, version {VERSION}")
+    track = bench.add_subparsers(dest="track", required=True, parser_class=Parser)
+    bgen = track.add_parser("generate", help="generate the detection track's splits")
+    bgen.add_argument("--out", type=Path, required=True, help="a folder for the splits")
+    bgen.add_argument(
+        "--split",
+        action="append",
+        choices=tuple(DETECTION_SPLITS),
+        help="one split (repeatable; default: all)",
+    )
+    bgen.add_argument("--workers", type=positive_int, default=1, help="parallel workers")
+    bgen.add_argument("--quiet", action="store_true", help="no progress bar")
+    bact = track.add_parser(
+        "act", help="run a policy over the acting track's evaluation episodes: a result file"
+    )
+    bact.add_argument(
+        "--policy",
+        required=True,
+        metavar="MODULE:FACTORY",
+        help="FACTORY(observation_space, action_space, task) -> an object with "
+        "reset(observation, info) and act(observation) (docs/benchmark.md), e.g. "
+        "kitchen_sim.benchmark:scripted_policy",
+    )
+    bact.add_argument(
+        "--task", action="append", help=f"one task (repeatable; default all: {', '.join(TASKS)})"
+    )
+    bact.add_argument(
+        "--episodes",
+        type=positive_int,
+        default=EPISODES,
+        help=f"the first N of each task's {EPISODES}",
+    )
+    bact.add_argument("--workers", type=positive_int, default=1, help="parallel processes")
+    bact.add_argument("--name", help="the leaderboard row's name (default: the factory's)")
+    bact.add_argument(
+        "--out", type=Path, help="result file (default out/benchmark/results/NAME.json)"
+    )
+    bact.add_argument("--video", type=Path, help="a folder for each task's first episode (GIF)")
+    bact.add_argument("--quiet", action="store_true", help="no progress bar")
+    track.add_parser("protocol", help="the whole protocol as JSON: splits, tasks, episodes")
+    btab = track.add_parser("table", help="the leaderboard's tables from result files")
+    btab.add_argument("results", type=Path, nargs="+", help="result files, or folders of them")
+    btab.add_argument("--out", type=Path, help="write the Markdown there too")
+    brec = track.add_parser(
+        "record", help="maintainers: record generated splits' digests as the protocol's"
+    )
+    brec.add_argument("folder", type=Path, help="a folder holding every split")
+    verify = sub.add_parser(
+        "verify", help=f"whether generated splits are benchmark {VERSION}'s bytes"
+    )
+    verify.add_argument("folder", type=Path, help="a split's folder, or a folder of splits")
     return parser
 
 
@@ -547,7 +608,95 @@ def cmd_demos(args: argparse.Namespace) -> str:
     )
 
 
+def cmd_benchmark(args: argparse.Namespace) -> str:
+    from kitchen_sim import benchmark, dataset
+    from kitchen_sim.generate import GenerateError, generate
+
+    if args.track == "record":
+        folders = {name: args.folder / name for name in benchmark.DETECTION_SPLITS}
+        try:
+            book = benchmark.record(folders)
+        except (benchmark.VerifyError, FileNotFoundError) as exc:
+            raise CliError(str(exc)) from None
+        dataset.write_json(benchmark.CHECKSUMS, book)
+        return f"{benchmark.CHECKSUMS}: {len(book['splits'])} splits, made with {book['made_with']}"
+    if args.track == "protocol":
+        return json.dumps(benchmark.protocol(), indent=1)
+    if args.track == "act":
+        name = args.name or args.policy.rpartition(":")[2]
+        out = args.out or Path("out/benchmark/results") / f"{name}.json"
+        try:
+            result = benchmark.run_act(
+                args.policy,
+                out,
+                name,
+                tasks=tuple(args.task or benchmark.TASKS),
+                episodes=args.episodes,
+                workers=args.workers,
+                videos=args.video,
+                progress=not args.quiet,
+            )
+        except ValueError as exc:
+            raise CliError(str(exc)) from None
+        return f"{out}\n{benchmark.leaderboard([result]).rstrip()}"
+    if args.track == "table":
+        paths = [p for r in args.results for p in (sorted(r.glob("*.json")) if r.is_dir() else [r])]
+        if not paths:
+            raise CliError(f"no result files in {', '.join(map(str, args.results))}")
+        try:
+            table = benchmark.leaderboard([benchmark.read_result(p) for p in paths])
+        except benchmark.ResultError as exc:
+            raise CliError(str(exc)) from None
+        if args.out:
+            dataset.write_bytes(args.out, table.encode())
+        return table.rstrip()
+    lines = []
+    for name in args.split or benchmark.DETECTION_SPLITS:
+        config, folder = benchmark.DETECTION_SPLITS[name], args.out / name
+        try:
+            generate(
+                folder,
+                config,
+                workers=args.workers,
+                resume=folder.exists(),
+                progress=not args.quiet,
+            )
+        except GenerateError as exc:
+            raise CliError(str(exc)) from None
+        lines.append(f"{folder}: {name}, {config.num_images} images")
+    return "\n".join(lines)
+
+
+def cmd_verify(args: argparse.Namespace) -> str:
+    from kitchen_sim import benchmark
+
+    folder: Path = args.folder
+    if not folder.is_dir():
+        raise CliError(f"{folder} is no folder; expected a benchmark split's, or one of them")
+    if (folder / "annotations.json").is_file():
+        folders = [folder]
+    else:
+        folders = [folder / n for n in benchmark.DETECTION_SPLITS if (folder / n).is_dir()]
+        if not folders:
+            raise CliError(
+                f"{folder} holds no benchmark split (expected folders named "
+                f"{', '.join(benchmark.DETECTION_SPLITS)}, as `kitchen-sim benchmark generate`)"
+            )
+    try:
+        verdicts = [benchmark.verify(f) for f in folders]
+    except benchmark.VerifyError as exc:
+        raise CliError(str(exc)) from None
+    report = "\n".join(line for v in verdicts for line in v.lines())
+    differ = [v.split for v in verdicts if not v.identical]
+    if differ:
+        print(report)  # which images differ, then the one line
+        raise CliError(f"{', '.join(differ)}: not benchmark {benchmark.VERSION}'s bytes")
+    return report
+
+
 COMMANDS = {
+    "benchmark": cmd_benchmark,
+    "verify": cmd_verify,
     "render": cmd_render,
     "generate": cmd_generate,
     "gallery": cmd_gallery,

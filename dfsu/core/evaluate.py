@@ -18,6 +18,7 @@
 from __future__ import annotations
 
 import io
+import json
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -273,6 +274,23 @@ def detect_dataset(detector: Any, data: Any, progress: Any = None) -> list[Image
         if progress is not None:
             progress("detecting", i + 1, len(data))
     return out
+
+
+def read_coco_results(path: Path) -> list[dict]:
+    """A COCO results file (a list of {image_id, category_id, bbox, score}); `ValueError`
+    naming the problem and the expected form."""
+    try:
+        rows = json.loads(Path(path).read_text())
+    except (OSError, ValueError) as exc:
+        raise ValueError(f"cannot read detections {str(path)!r}: {exc}") from None
+    if not isinstance(rows, list) or any(
+        not isinstance(r, dict) or not {"image_id", "category_id", "bbox", "score"} <= set(r)
+        for r in rows
+    ):
+        raise ValueError(
+            f"{path}: expected a COCO results list of {{image_id, category_id, bbox, score}}"
+        )
+    return rows
 
 
 def results_from_coco(data: Any, detections: list[dict]) -> list[ImageResult]:

@@ -1,0 +1,642 @@
+"""DFSU-Kitchen's benchmark protocol, version 1.0: what a reported figure was measured on.
+
+The detection track's splits (`DETECTION_SPLITS`) are `GenerateConfig`s: a fresh clone
+generates them (`kitchen-sim benchmark generate`), and `kitchen-sim verify` compares what it
+made with the digests recorded in `benchmark-1.0.json` beside this module, per image
+(decoded pixels; the image's COCO record and annotations), naming the images that differ.
+The digests were recorded with the MuJoCo version and OpenGL renderer the file names: other
+versions may draw other pixels. The acting track's tasks (`TASKS`) fix each task's
+environment, settings and evaluation episodes. Any change that could move a result is a
+new protocol version, as Gymnasium bumps an environment's `-vN` (docs/benchmark.md).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import platform
+from collections import defaultdict
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from PIL import Image
+
+from kitchen_sim import dataset
+from kitchen_sim.envs.act import FAMILIES
+from kitchen_sim.generate import GenerateConfig
+
+VERSION = "1.0"
+CHECKSUMS = Path(__file__).with_name(f"benchmark-{VERSION}.json")
+WIDTH, HEIGHT = 320, 240
+
+
+def _split(split: str, images: int, seed: int = 0) -> GenerateConfig:
+    return GenerateConfig(split, images, seed=seed, width=WIDTH, height=HEIGHT)
+
+
+# the reproduction's quick splits (dfsu reproduce --preset quick), a larger training set
+# whose first 150 images are `train`'s, and a validation set of kitchen-train's next base seed
+DETECTION_SPLITS: dict[str, GenerateConfig] = {
+    "train": _split("kitchen-train", 150),
+    "train-large": _split("kitchen-train", 540),
+    "val": _split("kitchen-train", 40, seed=1),
+    "kitchen-test": _split("kitchen-test", 40),
+    "indoor-test": _split("indoor-test", 40),
+}
+TEST_SPLITS = ("kitchen-test", "indoor-test")
+
+# Evaluation episodes are seeded from here on; no development run used these seeds.
+FIRST_EPISODE_SEED = 7_000_000
+EPISODES = 50  # a task, as RoboCasa's and LIBERO's
+
+
+@dataclass(frozen=True)
+class Task:
+    """One acting task: its environment, settings and fixed evaluation episodes."""
+
+    name: str
+    env_id: str
+    kwargs: dict[str, Any] = field(default_factory=dict)
+    index: int = 0  # its block of seeds: FIRST_EPISODE_SEED + 1000 * index + episode
+
+    @property
+    def seeds(self) -> list[int]:
+        first = FIRST_EPISODE_SEED + 1000 * self.index
+        return list(range(first, first + EPISODES))
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"env_id": self.env_id, "kwargs": self.kwargs, "seeds": self.seeds}
+
+
+OBSERVATION = {"image_size": [128, 128], "image": True, "depth": False}  # true boxes feed it
+TASKS: dict[str, Task] = {
+    t.name: t
+    for t in (
+        Task("reach", "KitchenReach-v0", {**OBSERVATION, "max_steps": 150}, 0),
+        Task("find", "KitchenFind-v0", {**OBSERVATION}, 1),
+        *(
+            Task(f"act-{family}", "KitchenAct-v0", {**OBSERVATION, "family": family}, 2 + i)
+            for i, family in enumerate(FAMILIES)
+        ),
+    )
+}
+
+
+def protocol() -> dict[str, Any]:
+    """The whole protocol as JSON holds it (what a result file refers to by version)."""
+    return {
+        "version": VERSION,
+        "detection": {
+            "image_size": [WIDTH, HEIGHT],
+            "splits": {name: c.to_dict() for name, c in DETECTION_SPLITS.items()},
+            "test_splits": list(TEST_SPLITS),
+            "match": "IoU > 0.5 with the right category",
+        },
+        "acting": {
+            "tasks": {name: t.to_dict() for name, t in TASKS.items()},
+            "success": ["success_once", "success_at_end"],
+        },
+    }
+
+
+# -- the detection track's bytes ---------------------------------------------------------
+def _digest(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()[:16]
+
+
+def image_digests(folder: Path) -> dict[str, list[str]]:
+    """Per image of the dataset in `folder`: the digest of its decoded pixels (whatever the
+    PNG encoder) and of its COCO record and annotations (ids aside)."""
+    coco = dataset.read_annotations(folder)
+    anns: dict[int, list[dict[str, Any]]] = defaultdict(list)
+    for a in coco["annotations"]:
+        anns[a["image_id"]].append({k: v for k, v in a.items() if k != "id"})
+    digests = {}
+    for im in coco["images"]:
+        with Image.open(Path(folder) / im["file_name"]) as png:
+            pixels = np.asarray(png.convert("RGB"))
+        shape = json.dumps(pixels.shape).encode()
+        labels = json.dumps({"image": im, "annotations": anns[im["id"]]}, sort_keys=True)
+        digests[im["file_name"]] = [_digest(shape + pixels.tobytes()), _digest(labels.encode())]
+    return digests
+
+
+def renderer() -> str:
+    """The OpenGL renderer MuJoCo draws with here (e.g. Mesa's llvmpipe and its LLVM)."""
+    from OpenGL import GL
+
+    from kitchen_sim.render import _gl_context
+
+    _gl_context().make_current()
+    name, version = GL.glGetString(GL.GL_RENDERER), GL.glGetString(GL.GL_VERSION)
+    return f"{name.decode()}; OpenGL {version.decode()}"
+
+
+def made_with() -> dict[str, str]:
+    import mujoco
+
+    return {
+        "mujoco": mujoco.__version__,
+        "renderer": renderer(),
+        "python": platform.python_version(),
+    }
+
+
+Splits = dict[str, GenerateConfig]
+
+
+def record(folders: dict[str, Path], splits: Splits = DETECTION_SPLITS) -> dict[str, Any]:
+    """The checksum file's content for generated splits (`folders`: split name -> folder),
+    recorded with this machine's MuJoCo and renderer."""
+    book = {}
+    for name, folder in folders.items():
+        if (found := split_of(folder, splits)) != name:
+            raise VerifyError(f"{folder} is benchmark split {found!r}, not {name!r}")
+        digests = image_digests(folder)
+        book[name] = {"digest": _digest(json.dumps(digests).encode()), "images": digests}
+    return {"version": VERSION, "made_with": made_with(), "splits": book}
+
+
+def recorded() -> dict[str, Any]:
+    return json.loads(CHECKSUMS.read_text())
+
+
+class VerifyError(ValueError):
+    """A folder that is no split of this protocol."""
+
+
+def split_of(folder: Path, splits: Splits = DETECTION_SPLITS) -> str:
+    """The protocol split a generated dataset folder is (by its recorded configuration)."""
+    try:
+        config = dataset.read_annotations(folder)["info"]["generate"]
+    except (FileNotFoundError, KeyError, json.JSONDecodeError) as exc:
+        raise VerifyError(f"{folder}: not a generated dataset ({exc})") from None
+    for name, c in splits.items():
+        if c.to_dict() == config:
+            return name
+    raise VerifyError(
+        f"{folder}: its configuration is none of benchmark {VERSION}'s splits "
+        f"({', '.join(splits)}); make them with `kitchen-sim benchmark generate`"
+    )
+
+
+@dataclass
+class Verdict:
+    """How a generated split compares with the protocol's bytes."""
+
+    split: str
+    images: int
+    pixels_differ: list[str]
+    labels_differ: list[str]
+    missing: list[str]
+    made_with: dict[str, str]
+
+    @property
+    def identical(self) -> bool:
+        return not (self.pixels_differ or self.labels_differ or self.missing)
+
+    def lines(self) -> Iterator[str]:
+        if self.identical:
+            yield f"{self.split}: identical to benchmark {VERSION} ({self.images} images)"
+            return
+        yield (
+            f"{self.split}: differs from benchmark {VERSION}: pixels of "
+            f"{len(self.pixels_differ)}, labels of {len(self.labels_differ)}, "
+            f"{len(self.missing)} missing, of {self.images} images"
+        )
+        for what, names in (("pixels", self.pixels_differ), ("labels", self.labels_differ)):
+            if names:
+                more = f" and {len(names) - 10} more" if len(names) > 10 else ""
+                yield f"  {what} differ: {', '.join(names[:10])}{more}"
+        if self.missing:
+            yield f"  missing: {', '.join(self.missing[:10])}"
+        here = made_with()
+        for key in ("mujoco", "renderer"):
+            if here[key] != self.made_with[key]:
+                yield f"  recorded with {key} {self.made_with[key]!r}, here {here[key]!r}"
+
+
+def verify(
+    folder: Path, book: dict[str, Any] | None = None, splits: Splits = DETECTION_SPLITS
+) -> Verdict:
+    """Compare the generated split in `folder` with the recorded digests (`book`: the
+    protocol's checksum file's)."""
+    name = split_of(folder, splits)
+    book = book or recorded()
+    want = book["splits"][name]["images"]
+    have = image_digests(folder)
+    differ = [(f, have[f]) for f in want if f in have and have[f] != want[f]]
+    return Verdict(
+        name,
+        len(want),
+        [f for f, d in differ if d[0] != want[f][0]],
+        [f for f, d in differ if d[1] != want[f][1]],
+        [f for f in want if f not in have],
+        book["made_with"],
+    )
+
+
+# -- results -----------------------------------------------------------------------------
+TRACKS = ("detect", "act")
+
+
+def _version(package: str) -> str | None:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version(package)
+    except PackageNotFoundError:
+        return None
+
+
+def commit() -> str | None:
+    """The project's git commit (with `-dirty` for uncommitted changes), None outside a
+    checkout."""
+    import subprocess
+
+    here = Path(__file__).parent
+    try:
+        head = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True, check=True
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"],
+            cwd=here,
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return None
+    return head + ("-dirty" if dirty else "")
+
+
+def machine() -> dict[str, Any]:
+    """The CPU (its model name and core count) a result was measured on."""
+    import os
+
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return {"cpu": cpu, "cores": os.cpu_count(), "arch": platform.machine()}
+
+
+def result_header(track: str, name: str, privileged: bool) -> dict[str, Any]:
+    """What every result file carries before its metrics."""
+    import time
+
+    versions = {p: _version(p) for p in ("dfsu-kitchen", "mujoco", "torch", "gymnasium")}
+    return {
+        "benchmark": "DFSU-Kitchen",
+        "protocol_version": VERSION,
+        "track": track,
+        "name": name,
+        "privileged": privileged,
+        "commit": commit(),
+        "versions": {**versions, "python": platform.python_version()},
+        "machine": machine(),
+        "date": time.strftime("%Y-%m-%d"),
+    }
+
+
+class ResultError(ValueError):
+    """A result file that is not one of this protocol's."""
+
+
+def read_result(path: Path) -> dict[str, Any]:
+    """A result file, refused (`ResultError`, one line) where it is not a result of this
+    protocol version."""
+    try:
+        result = json.loads(Path(path).read_text())
+    except (OSError, ValueError) as exc:
+        raise ResultError(f"cannot read result {str(path)!r}: {exc}") from None
+    if not isinstance(result, dict) or result.get("benchmark") != "DFSU-Kitchen":
+        raise ResultError(f"{path}: not a DFSU-Kitchen result file")
+    if result.get("protocol_version") != VERSION:
+        raise ResultError(
+            f"{path}: a result of protocol {result.get('protocol_version')!r}; this is "
+            f"{VERSION}, whose rows compare only with their own"
+        )
+    if result.get("track") not in TRACKS or not isinstance(result.get("metrics"), dict):
+        raise ResultError(f"{path}: expected track one of {TRACKS} and per-split metrics")
+    return result
+
+
+def _cell(value: float | None, percent: bool = False) -> str:
+    if value is None:
+        return ""
+    return f"{100 * value:.1f}%" if percent else f"{value:.3f}"
+
+
+def leaderboard(results: list[dict[str, Any]]) -> str:
+    """The leaderboard's Markdown tables, one per track, rows as the results are ordered."""
+    out = []
+    detect = [r for r in results if r["track"] == "detect"]
+    if detect:
+        head = [
+            "detector",
+            *(f"F1 {s}" for s in TEST_SPLITS),
+            *(f"AP@0.5 {s}" for s in TEST_SPLITS),
+        ]
+        rows = [[*head, "s / image", "machine", "commit"]]
+        for r in detect:
+            m = r["metrics"]
+            rows.append(
+                [
+                    r["name"],
+                    *(_cell(m[s]["f1"]) for s in TEST_SPLITS),
+                    *(_cell(m[s]["ap50"]) for s in TEST_SPLITS),
+                    _seconds([m[s]["seconds_per_image"] for s in TEST_SPLITS]),
+                    _machine_cell(r),
+                    (r["commit"] or "")[:7],
+                ]
+            )
+        out.append(_markdown(rows))
+    act = [r for r in results if r["track"] == "act"]
+    if act:
+        rows = [["policy", *TASKS, "all", "machine", "commit"]]
+        for r in act:
+            m = r["metrics"]
+            name = r["name"] + (" (privileged)" if r["privileged"] else "")
+            rows.append(
+                [
+                    name,
+                    *(_cell(m[t]["success_once"], True) if t in m else "" for t in TASKS),
+                    _cell(m["all"]["success_once"], True),
+                    _machine_cell(r),
+                    (r["commit"] or "")[:7],
+                ]
+            )
+        out.append(_markdown(rows))
+    return "\n\n".join(out) + "\n"
+
+
+def _seconds(values: list[float | None]) -> str:
+    """The mean seconds per image over the test splits ("" for outside detections)."""
+    return "" if None in values else f"{np.mean(values):.2f}"
+
+
+def _machine_cell(result: dict[str, Any]) -> str:
+    m = result["machine"]
+    kernels = f", {m['kernels']} kernels" if m.get("kernels") else ""
+    return f"{m['cores']}-core {m['cpu']}{kernels}"
+
+
+def _markdown(rows: list[list[str]]) -> str:
+    lines = ["| " + " | ".join(rows[0]) + " |", "|" + "---|" * len(rows[0])]
+    lines += ["| " + " | ".join(row) + " |" for row in rows[1:]]
+    return "\n".join(lines)
+
+
+# -- the acting track --------------------------------------------------------------------
+# The policy contract: FACTORY(observation_space, action_space, task) returns an object with
+# reset(observation, info) and act(observation) -> action; `info` holds the task's name and
+# instruction (the target category, the action family), and the policy is never handed the
+# environment. A policy that reads the simulator beyond Baxter's own sensors declares
+# `privileged = True` and is then reset with reset(observation, info, env).
+INSTRUCTION = ("target", "family")  # what a policy's reset `info` holds beside the task
+
+
+def load_factory(spec: str) -> Any:
+    """The policy factory `MODULE:FACTORY` names (`ValueError`, one line, if none)."""
+    import importlib
+
+    module, _, name = spec.partition(":")
+    if not module or not name:
+        raise ValueError(
+            f"policy {spec!r}: expected MODULE:FACTORY, e.g. kitchen_sim.benchmark:random_policy"
+        )
+    try:
+        factory = getattr(importlib.import_module(module), name, None)
+    except ImportError as exc:
+        raise ValueError(f"policy {spec!r}: cannot import {module!r} ({exc})") from None
+    if not callable(factory):
+        raise ValueError(f"policy {spec!r}: {module} has no callable {name!r}")
+    return factory
+
+
+def task(name: str) -> Task:
+    if name not in TASKS:
+        raise ValueError(f"unknown task {name!r}; expected one of: {', '.join(TASKS)}")
+    return TASKS[name]
+
+
+class _Episodes:
+    """One worker's environments (one per task, made at first use) and policies."""
+
+    def __init__(self, spec: str) -> None:
+        self.factory = load_factory(spec)
+        self.envs: dict[str, Any] = {}
+
+    def run(self, name: str, seed: int, frames: list[np.ndarray] | None = None) -> dict[str, Any]:
+        import gymnasium as gym
+
+        import kitchen_sim  # noqa: F401  (registers the environments)
+
+        t = TASKS[name]
+        if name not in self.envs:
+            self.envs[name] = gym.make(t.env_id, **t.kwargs)
+        env = self.envs[name]
+        policy = self.factory(env.observation_space, env.action_space, name)
+        privileged = bool(getattr(policy, "privileged", False))
+        obs, info = env.reset(seed=seed)
+        # the instruction only: the rest of `info` (the distance to the true target, the
+        # scene's seed) is the simulator's
+        told = {"task": name, **{k: info[k] for k in INSTRUCTION if k in info}}
+        if privileged:
+            policy.reset(obs, told, env.unwrapped)
+        else:
+            policy.reset(obs, told)
+        steps, once = 0, False
+        while True:
+            obs, _, terminated, truncated, info = env.step(policy.act(obs))
+            steps += 1
+            once = once or bool(info["is_success"])
+            if frames is not None and "image" in obs:
+                frames.append(obs["image"])
+            if terminated or truncated:
+                break
+        return {
+            "task": name,
+            "seed": seed,
+            "success_once": once,
+            "success_at_end": bool(info["is_success"]),
+            "steps": steps,
+            "privileged": privileged,
+        }
+
+
+_worker: _Episodes | None = None
+
+
+def _start_worker(spec: str) -> None:
+    global _worker
+    _worker = _Episodes(spec)
+
+
+def _run_one(item: tuple[str, int]) -> dict[str, Any]:
+    assert _worker is not None
+    return _worker.run(*item)
+
+
+def act_metrics(episodes: list[dict[str, Any]]) -> dict[str, Any]:
+    """Per task and over all tasks (the mean of the tasks'): success once and at the end."""
+    by_task: dict[str, list[dict[str, Any]]] = defaultdict(list)
+    for e in episodes:
+        by_task[e["task"]].append(e)
+    metrics: dict[str, Any] = {}
+    for name in (n for n in TASKS if n in by_task):
+        es = by_task[name]
+        metrics[name] = {
+            "episodes": len(es),
+            "success_once": float(np.mean([e["success_once"] for e in es])),
+            "success_at_end": float(np.mean([e["success_at_end"] for e in es])),
+            "steps": float(np.mean([e["steps"] for e in es])),
+        }
+    metrics["all"] = {
+        k: float(np.mean([m[k] for m in metrics.values()]))
+        for k in ("success_once", "success_at_end")
+    }
+    return metrics
+
+
+def run_act(
+    spec: str,
+    out: Path,
+    name: str,
+    *,
+    tasks: tuple[str, ...] = tuple(TASKS),
+    episodes: int = EPISODES,
+    workers: int = 1,
+    videos: Path | None = None,
+    progress: bool = True,
+) -> dict[str, Any]:
+    """Run the policy `spec` (MODULE:FACTORY) over each task's first `episodes` evaluation
+    episodes with `workers` processes; every finished episode is kept in `OUT.parts/`, so a
+    run stopped midway resumes there; the result file `out` is written at the end. `videos`:
+    a folder for the first episode of each task as a GIF of the head camera's frames."""
+    import multiprocessing as mp
+
+    from tqdm import tqdm
+
+    for t in tasks:
+        task(t)
+    if not 1 <= episodes <= EPISODES:
+        raise ValueError(f"episodes must be in [1, {EPISODES}], got {episodes}")
+    load_factory(spec)  # fails here, in one line, not in a worker
+    parts = out.with_name(out.name + ".parts")
+    config = {
+        "policy": spec,
+        "protocol_version": VERSION,
+        "tasks": list(tasks),
+        "episodes": episodes,
+    }
+    if (parts / "config.json").is_file():
+        if json.loads((parts / "config.json").read_text()) != config:
+            raise ValueError(f"{parts} holds a run of another configuration; use another --out")
+    else:
+        parts.mkdir(parents=True, exist_ok=True)
+        dataset.write_json(parts / "config.json", config)
+    todo = [(t, s) for t in tasks for s in TASKS[t].seeds[:episodes]]
+    done = {
+        (p.stem.rsplit("-", 1)[0], int(p.stem.rsplit("-", 1)[1])) for p in parts.glob("*-*.json")
+    }
+    if videos is not None:
+        _videos(spec, tasks, videos)
+    left = [item for item in todo if item not in done]
+    bar = tqdm(total=len(todo), initial=len(todo) - len(left), desc=name, disable=not progress)
+
+    def keep(episode: dict[str, Any]) -> None:
+        dataset.write_json(parts / f"{episode['task']}-{episode['seed']}.json", episode)
+        bar.update(1)
+
+    if workers == 1:
+        _start_worker(spec)
+        for item in left:
+            keep(_run_one(item))
+    else:
+        context = mp.get_context("spawn")  # Mesa cannot render in a child forked after GL
+        with context.Pool(workers, _start_worker, (spec,)) as pool:
+            for episode in pool.imap_unordered(_run_one, left):
+                keep(episode)
+    bar.close()
+    results = [json.loads((parts / f"{t}-{s}.json").read_text()) for t, s in todo]
+    result = {
+        **result_header("act", name, any(e["privileged"] for e in results)),
+        "policy": spec,
+        "complete": set(tasks) == set(TASKS) and episodes == EPISODES,
+        "metrics": act_metrics(results),
+        "episodes": results,
+    }
+    dataset.write_json(out, result)
+    import shutil
+
+    shutil.rmtree(parts)
+    return result
+
+
+def _videos(spec: str, tasks: tuple[str, ...], folder: Path) -> None:
+    folder.mkdir(parents=True, exist_ok=True)
+    runner = _Episodes(spec)
+    for t in tasks:
+        if (folder / f"{t}.gif").is_file():
+            continue
+        frames: list[np.ndarray] = []
+        runner.run(t, TASKS[t].seeds[0], frames)
+        if frames:
+            images = [Image.fromarray(f) for f in frames]
+            buf = folder / f".{t}.gif"
+            images[0].save(buf, save_all=True, append_images=images[1:], duration=40, loop=0)
+            buf.replace(folder / f"{t}.gif")
+
+
+# -- the acting track's baselines (FACTORY(observation_space, action_space, task)) -------
+class _RandomPolicy:
+    """Uniform random actions, the same sequence every episode."""
+
+    def __init__(self, action_space: Any) -> None:
+        self.space = action_space
+
+    def reset(self, observation: Any, info: dict[str, Any]) -> None:
+        self.rng = np.random.default_rng(0)
+
+    def act(self, observation: Any) -> np.ndarray:
+        low, high = self.space.low, self.space.high
+        return self.rng.uniform(low, high).astype(self.space.dtype)
+
+
+def random_policy(observation_space: Any, action_space: Any, task: str) -> _RandomPolicy:
+    return _RandomPolicy(action_space)
+
+
+class _Scripted:
+    """The project's scripted controllers, handed the environment: privileged (they read
+    where the true target is, and how its joint moves)."""
+
+    privileged = True
+
+    def __init__(self, task: str) -> None:
+        self.task = task
+
+    def reset(self, observation: Any, info: dict[str, Any], env: Any) -> None:
+        from kitchen_sim.policies import FindPolicy, OraclePolicy
+        from kitchen_sim.skills import SkillPolicy
+
+        scripted: dict[str, type] = {"reach": OraclePolicy, "find": FindPolicy}
+        self.policy: Any = scripted.get(self.task, SkillPolicy)()
+        self.policy.reset(env, observation)
+
+    def act(self, observation: Any) -> np.ndarray:
+        return self.policy.act(observation)
+
+
+def scripted_policy(observation_space: Any, action_space: Any, task: str) -> _Scripted:
+    return _Scripted(task)

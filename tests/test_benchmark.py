@@ -1,0 +1,271 @@
+"""The benchmark protocol (kitchen_sim.benchmark, dfsu.benchmark): splits whose bytes verify,
+result files that carry their version, and the leaderboard built from them."""
+
+import json
+import shutil
+from typing import ClassVar
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from dfsu.cli import main as dfsu_main
+from kitchen_sim import benchmark, dataset
+from kitchen_sim.cli import main
+from kitchen_sim.generate import GenerateConfig, generate
+from kitchen_sim.render import FAST_RENDER
+
+TINY = {"tiny": GenerateConfig("kitchen-test", 3, width=96, height=72, render=FAST_RENDER)}
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    out = tmp_path_factory.mktemp("bench") / "tiny"
+    generate(out, TINY["tiny"], progress=False)
+    return out, benchmark.record({"tiny": out}, TINY)
+
+
+@pytest.fixture(scope="module")
+def test_splits(tmp_path_factory):
+    """The protocol's own test splits, generated here as a user's clone generates them."""
+    root = tmp_path_factory.mktemp("protocol")
+    for split in benchmark.TEST_SPLITS:
+        generate(root / split, benchmark.DETECTION_SPLITS[split], progress=False)
+    return root
+
+
+def test_a_split_verifies_and_a_changed_image_or_label_is_named(tiny, tmp_path):
+    folder, book = tiny
+    assert book["version"] == benchmark.VERSION and book["made_with"]["renderer"]
+    assert benchmark.verify(folder, book, TINY).identical
+    copy = tmp_path / "tiny"
+    shutil.copytree(folder, copy)
+    png = copy / "images" / "000001.png"
+    pixels = np.asarray(Image.open(png)).copy()
+    pixels[0, 0, 0] ^= 1  # one bit of one pixel
+    Image.fromarray(pixels).save(png)
+    coco = json.loads((copy / "annotations.json").read_text())
+    coco["annotations"][-1]["bbox"][0] += 1  # one box of the last image
+    last = coco["images"][-1]["file_name"]
+    (copy / "annotations.json").write_text(json.dumps(coco))
+    verdict = benchmark.verify(copy, book, TINY)
+    assert not verdict.identical
+    assert verdict.pixels_differ == ["images/000001.png"] and verdict.labels_differ == [last]
+    assert "images/000001.png" in "\n".join(verdict.lines())
+
+
+def test_a_changed_sampler_fails_verify_naming_the_images_it_moved(tiny, tmp_path, monkeypatch):
+    _, book = tiny
+    seed = dataset.Split.scene_seed
+    # a sampler that draws image 2's scene from another seed
+    monkeypatch.setattr(dataset.Split, "scene_seed", lambda s, b, i: seed(s, b, i) + (i == 2))
+    again = tmp_path / "again"
+    generate(again, TINY["tiny"], progress=False)
+    verdict = benchmark.verify(again, book, TINY)
+    assert verdict.pixels_differ == verdict.labels_differ == ["images/000002.png"]
+
+
+def test_the_recorded_protocol_covers_every_split_and_a_fresh_kitchen_test_is_its_bytes(
+    test_splits, capsys
+):
+    book = benchmark.recorded()
+    assert book["version"] == benchmark.VERSION
+    assert set(book["splits"]) == set(benchmark.DETECTION_SPLITS)
+    for name, config in benchmark.DETECTION_SPLITS.items():
+        assert len(book["splits"][name]["images"]) == config.num_images, name
+    # the larger training set begins with the smaller one's images
+    small, large = book["splits"]["train"]["images"], book["splits"]["train-large"]["images"]
+    assert all(large[f] == d for f, d in small.items())
+    here = benchmark.made_with()
+    if (here["mujoco"], here["renderer"]) != (
+        book["made_with"]["mujoco"],
+        book["made_with"]["renderer"],
+    ):
+        pytest.skip(f"bytes recorded with {book['made_with']}, here {here}")
+    assert main(["verify", str(test_splits)]) == 0
+    out = capsys.readouterr().out
+    assert f"kitchen-test: identical to benchmark {benchmark.VERSION} (40 images)" in out
+
+
+def test_verify_refuses_what_is_no_benchmark_split_in_one_line(tiny, tmp_path, capsys):
+    folder, _ = tiny
+    assert main(["verify", str(folder)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "none of benchmark 1.0's splits" in err[0]
+    assert main(["verify", str(tmp_path)]) == 2
+    assert "holds no benchmark split" in capsys.readouterr().err
+
+
+def _perfect_detections(root, out):
+    """Every true box of each test split as a detection of score 1 (COCO results)."""
+    out.mkdir()
+    for split in benchmark.TEST_SPLITS:
+        coco = dataset.read_annotations(root / split)
+        rows = [
+            {
+                "image_id": a["image_id"],
+                "category_id": a["category_id"],
+                "bbox": a["bbox"],
+                "score": 1.0,
+            }
+            for a in coco["annotations"]
+        ]
+        (out / f"{split}.json").write_text(json.dumps(rows))
+    return out
+
+
+def test_outside_detections_score_over_every_test_split_into_a_versioned_result(
+    test_splits, tmp_path, capsys
+):
+    detections = _perfect_detections(test_splits, tmp_path / "perfect")
+    result_path = tmp_path / "results" / "truth.json"
+    args = ["benchmark", "detect", "--detections", str(detections), "--data", str(test_splits)]
+    assert dfsu_main([*args, "--name", "truth", "--out", str(result_path)]) == 0
+    assert "| truth | 1.000 | 1.000 | 1.000 | 1.000 |" in capsys.readouterr().out
+    result = benchmark.read_result(result_path)
+    assert result["protocol_version"] == "1.0" and result["track"] == "detect"
+    assert set(result["versions"]) >= {"mujoco", "torch", "python", "dfsu-kitchen"}
+    assert result["machine"]["kernels"] in ("DEFAULT", "AVX2", "AVX512", "NEON", "SVE256")
+    assert result["privileged"] is False and result["commit"]
+    for split in benchmark.TEST_SPLITS:
+        m = result["metrics"][split]
+        assert m["images"] == 40 and m["f1"] == 1.0 and m["ap50"] == pytest.approx(1.0)
+        assert (tmp_path / "results" / "truth" / split / "metrics.json").is_file()
+    # the table of that one result file, and results of another version refused
+    assert main(["benchmark", "table", str(result_path.parent)]) == 0
+    assert "| truth |" in capsys.readouterr().out
+    old = tmp_path / "old.json"
+    old.write_text(json.dumps({**result, "protocol_version": "0.9"}))
+    assert main(["benchmark", "table", str(result_path), str(old)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "a result of protocol '0.9'" in err[0]
+
+
+def test_missing_or_malformed_detections_are_refused_in_one_line(test_splits, tmp_path, capsys):
+    base = ["benchmark", "detect", "--data", str(test_splits), "--out", str(tmp_path / "r.json")]
+    (tmp_path / "empty").mkdir()
+    assert dfsu_main([*base, "--detections", str(tmp_path / "empty")]) == 2
+    assert "expected one COCO results file per split" in capsys.readouterr().err
+    bad = tmp_path / "bad"
+    bad.mkdir()
+    for split in benchmark.TEST_SPLITS:
+        (bad / f"{split}.json").write_text('[{"image_id": 1}]')
+    assert dfsu_main([*base, "--detections", str(bad)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "expected a COCO results list" in err[0]
+
+
+def test_the_leaderboard_page_is_its_committed_result_files():
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent
+    results = sorted((root / "benchmarks" / "leaderboard").glob("*.json"))
+    assert results, "no committed result files"
+    rows = [benchmark.read_result(p) for p in results]
+    page = (root / "docs" / "leaderboard.md").read_text()
+    for track in benchmark.TRACKS:  # each track's table, as `kitchen-sim benchmark table` prints it
+        table = benchmark.leaderboard([r for r in rows if r["track"] == track])
+        assert table.strip() and table in page, f"docs/leaderboard.md: rebuild the {track} table"
+
+
+class _Watcher:
+    """An outside policy: zero actions, and it counts what it was handed."""
+
+    seen: ClassVar[list] = []
+    stop_after: ClassVar[int | None] = None
+
+    def __init__(self, observation_space, action_space, task):
+        self.space, self.task = action_space, task
+
+    def reset(self, observation, info):  # no env: the contract's two arguments
+        if _Watcher.stop_after is not None and len(_Watcher.seen) >= _Watcher.stop_after:
+            raise KeyboardInterrupt
+        _Watcher.seen.append((self.task, sorted(observation), sorted(info)))
+
+    def act(self, observation):
+        return np.zeros(self.space.shape, self.space.dtype)
+
+
+def watcher(observation_space, action_space, task):
+    return _Watcher(observation_space, action_space, task)
+
+
+def test_a_policy_from_module_factory_runs_the_fixed_episodes_and_resumes(tmp_path, monkeypatch):
+    monkeypatch.setattr(_Watcher, "seen", [])
+    monkeypatch.setattr(_Watcher, "stop_after", 1)
+    out = tmp_path / "watcher.json"
+    spec = f"{__name__}:watcher"
+    kw = {"tasks": ("reach",), "episodes": 2, "progress": False}
+    with pytest.raises(KeyboardInterrupt):  # stopped in the second episode
+        benchmark.run_act(spec, out, "watcher", **kw)
+    parts = sorted(p.name for p in (tmp_path / "watcher.json.parts").glob("reach-*.json"))
+    assert parts == [f"reach-{benchmark.TASKS['reach'].seeds[0]}.json"] and not out.exists()
+    monkeypatch.setattr(_Watcher, "stop_after", None)
+    result = benchmark.run_act(spec, out, "watcher", **kw)  # the first episode is kept
+    assert len(_Watcher.seen) == 2 and _Watcher.seen[0][0] == "reach"
+    assert "image" in _Watcher.seen[0][1] and _Watcher.seen[0][2] == ["target", "task"]
+    assert [e["seed"] for e in result["episodes"]] == benchmark.TASKS["reach"].seeds[:2]
+    assert result["privileged"] is False and result["complete"] is False
+    assert set(result["metrics"]) == {"reach", "all"} and result["protocol_version"] == "1.0"
+    assert not (tmp_path / "watcher.json.parts").exists()
+    assert benchmark.read_result(out)["metrics"]["reach"]["episodes"] == 2
+    with pytest.raises(ValueError, match="another configuration"):
+        (tmp_path / "watcher.json.parts").mkdir()
+        benchmark.dataset.write_json(tmp_path / "watcher.json.parts" / "config.json", {})
+        benchmark.run_act(spec, out, "watcher", **kw)
+
+
+def test_the_scripted_baseline_is_privileged_and_handed_the_environment(tmp_path):
+    result = benchmark.run_act(
+        "kitchen_sim.benchmark:scripted_policy",
+        tmp_path / "scripted.json",
+        "scripted",
+        tasks=("act-drawer",),
+        episodes=1,
+        progress=False,
+    )
+    assert result["privileged"] is True
+    assert result["episodes"][0]["success_once"] is True  # drawers: 100% from true positions
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--policy", "no_such_module:make"], "cannot import 'no_such_module'"),
+        (["--policy", "kitchen_sim.benchmark"], "expected MODULE:FACTORY"),
+        (["--policy", "kitchen_sim.benchmark:nothing"], "has no callable 'nothing'"),
+        (
+            ["--policy", "kitchen_sim.benchmark:random_policy", "--task", "fly"],
+            "unknown task 'fly'",
+        ),
+    ],
+)
+def test_a_bad_policy_or_task_is_refused_in_one_line(args, message, tmp_path, capsys):
+    assert main(["benchmark", "act", *args, "--out", str(tmp_path / "r.json")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0], err
+
+
+def test_a_checkpoint_scores_over_the_test_splits_and_real_photo_sets(
+    test_splits, tiny_dataset, as_foreign, tmp_path, capsys
+):
+    from dfsu.core.data import load_detection_data
+    from dfsu.learned.rcnn import RcnnParams, RcnnTrainConfig, train_rcnn
+
+    config = RcnnTrainConfig(
+        epochs=1, val_images=0, params=RcnnParams(fpn_channels=16, min_size=120, max_size=160)
+    )
+    checkpoint = train_rcnn(load_detection_data(tiny_dataset), tmp_path / "run", config)
+    photos = as_foreign(tiny_dataset, tmp_path / "photos")
+    out = tmp_path / "tiny.json"
+    args = ["benchmark", "detect", "--checkpoint", str(checkpoint), "--data", str(test_splits)]
+    more = ["--photos", str(photos), "--category-map", "bar handle=wrap_grasp_open", "--out", str(out)]
+    assert dfsu_main([*args, *more]) == 0
+    assert "| run |" in capsys.readouterr().out  # named after the run's folder
+    result = benchmark.read_result(out)
+    assert set(result["metrics"]) == {*benchmark.TEST_SPLITS, "photos:photos"}
+    assert result["metrics"]["photos:photos"]["images"] == 8
+    assert result["metrics"]["kitchen-test"]["seconds_per_image"] > 0
+    assert result["detector"] == {"checkpoint": str(checkpoint)}
+    assert dfsu_main([*args, "--photos", str(photos)]) == 2  # photos without a map
+    assert "go with a checkpoint and a --category-map" in capsys.readouterr().err
