@@ -381,7 +381,8 @@ def leaderboard(results: list[dict[str, Any]]) -> str:
 
 def _seconds(values: list[float | None]) -> str:
     """The mean seconds per image over the test splits ("" for outside detections)."""
-    return "" if None in values else f"{np.mean(values):.2f}"
+    known = [v for v in values if v is not None]
+    return f"{np.mean(known):.2f}" if len(known) == len(values) else ""
 
 
 def _machine_cell(result: dict[str, Any]) -> str:

@@ -259,7 +259,8 @@ def test_a_checkpoint_scores_over_the_test_splits_and_real_photo_sets(
     photos = as_foreign(tiny_dataset, tmp_path / "photos")
     out = tmp_path / "tiny.json"
     args = ["benchmark", "detect", "--checkpoint", str(checkpoint), "--data", str(test_splits)]
-    more = ["--photos", str(photos), "--category-map", "bar handle=wrap_grasp_open", "--out", str(out)]
+    photo_map = ["--photos", str(photos), "--category-map", "bar handle=wrap_grasp_open"]
+    more = [*photo_map, "--out", str(out)]
     assert dfsu_main([*args, *more]) == 0
     assert "| run |" in capsys.readouterr().out  # named after the run's folder
     result = benchmark.read_result(out)
