@@ -146,6 +146,7 @@ def _render_args(p: argparse.ArgumentParser, shadow: int, samples: int) -> None:
 
 
 def get_parser() -> argparse.ArgumentParser:
+    from kitchen_sim.benchmark import DETECTION_SPLITS, EPISODES, TASKS, VERSION
     from kitchen_sim.dataset import SPLITS
     from kitchen_sim.render import DATASET_RENDER, PICTURE_RENDER
     from kitchen_sim.scene import ROOMS
@@ -241,8 +242,6 @@ def get_parser() -> argparse.ArgumentParser:
     regen.add_argument("folder", type=Path)
     regen.add_argument("--image-id", type=positive_int, required=True)
     regen.add_argument("--out", type=Path, required=True, help="output folder")
-
-    from kitchen_sim.benchmark import DETECTION_SPLITS, EPISODES, TASKS, VERSION
 
     bench = sub.add_parser("benchmark", help=f"the benchmark's protocol, version {VERSION}")
     track = bench.add_subparsers(dest="track", required=True, parser_class=Parser)
