@@ -29,8 +29,9 @@ def tiny(tmp_path_factory):
 def test_splits(tmp_path_factory):
     """The protocol's own test splits, generated here as a user's clone generates them."""
     root = tmp_path_factory.mktemp("protocol")
-    for split in benchmark.TEST_SPLITS:
-        generate(root / split, benchmark.DETECTION_SPLITS[split], progress=False)
+    splits = [arg for split in benchmark.TEST_SPLITS for arg in ("--split", split)]
+    assert main(["benchmark", "generate", "--out", str(root), *splits, "--quiet"]) == 0
+    assert sorted(p.name for p in root.iterdir()) == sorted(benchmark.TEST_SPLITS)
     return root
 
 
