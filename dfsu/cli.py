@@ -597,7 +597,7 @@ def _evaluate_photos(args: argparse.Namespace) -> str:
 def cmd_benchmark(args: argparse.Namespace) -> str:
     from dfsu.benchmark import BenchmarkError, detect
     from dfsu.core.checkpoint import CheckpointError
-    from kitchen_sim.benchmark import VerifyError
+    from kitchen_sim.benchmark import VerifyError, leaderboard
 
     source = args.checkpoint or args.detections
     if not source.exists():
@@ -618,8 +618,6 @@ def cmd_benchmark(args: argparse.Namespace) -> str:
         )
     except (BenchmarkError, VerifyError, CheckpointError, FileNotFoundError, ValueError) as exc:
         raise CliError(str(exc)) from None
-    from kitchen_sim.benchmark import leaderboard
-
     changed = [s for s, same in result["data_identical"].items() if not same]
     warning = f"\n(not the protocol's bytes: {', '.join(changed)}; see kitchen-sim verify)"
     return f"{out}\n{leaderboard([result])}" + (warning if changed else "")
