@@ -1,8 +1,8 @@
-"""DFSU-Kitchen's benchmark protocol, version 1.0: what a reported figure was measured on.
+"""DFSU-Kitchen's benchmark protocol, version 1.1: what a reported figure was measured on.
 
 The detection track's splits (`DETECTION_SPLITS`) are `GenerateConfig`s: a fresh clone
 generates them (`kitchen-sim benchmark generate`), and `kitchen-sim verify` compares what it
-made with the digests recorded in `benchmark-1.0.json` beside this module, per image
+made with the digests recorded in `benchmark-1.1.json` beside this module, per image
 (decoded pixels; the image's COCO record and annotations), naming the images that differ.
 The digests were recorded with the MuJoCo version and OpenGL renderer the file names: other
 versions may draw other pixels. The acting track's tasks (`TASKS`) fix each task's
@@ -28,7 +28,7 @@ from kitchen_sim import dataset
 from kitchen_sim.envs.act import FAMILIES
 from kitchen_sim.generate import GenerateConfig
 
-VERSION = "1.0"
+VERSION = "1.1"
 CHECKSUMS = Path(__file__).with_name(f"benchmark-{VERSION}.json")
 WIDTH, HEIGHT = 320, 240
 
@@ -71,14 +71,25 @@ class Task:
         return {"env_id": self.env_id, "kwargs": self.kwargs, "seeds": self.seeds}
 
 
-OBSERVATION = {"image_size": [128, 128], "image": True, "depth": False}  # true boxes feed it
+# What every task observes (true boxes feed it): the head camera's RGB, positions in Baxter's
+# base frame (so that what is learnt carries from one kitchen's layout to the next) and the
+# target as Baxter sees it (the best reachable box of its category, lifted by the head's
+# depth); the acting tasks leave out the target joint's `progress`, the simulator's state.
+OBSERVATION: dict[str, Any] = {
+    "image_size": [128, 128],
+    "image": True,
+    "depth": False,
+    "frame": "base",
+    "seen_target": True,
+}
+ACT_OBSERVATION: dict[str, Any] = {**OBSERVATION, "observe_progress": False}
 TASKS: dict[str, Task] = {
     t.name: t
     for t in (
         Task("reach", "KitchenReach-v0", {**OBSERVATION, "max_steps": 150}, 0),
         Task("find", "KitchenFind-v0", {**OBSERVATION}, 1),
         *(
-            Task(f"act-{family}", "KitchenAct-v0", {**OBSERVATION, "family": family}, 2 + i)
+            Task(f"act-{family}", "KitchenAct-v0", {**ACT_OBSERVATION, "family": family}, 2 + i)
             for i, family in enumerate(FAMILIES)
         ),
     )
@@ -431,10 +442,12 @@ def task(name: str) -> Task:
 
 
 class _Episodes:
-    """One worker's environments (one per task, made at first use) and policies."""
+    """One worker's environments (one per task, made at first use) and policies, made by
+    the factory `spec` with the keyword arguments `policy_args`."""
 
-    def __init__(self, spec: str) -> None:
+    def __init__(self, spec: str, policy_args: dict[str, Any]) -> None:
         self.factory = load_factory(spec)
+        self.policy_args = policy_args
         self.envs: dict[str, Any] = {}
 
     def run(self, name: str, seed: int, frames: list[np.ndarray] | None = None) -> dict[str, Any]:
@@ -446,7 +459,7 @@ class _Episodes:
         if name not in self.envs:
             self.envs[name] = gym.make(t.env_id, **t.kwargs)
         env = self.envs[name]
-        policy = self.factory(env.observation_space, env.action_space, name)
+        policy = self.factory(env.observation_space, env.action_space, name, **self.policy_args)
         privileged = bool(getattr(policy, "privileged", False))
         obs, info = env.reset(seed=seed)
         # the instruction only: the rest of `info` (the distance to the true target, the
@@ -478,9 +491,9 @@ class _Episodes:
 _worker: _Episodes | None = None
 
 
-def _start_worker(spec: str) -> None:
+def _start_worker(spec: str, policy_args: dict[str, Any]) -> None:
     global _worker
-    _worker = _Episodes(spec)
+    _worker = _Episodes(spec, policy_args)
 
 
 def _run_one(item: tuple[str, int]) -> dict[str, Any]:
@@ -519,8 +532,10 @@ def run_act(
     workers: int = 1,
     videos: Path | None = None,
     progress: bool = True,
+    policy_args: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
-    """Run the policy `spec` (MODULE:FACTORY) over each task's first `episodes` evaluation
+    """Run the policy `spec` (MODULE:FACTORY, called with the keyword arguments
+    `policy_args` beside the contract's) over each task's first `episodes` evaluation
     episodes with `workers` processes; every finished episode is kept in `OUT.parts/`, so a
     run stopped midway resumes there; the result file `out` is written at the end. `videos`:
     a folder for the first episode of each task as a GIF of the head camera's frames."""
@@ -533,9 +548,11 @@ def run_act(
     if not 1 <= episodes <= EPISODES:
         raise ValueError(f"episodes must be in [1, {EPISODES}], got {episodes}")
     load_factory(spec)  # fails here, in one line, not in a worker
+    policy_args = policy_args or {}
     parts = out.with_name(out.name + ".parts")
     config = {
         "policy": spec,
+        **({"policy_args": policy_args} if policy_args else {}),
         "protocol_version": VERSION,
         "tasks": list(tasks),
         "episodes": episodes,
@@ -551,7 +568,7 @@ def run_act(
         (p.stem.rsplit("-", 1)[0], int(p.stem.rsplit("-", 1)[1])) for p in parts.glob("*-*.json")
     }
     if videos is not None:
-        _videos(spec, tasks, videos)
+        _videos(spec, policy_args, tasks, videos)
     left = [item for item in todo if item not in done]
     bar = tqdm(total=len(todo), initial=len(todo) - len(left), desc=name, disable=not progress)
 
@@ -560,12 +577,12 @@ def run_act(
         bar.update(1)
 
     if workers == 1:
-        _start_worker(spec)
+        _start_worker(spec, policy_args)
         for item in left:
             keep(_run_one(item))
     else:
         context = mp.get_context("spawn")  # Mesa cannot render in a child forked after GL
-        with context.Pool(workers, _start_worker, (spec,)) as pool:
+        with context.Pool(workers, _start_worker, (spec, policy_args)) as pool:
             for episode in pool.imap_unordered(_run_one, left):
                 keep(episode)
     bar.close()
@@ -573,6 +590,7 @@ def run_act(
     result = {
         **result_header("act", name, any(e["privileged"] for e in results)),
         "policy": spec,
+        **({"policy_args": policy_args} if policy_args else {}),
         "complete": set(tasks) == set(TASKS) and episodes == EPISODES,
         "metrics": act_metrics(results),
         "episodes": results,
@@ -584,9 +602,9 @@ def run_act(
     return result
 
 
-def _videos(spec: str, tasks: tuple[str, ...], folder: Path) -> None:
+def _videos(spec: str, policy_args: dict[str, Any], tasks: tuple[str, ...], folder: Path) -> None:
     folder.mkdir(parents=True, exist_ok=True)
-    runner = _Episodes(spec)
+    runner = _Episodes(spec, policy_args)
     for t in tasks:
         if (folder / f"{t}.gif").is_file():
             continue

@@ -9,8 +9,8 @@
     kitchen-sim stats DIR [--out PNG]
     kitchen-sim regenerate DIR --image-id N --out DIR
     kitchen-sim benchmark generate --out DIR [--split NAME ...] [--workers K]
-    kitchen-sim benchmark act --policy MODULE:FACTORY [--task NAME ...] [--workers K]
-                          [--episodes N] [--out RESULT.json] [--video DIR]
+    kitchen-sim benchmark act --policy MODULE:FACTORY|--lerobot-policy DIR [--task NAME ...]
+                          [--workers K] [--episodes N] [--out RESULT.json] [--video DIR]
     kitchen-sim benchmark table RESULT.json|DIR ... [--out MD]
     kitchen-sim benchmark protocol   (the whole protocol as JSON)
     kitchen-sim verify DIR        (a benchmark split, or a folder of them)
@@ -146,7 +146,7 @@ def _render_args(p: argparse.ArgumentParser, shadow: int, samples: int) -> None:
 
 
 def get_parser() -> argparse.ArgumentParser:
-    from kitchen_sim.benchmark import DETECTION_SPLITS, EPISODES, TASKS, VERSION
+    from kitchen_sim.benchmark import DETECTION_SPLITS, EPISODES, OBSERVATION, TASKS, VERSION
     from kitchen_sim.dataset import SPLITS
     from kitchen_sim.render import DATASET_RENDER, PICTURE_RENDER
     from kitchen_sim.scene import ROOMS
@@ -237,7 +237,10 @@ def get_parser() -> argparse.ArgumentParser:
     demos.add_argument("--out", type=Path, required=True, help="the dataset's folder")
     demos.add_argument("--family", choices=FAMILIES, default=None, help="default: all, drawn")
     demos.add_argument("--seed", type=_seed, default=0, help="first episode seed (default 0)")
-    _size_args(demos, 160, 120)
+    demos.add_argument(
+        "--no-images", action="store_true", help="Baxter's state and the seen target only"
+    )
+    _size_args(demos, *OBSERVATION["image_size"])  # the benchmark's: the same boxes' pixels
     regen = sub.add_parser("regenerate", help="re-create one image of a dataset from its manifest")
     regen.add_argument("folder", type=Path)
     regen.add_argument("--image-id", type=positive_int, required=True)
@@ -258,13 +261,19 @@ def get_parser() -> argparse.ArgumentParser:
     bact = track.add_parser(
         "act", help="run a policy over the acting track's evaluation episodes: a result file"
     )
-    bact.add_argument(
+    policy = bact.add_mutually_exclusive_group(required=True)
+    policy.add_argument(
         "--policy",
-        required=True,
         metavar="MODULE:FACTORY",
         help="FACTORY(observation_space, action_space, task) -> an object with "
         "reset(observation, info) and act(observation) (docs/benchmark.md), e.g. "
         "kitchen_sim.benchmark:scripted_policy",
+    )
+    policy.add_argument(
+        "--lerobot-policy",
+        type=Path,
+        metavar="DIR",
+        help="a policy lerobot-train learnt from kitchen-sim demos (its output folder)",
     )
     bact.add_argument(
         "--task", action="append", help=f"one task (repeatable; default all: {', '.join(TASKS)})"
@@ -488,6 +497,7 @@ def cmd_regenerate(args: argparse.Namespace) -> str:
 
 
 FILMSTRIP = 6  # frames in `reach-eval --video NAME.png`
+LEROBOT_POLICY = "kitchen_sim.demos:lerobot_policy"  # benchmark act --lerobot-policy DIR
 
 
 def add_reach_arguments(
@@ -596,7 +606,9 @@ def cmd_reach_eval(args: argparse.Namespace) -> str:
 def cmd_demos(args: argparse.Namespace) -> str:
     from kitchen_sim.demos import DemoConfig, record_demos
 
-    config = DemoConfig(args.episodes, args.seed, args.family, args.width, args.height)
+    config = DemoConfig(
+        args.episodes, args.seed, args.family, args.width, args.height, not args.no_images
+    )
     try:
         record = record_demos(args.out, config)
     except (ImportError, ValueError, RuntimeError) as exc:
@@ -622,11 +634,18 @@ def cmd_benchmark(args: argparse.Namespace) -> str:
     if args.track == "protocol":
         return json.dumps(benchmark.protocol(), indent=1)
     if args.track == "act":
-        name = args.name or args.policy.rpartition(":")[2]
+        spec, policy_args = args.policy, {}
+        if args.lerobot_policy is not None:
+            spec, policy_args = LEROBOT_POLICY, {"path": str(args.lerobot_policy)}
+        name = args.name or (args.lerobot_policy or Path(spec.rpartition(":")[2])).name
         out = args.out or Path("out/benchmark/results") / f"{name}.json"
         try:
+            if args.lerobot_policy is not None:
+                from kitchen_sim.demos import pretrained_folder
+
+                pretrained_folder(args.lerobot_policy)
             result = benchmark.run_act(
-                args.policy,
+                spec,
                 out,
                 name,
                 tasks=tuple(args.task or benchmark.TASKS),
@@ -634,6 +653,7 @@ def cmd_benchmark(args: argparse.Namespace) -> str:
                 workers=args.workers,
                 videos=args.video,
                 progress=not args.quiet,
+                policy_args=policy_args,
             )
         except ValueError as exc:
             raise CliError(str(exc)) from None

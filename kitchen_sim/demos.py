@@ -1,5 +1,8 @@
 """Demonstrations for learning from them: the scripted skills' successful `KitchenAct-v0`
-episodes (head-camera frames, state, action, success) as a LeRobot dataset.
+episodes as a LeRobot dataset, observed as the benchmark's acting tasks observe them, with
+what a robot has: Baxter's own state, the seen target's point and box, and (unless
+`images=False`) the head camera's frames; never the simulator's state. A policy that LeRobot's
+trainer (`lerobot-train`) learns from them runs on the benchmark through `LeRobotPolicy`.
 
 LeRobot (`pip install -e '.[lerobot]'`) pins an older torch than the detector's, so it goes
 in an environment of its own (`make lerobot`: `.venv-lerobot`); nothing else here needs it.
@@ -17,23 +20,30 @@ from typing import Any
 
 import numpy as np
 
+from kitchen_sim.benchmark import ACT_OBSERVATION
 from kitchen_sim.dataset import write_json
 from kitchen_sim.policies import run_episode
 from kitchen_sim.skills import SkillPolicy
 
 PROGRESS = "demos.json"
 REPO_ID = "local/kitchen-act"  # LeRobot's dataset name; the data live in the folder only
-# the observation's state, in order: (key, size)
+# the observation, in order: (key, size); Baxter's own state (joints, the tip in its base
+# frame, the wrist's roll, the fingers' opening) ...
 STATE = (
     ("joint_pos", 7),
     ("joint_vel", 7),
     ("gripper_pos", 3),
     ("roll", 1),
     ("gripper", 1),
-    ("progress", 1),
 )
+# ... and what it sees of the target (LeRobot's environment state)
+SEEN = (("target_point", 3), ("target_box", 4))
 ACTION = ("x", "y", "z", "roll", "grip")  # with "ee" control
 MAX_TRIES = 20  # seeds per asked episode before giving up (the skills succeed in 80-100%)
+# the environment's settings beside the image: the benchmark's acting tasks'
+ENV_SETTINGS: dict[str, Any] = {
+    k: v for k, v in ACT_OBSERVATION.items() if k not in ("image", "image_size")
+}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -45,18 +55,27 @@ class DemoConfig:
     family: str | None = None
     width: int = 160
     height: int = 120
+    images: bool = True
+
+
+def _names(keys: tuple[tuple[str, int], ...]) -> list[str]:
+    return [f"{key}{i}" if n > 1 else key for key, n in keys for i in range(n)]
 
 
 def features(config: DemoConfig) -> dict[str, dict[str, Any]]:
     """The LeRobot features of every frame."""
-    names = [f"{key}{i}" if n > 1 else key for key, n in STATE for i in range(n)]
-    return {
+    state, seen = _names(STATE), _names(SEEN)
+    images = {
         "observation.images.head": {
             "dtype": "image",
             "shape": (config.height, config.width, 3),
             "names": ["height", "width", "channel"],
-        },
-        "observation.state": {"dtype": "float32", "shape": (len(names),), "names": names},
+        }
+    }
+    return {
+        **(images if config.images else {}),
+        "observation.state": {"dtype": "float32", "shape": (len(state),), "names": state},
+        "observation.environment_state": {"dtype": "float32", "shape": (7,), "names": seen},
         "action": {"dtype": "float32", "shape": (len(ACTION),), "names": list(ACTION)},
         "next.success": {"dtype": "bool", "shape": (1,), "names": None},
     }
@@ -73,8 +92,13 @@ def _lerobot() -> Any:
     return LeRobotDataset
 
 
-def _state(obs: dict[str, Any]) -> np.ndarray:
-    return np.concatenate([np.asarray(obs[key], np.float32).ravel() for key, _ in STATE])
+def observed(obs: dict[str, Any]) -> dict[str, np.ndarray]:
+    """A benchmark observation's LeRobot features (images aside)."""
+
+    def join(keys: tuple[tuple[str, int], ...]) -> np.ndarray:
+        return np.concatenate([np.asarray(obs[key], np.float32).ravel() for key, _ in keys])
+
+    return {"observation.state": join(STATE), "observation.environment_state": join(SEEN)}
 
 
 class _Recorder:
@@ -87,21 +111,26 @@ class _Recorder:
     def reset(self, env: Any, obs: dict[str, Any]) -> None:
         self.frames = []
         self.skill.reset(env, obs)
+        # the skill acts on the episode's first target: a demonstration where the target
+        # seen is another of its category would teach to act on what is not seen
+        self.seen_is_acted_on = bool(np.allclose(obs["target_box"], env.targets[0].bbox))
 
     def act(self, obs: dict[str, Any]) -> np.ndarray:
         action = np.asarray(self.skill.act(obs), np.float32)
-        self.frames.append(
-            {"observation.images.head": obs["image"], "observation.state": _state(obs),
-             "action": action}
-        )  # fmt: skip
+        frame = {**observed(obs), "action": action}
+        if "image" in obs:
+            frame["observation.images.head"] = obs["image"]
+        self.frames.append(frame)
         return action
 
 
 def _episode(env: Any, seed: int) -> tuple[list[dict[str, Any]], dict[str, Any]]:
     """One episode of the scripted skill from `seed`: its frames (success, which ends an
-    episode, after the last one only) and `run_episode`'s result."""
+    episode, after the last one only) and `run_episode`'s result, a success only where the
+    skill acted on the target seen."""
     recorder = _Recorder()
     result = run_episode(env, recorder, seed)
+    result["success"] = result["success"] and recorder.seen_is_acted_on
     last = len(recorder.frames) - 1
     for i, frame in enumerate(recorder.frames):
         frame["next.success"] = np.array([result["success"] and i == last])
@@ -139,7 +168,10 @@ def record_demos(out: Path, config: DemoConfig, progress: bool = True) -> dict[s
         record["pending"] = None
     if record["seeds"]:  # a resumed run: not complete until it ends
         write_json(record_path, record)
-    env = KitchenActEnv(image=True, image_size=(config.width, config.height), family=config.family)
+    env = KitchenActEnv(
+        image=config.images, image_size=(config.width, config.height), family=config.family,
+        **ENV_SETTINGS,
+    )  # fmt: skip
     bar = tqdm(total=config.episodes, initial=len(record["seeds"]), disable=not progress,
                desc="demos", unit="episode")  # fmt: skip
     try:
@@ -179,3 +211,58 @@ def record_demos(out: Path, config: DemoConfig, progress: bool = True) -> dict[s
     record["complete"] = True
     write_json(record_path, record)
     return record
+
+
+# -- a policy LeRobot learned, on the benchmark -------------------------------------------
+def pretrained_folder(path: Path) -> Path:
+    """The saved policy in `path`: a `pretrained_model` folder, or `lerobot-train`'s output
+    folder (its last checkpoint's). `ValueError`, one line, where there is none."""
+    path = Path(path)
+    for folder in (path, path / "pretrained_model", path / "checkpoints/last/pretrained_model"):
+        if (folder / "config.json").is_file() and (folder / "model.safetensors").is_file():
+            return folder
+    raise ValueError(
+        f"{path}: no LeRobot policy (config.json and model.safetensors, as lerobot-train "
+        "saves under checkpoints/last/pretrained_model)"
+    )
+
+
+class LeRobotPolicy:
+    """A policy LeRobot's trainer learnt from these demonstrations, on the benchmark's
+    contract: it sees what the demonstrations recorded of each observation (`observed`, and
+    the head camera's frames where it was trained on them), through the policy's own saved
+    normalisation; never the environment."""
+
+    def __init__(self, path: Path) -> None:
+        import torch
+        from lerobot.configs.policies import PreTrainedConfig
+        from lerobot.policies.factory import get_policy_class, make_pre_post_processors
+
+        folder = pretrained_folder(path)
+        config = PreTrainedConfig.from_pretrained(folder)
+        config.device = "cpu"
+        self.policy = get_policy_class(config.type).from_pretrained(folder, config=config)
+        self.policy.eval()
+        self.pre, self.post = make_pre_post_processors(config, pretrained_path=str(folder))
+        self.images = "observation.images.head" in config.input_features
+        self.torch = torch
+
+    def reset(self, observation: dict[str, Any], info: dict[str, Any]) -> None:
+        self.policy.reset()
+
+    def act(self, observation: dict[str, Any]) -> np.ndarray:
+        torch = self.torch
+        batch = {k: torch.from_numpy(v)[None] for k, v in observed(observation).items()}
+        if self.images:
+            image = torch.from_numpy(np.ascontiguousarray(observation["image"]))
+            batch["observation.images.head"] = image.permute(2, 0, 1)[None].float() / 255.0
+        with torch.inference_mode():
+            action = self.post(self.policy.select_action(self.pre(batch)))
+        return action[0].numpy().astype(np.float32)
+
+
+def lerobot_policy(
+    observation_space: Any, action_space: Any, task: str, path: str = ""
+) -> LeRobotPolicy:
+    """`kitchen-sim benchmark act --lerobot-policy DIR`'s factory."""
+    return LeRobotPolicy(Path(path))

@@ -505,7 +505,7 @@ class DetectionSkillPolicy:
     def act(self, obs: dict[str, Any]) -> np.ndarray:
         if self.skill is None:
             return np.zeros(self.env.action_space.shape or (), np.float32)
-        if self.skill.failed and self.skills and float(obs["progress"][0]) < PRESS_GAIN:
+        if self.skill.failed and self.skills and self.env.progress < PRESS_GAIN:
             self.skill = self.skills.pop(0)
         return self.skill.action()
 

@@ -92,7 +92,7 @@ def test_verify_refuses_what_is_no_benchmark_split_in_one_line(tiny, tmp_path, c
     folder, _ = tiny
     assert main(["verify", str(folder)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "none of benchmark 1.0's splits" in err[0]
+    assert len(err) == 1 and f"none of benchmark {benchmark.VERSION}'s splits" in err[0]
     assert main(["verify", str(tmp_path)]) == 2
     assert "holds no benchmark split" in capsys.readouterr().err
 
@@ -124,7 +124,7 @@ def test_outside_detections_score_over_every_test_split_into_a_versioned_result(
     assert dfsu_main([*args, "--name", "truth", "--out", str(result_path)]) == 0
     assert "| truth | 1.000 | 1.000 | 1.000 | 1.000 |" in capsys.readouterr().out
     result = benchmark.read_result(result_path)
-    assert result["protocol_version"] == "1.0" and result["track"] == "detect"
+    assert result["protocol_version"] == benchmark.VERSION and result["track"] == "detect"
     assert set(result["versions"]) >= {"mujoco", "torch", "python", "dfsu-kitchen"}
     assert result["machine"]["kernels"] in ("DEFAULT", "AVX2", "AVX512", "NEON", "SVE256")
     assert result["privileged"] is False and result["commit"]
@@ -207,13 +207,34 @@ def test_a_policy_from_module_factory_runs_the_fixed_episodes_and_resumes(tmp_pa
     assert "image" in _Watcher.seen[0][1] and _Watcher.seen[0][2] == ["target", "task"]
     assert [e["seed"] for e in result["episodes"]] == benchmark.TASKS["reach"].seeds[:2]
     assert result["privileged"] is False and result["complete"] is False
-    assert set(result["metrics"]) == {"reach", "all"} and result["protocol_version"] == "1.0"
+    assert set(result["metrics"]) == {"reach", "all"}
+    assert result["protocol_version"] == benchmark.VERSION
     assert not (tmp_path / "watcher.json.parts").exists()
     assert benchmark.read_result(out)["metrics"]["reach"]["episodes"] == 2
     with pytest.raises(ValueError, match="another configuration"):
         (tmp_path / "watcher.json.parts").mkdir()
         benchmark.dataset.write_json(tmp_path / "watcher.json.parts" / "config.json", {})
         benchmark.run_act(spec, out, "watcher", **kw)
+
+
+def test_the_acting_tasks_observe_baxters_sensors_and_the_seen_target_only():
+    import gymnasium as gym
+
+    t = benchmark.TASKS["act-drawer"]
+    env = gym.make(t.env_id, **t.kwargs)
+    obs, _ = env.reset(seed=t.seeds[0])
+    assert set(obs) == {
+        "image", "joint_pos", "joint_vel", "gripper_pos", "roll", "gripper",  # Baxter's own
+        "target_category", "detections", "target_point", "target_box",  # what it sees
+    }  # fmt: skip
+    inner = env.unwrapped
+    box = obs["target_box"]
+    assert any(np.allclose(box, d) for d in inner.detections.boxes)  # one of the seen boxes
+    true = inner.to_frame(inner.closest_target_point()[1])  # base frame, as the observation
+    assert np.linalg.norm(obs["target_point"] - true) < 0.15  # the depth's point on that part
+    moved, *_ = env.step(np.array([1, 0, 0, 0, 0], np.float32))
+    assert np.array_equal(moved["target_point"], obs["target_point"])  # fixed at reset
+    env.close()
 
 
 def test_the_scripted_baseline_is_privileged_and_handed_the_environment(tmp_path):

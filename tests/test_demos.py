@@ -5,6 +5,7 @@ in its own environment (`make test` runs them with `.venv-lerobot/bin/pytest`)."
 import importlib.util
 import json
 
+import numpy as np
 import pytest
 
 from kitchen_sim import demos
@@ -46,8 +47,10 @@ def test_recorded_demos_resume_and_load_with_lerobots_loader(tmp_path, monkeypat
     dataset = LeRobotDataset(REPO_ID, root=out)
     assert dataset.num_episodes == 2 and dataset.fps == 50
     frame = dataset[0]
-    assert tuple(frame["observation.images.head"].shape) == (3, 120, 160)
-    assert tuple(frame["action"].shape) == (5,) and tuple(frame["observation.state"].shape) == (20,)
+    assert tuple(frame["observation.images.head"].shape) == (3, 128, 128)  # the benchmark's
+    assert tuple(frame["action"].shape) == (5,) and tuple(frame["observation.state"].shape) == (19,)
+    seen = frame["observation.environment_state"].numpy()  # the target's point and box
+    assert seen.shape == (7,) and 0.3 < np.linalg.norm(seen[:3]) < 1.5 and seen[3] < seen[5]
     assert "drawer" in frame["task"] or "open" in frame["task"]
     ends = dataset.meta.episodes["dataset_to_index"]
     for episode, end in enumerate(ends):  # each episode ends in its success, and only there

@@ -174,7 +174,9 @@ class KitchenActEnv(KitchenReachEnv):
     ## Observation space (Dict)
     `KitchenReachEnv`'s keys, plus `roll` (Box((1,)), radians), `gripper` (Box((1,)): the
     finger opening, 0 closed to 1 wide open) and `progress` (Box((1,)): the target joint's
-    motion along its action over what success needs; 1 or more is success).
+    motion along its action over what success needs; 1 or more is success). `progress` is
+    the simulator's own state, no sensor of Baxter's: `observe_progress=False` leaves it
+    out (the benchmark's tasks do; `info` holds it either way).
 
     Reward: "dense", `-distance` to the target surface, plus `progress_reward` times the
     progress (up to 1), plus `success_bonus` on success; "sparse", -1 until success, then 0.
@@ -190,6 +192,7 @@ class KitchenActEnv(KitchenReachEnv):
         max_roll_step: float = 0.15,
         progress_reward: float = 5.0,
         randomization: Randomization = REACH_RANDOMIZATION,
+        observe_progress: bool = True,
         **kwargs: Any,
     ) -> None:
         if family is not None and family not in FAMILIES:
@@ -197,17 +200,20 @@ class KitchenActEnv(KitchenReachEnv):
         self.family = family
         self.max_roll_step = max_roll_step
         self.progress_reward = progress_reward
+        self.observe_progress = observe_progress
         super().__init__(render_mode, max_steps=max_steps, randomization=randomization, **kwargs)
         arm = 3 if self.control == "ee" else 7
         self.action_space = spaces.Box(-1.0, 1.0, (arm + 2,), np.float32)
 
     def _state_spaces(self) -> dict[str, spaces.Space]:
-        return {
+        state = {
             **super()._state_spaces(),
             "roll": spaces.Box(-np.pi, np.pi, (1,), np.float64),
             "gripper": spaces.Box(0.0, 1.0, (1,), np.float64),
-            "progress": spaces.Box(-np.inf, np.inf, (1,), np.float64),
         }
+        if self.observe_progress:
+            state["progress"] = spaces.Box(-np.inf, np.inf, (1,), np.float64)
+        return state
 
     # -- episode ------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -431,7 +437,8 @@ class KitchenActEnv(KitchenReachEnv):
         obs = super().observation()
         obs["roll"] = np.array([self._roll])
         obs["gripper"] = np.array([self.gripper_opening()])
-        obs["progress"] = np.array([self.progress])
+        if self.observe_progress:
+            obs["progress"] = np.array([self.progress])
         return obs
 
     def _info(self, distance: float | None = None) -> dict[str, Any]:

@@ -66,9 +66,14 @@ class KitchenReachEnv(gym.Env):
     | gripper_pos | Box((3,)) | the tip in `frame`, metres |
     | target_category | Discrete(12) | category id of the target (1..11) |
     | detections | Box((6K,)) | top-K detections at reset, rows of x0, y0, x1, y1, category, score |
+    | target_point | Box((3,)) | the seen target's point in `frame` (with `seen_target=True`) |
+    | target_box | Box((4,)) | the seen target's box, x0, y0, x1, y1 (with `seen_target=True`) |
 
     Detections come from the head camera's view at reset (the scene is static; rows of -1
     pad; `Detections.from_array` reads them back, and `env.detections` holds them). The
+    seen target (`seen_target=True`) is what Baxter's own sensors tell of it: the best
+    detection of the target category that the arm reaches, lifted by the head camera's
+    depth (`detection_targets`); where none is, the tip's point and a box of -1. The
     detector is any callable image -> `Detections`, such as `dfsu.core.detector.Detector`; by
     default (`detector=None`) the scene's own labels, so the environment runs without torch.
 
@@ -111,6 +116,7 @@ class KitchenReachEnv(gym.Env):
         target: str | None = None,
         frame: str = "world",
         reward_type: str = "dense",
+        seen_target: bool = False,
     ) -> None:
         if frame not in FRAMES:
             raise ValueError(f"frame must be one of {FRAMES}, got {frame!r}")
@@ -143,7 +149,11 @@ class KitchenReachEnv(gym.Env):
         self.observe_image = image
         self.frame = frame
         self.reward_type = reward_type
+        self.seen_target = seen_target
         obs = self._state_spaces()
+        if seen_target:
+            obs["target_point"] = spaces.Box(-np.inf, np.inf, (3,), np.float64)
+            obs["target_box"] = spaces.Box(-1.0, np.inf, (4,), np.float32)
         if image:
             obs["image"] = spaces.Box(0, 255, (self.height, self.width, 3), np.uint8)
         if depth:
@@ -544,6 +554,10 @@ class KitchenReachEnv(gym.Env):
                 )
             self.detections = found.sorted()
         self._detections = self.detections.to_array(self.top_k).reshape(-1)
+        if self.seen_target:
+            ranked = self.detection_targets(first=True)
+            point, box = ranked[0] if ranked else (self.tip_position, np.full(4, -1.0))
+            self._seen = (point, np.asarray(box, np.float32))
 
     def observation(self) -> dict[str, Any]:
         """The observation now (see the class docstring)."""
@@ -554,6 +568,9 @@ class KitchenReachEnv(gym.Env):
             "target_category": int(self.target_category),
             "detections": self._detections.copy(),
         }
+        if self.seen_target:
+            obs["target_point"] = self.to_frame(self._seen[0])
+            obs["target_box"] = self._seen[1].copy()
         self._add_images(obs)
         return obs
 
