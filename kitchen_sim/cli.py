@@ -273,7 +273,8 @@ def get_parser() -> argparse.ArgumentParser:
         "--lerobot-policy",
         type=Path,
         metavar="DIR",
-        help="a policy lerobot-train learnt from kitchen-sim demos (its output folder)",
+        help="a policy lerobot-train learnt from kitchen-sim demos (its output folder), or "
+        "a folder of them, one a task, named by task",
     )
     bact.add_argument(
         "--task", action="append", help=f"one task (repeatable; default all: {', '.join(TASKS)})"
@@ -640,10 +641,11 @@ def cmd_benchmark(args: argparse.Namespace) -> str:
         name = args.name or (args.lerobot_policy or Path(spec.rpartition(":")[2])).name
         out = args.out or Path("out/benchmark/results") / f"{name}.json"
         try:
-            if args.lerobot_policy is not None:
+            if args.lerobot_policy is not None:  # each task's policy there, or refused now
                 from kitchen_sim.demos import pretrained_folder
 
-                pretrained_folder(args.lerobot_policy)
+                for t in args.task or benchmark.TASKS:
+                    pretrained_folder(args.lerobot_policy, t)
             result = benchmark.run_act(
                 spec,
                 out,

@@ -36,8 +36,11 @@ STATE = (
     ("roll", 1),
     ("gripper", 1),
 )
-# ... and what it sees of the target (LeRobot's environment state)
+# ... and what it sees of the target (LeRobot's environment state), with the seen point's
+# offset from the tip (which a policy needs to within a centimetre or two, and learns
+# from 50 demonstrations far better given it than left to find the difference itself)
 SEEN = (("target_point", 3), ("target_box", 4))
+OFFSET = ("target_offset", 3)
 ACTION = ("x", "y", "z", "roll", "grip")  # with "ee" control
 MAX_TRIES = 20  # seeds per asked episode before giving up (the skills succeed in 80-100%)
 # the environment's settings beside the image: the benchmark's acting tasks'
@@ -64,7 +67,7 @@ def _names(keys: tuple[tuple[str, int], ...]) -> list[str]:
 
 def features(config: DemoConfig) -> dict[str, dict[str, Any]]:
     """The LeRobot features of every frame."""
-    state, seen = _names(STATE), _names(SEEN)
+    state, seen = _names(STATE), _names((*SEEN, OFFSET))
     images = {
         "observation.images.head": {
             "dtype": "image",
@@ -75,7 +78,7 @@ def features(config: DemoConfig) -> dict[str, dict[str, Any]]:
     return {
         **(images if config.images else {}),
         "observation.state": {"dtype": "float32", "shape": (len(state),), "names": state},
-        "observation.environment_state": {"dtype": "float32", "shape": (7,), "names": seen},
+        "observation.environment_state": {"dtype": "float32", "shape": (len(seen),), "names": seen},
         "action": {"dtype": "float32", "shape": (len(ACTION),), "names": list(ACTION)},
         "next.success": {"dtype": "bool", "shape": (1,), "names": None},
     }
@@ -98,7 +101,13 @@ def observed(obs: dict[str, Any]) -> dict[str, np.ndarray]:
     def join(keys: tuple[tuple[str, int], ...]) -> np.ndarray:
         return np.concatenate([np.asarray(obs[key], np.float32).ravel() for key, _ in keys])
 
-    return {"observation.state": join(STATE), "observation.environment_state": join(SEEN)}
+    offset = np.asarray(obs["target_point"], np.float32) - np.asarray(
+        obs["gripper_pos"], np.float32
+    )
+    return {
+        "observation.state": join(STATE),
+        "observation.environment_state": np.concatenate([join(SEEN), offset]),
+    }
 
 
 class _Recorder:
@@ -214,10 +223,14 @@ def record_demos(out: Path, config: DemoConfig, progress: bool = True) -> dict[s
 
 
 # -- a policy LeRobot learned, on the benchmark -------------------------------------------
-def pretrained_folder(path: Path) -> Path:
-    """The saved policy in `path`: a `pretrained_model` folder, or `lerobot-train`'s output
-    folder (its last checkpoint's). `ValueError`, one line, where there is none."""
+def pretrained_folder(path: Path, task: str | None = None) -> Path:
+    """The saved policy in `path` for `task`: in `path/TASK` where that is a folder (one
+    policy a task, as RoboCasa trains its BC baselines), else in `path` itself; either a
+    `pretrained_model` folder or `lerobot-train`'s output folder (its last checkpoint's).
+    `ValueError`, one line, where there is none."""
     path = Path(path)
+    if task is not None and (path / task).is_dir():
+        path = path / task
     for folder in (path, path / "pretrained_model", path / "checkpoints/last/pretrained_model"):
         if (folder / "config.json").is_file() and (folder / "model.safetensors").is_file():
             return folder
@@ -228,17 +241,17 @@ def pretrained_folder(path: Path) -> Path:
 
 
 class LeRobotPolicy:
-    """A policy LeRobot's trainer learnt from these demonstrations, on the benchmark's
-    contract: it sees what the demonstrations recorded of each observation (`observed`, and
-    the head camera's frames where it was trained on them), through the policy's own saved
-    normalisation; never the environment."""
+    """A policy LeRobot's trainer learnt from these demonstrations (`path`, for `task`:
+    `pretrained_folder`), on the benchmark's contract: it sees what the demonstrations
+    recorded of each observation (`observed`, and the head camera's frames where it was
+    trained on them), through the policy's own saved normalisation; never the environment."""
 
-    def __init__(self, path: Path) -> None:
+    def __init__(self, path: Path, task: str | None = None) -> None:
         import torch
         from lerobot.configs.policies import PreTrainedConfig
         from lerobot.policies.factory import get_policy_class, make_pre_post_processors
 
-        folder = pretrained_folder(path)
+        folder = pretrained_folder(path, task)
         config = PreTrainedConfig.from_pretrained(folder)
         config.device = "cpu"
         self.policy = get_policy_class(config.type).from_pretrained(folder, config=config)
@@ -264,5 +277,6 @@ class LeRobotPolicy:
 def lerobot_policy(
     observation_space: Any, action_space: Any, task: str, path: str = ""
 ) -> LeRobotPolicy:
-    """`kitchen-sim benchmark act --lerobot-policy DIR`'s factory."""
-    return LeRobotPolicy(Path(path))
+    """`kitchen-sim benchmark act --lerobot-policy DIR`'s factory: the task's policy in
+    `path` (`pretrained_folder`)."""
+    return LeRobotPolicy(Path(path), task)

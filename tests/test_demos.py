@@ -49,8 +49,10 @@ def test_recorded_demos_resume_and_load_with_lerobots_loader(tmp_path, monkeypat
     frame = dataset[0]
     assert tuple(frame["observation.images.head"].shape) == (3, 128, 128)  # the benchmark's
     assert tuple(frame["action"].shape) == (5,) and tuple(frame["observation.state"].shape) == (19,)
-    seen = frame["observation.environment_state"].numpy()  # the target's point and box
-    assert seen.shape == (7,) and 0.3 < np.linalg.norm(seen[:3]) < 1.5 and seen[3] < seen[5]
+    seen = frame["observation.environment_state"].numpy()  # the target's point, box, offset
+    assert seen.shape == (10,) and 0.3 < np.linalg.norm(seen[:3]) < 1.5 and seen[3] < seen[5]
+    tip = frame["observation.state"].numpy()[14:17]
+    assert np.allclose(seen[7:], seen[:3] - tip, atol=1e-5)
     assert "drawer" in frame["task"] or "open" in frame["task"]
     ends = dataset.meta.episodes["dataset_to_index"]
     for episode, end in enumerate(ends):  # each episode ends in its success, and only there
@@ -82,3 +84,35 @@ def test_without_lerobot_demos_say_how_to_install_it(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "pip install -e '.[lerobot]'" in err and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "d").exists()
+
+
+@needs_lerobot
+def test_a_policy_lerobots_trainer_learns_from_demos_runs_on_the_benchmark(tmp_path, capsys):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    demos_dir, train = tmp_path / "demos", tmp_path / "train"
+    record_demos(demos_dir, DemoConfig(2, 101, "drawer", images=False), progress=False)
+    trainer = Path(sys.executable).with_name("lerobot-train")
+    norm = '{"STATE": "MEAN_STD", "ENV": "MEAN_STD", "ACTION": "MEAN_STD"}'
+    subprocess.run(
+        [str(trainer), f"--dataset.repo_id={REPO_ID}", f"--dataset.root={demos_dir}",
+         "--policy.type=act", "--policy.device=cpu", "--policy.push_to_hub=false",
+         "--policy.chunk_size=10", "--policy.n_action_steps=5", "--policy.dim_model=32",
+         "--policy.dim_feedforward=64", "--policy.n_heads=2", "--policy.n_encoder_layers=1",
+         "--policy.n_vae_encoder_layers=1", f"--policy.normalization_mapping={norm}",
+         "--batch_size=8", "--steps=4", "--save_freq=4", "--num_workers=0",
+         "--wandb.enable=false", f"--output_dir={train}"],
+        check=True, capture_output=True,
+    )  # fmt: skip
+    out = tmp_path / "learned.json"
+    argv = ["benchmark", "act", "--lerobot-policy", str(train), "--task", "act-drawer",
+            "--episodes", "1", "--out", str(out), "--quiet"]  # fmt: skip
+    assert main(argv) == 0
+    result = json.loads(out.read_text())
+    assert result["policy_args"] == {"path": str(train)} and result["privileged"] is False
+    episode = result["episodes"][0]
+    assert episode["task"] == "act-drawer" and 0 < episode["steps"] <= 250
+    policy = demos.LeRobotPolicy(train)  # the saved normalisation, the recorded features
+    assert not policy.images and "| train |" in capsys.readouterr().out

@@ -1,17 +1,19 @@
-"""The scene's appearance, read as data from `kitchen_sim/assets`: named palettes (dataset
-splits hold out whole palettes, so each name is stable), the texture library that
-`kitchen_sim/assets/make_textures.py` made, the texture families each surface role
-may draw from (`materials.json`) and the handles' finishes (`finishes.json`)."""
+"""The scene's appearance, read as data from the asset library (`assets/`, installed as
+`kitchen_sim.assets`): named palettes (dataset splits hold out whole palettes, so each name
+is stable), the texture library that `assets/make_textures.py` made, the texture families
+each surface role may draw from (`materials.json`) and the handles' finishes
+(`finishes.json`)."""
 
 from __future__ import annotations
 
 import functools
+import importlib.resources
 import json
 from pathlib import Path
 
 from kitchen_sim.scene.spec import Palette
 
-ASSETS = Path(__file__).resolve().parents[1] / "assets"
+ASSETS = Path(str(importlib.resources.files("kitchen_sim.assets")))
 # surfaces that can take a library texture (Randomization.texture_probability)
 ROLES = ("cabinet", "counter", "wall", "floor", "metal", "handle", "appliance", "wood", "fabric")
 
@@ -21,7 +23,7 @@ def _read(name: str) -> object:
     if not path.is_file():
         raise FileNotFoundError(
             f"{path} is missing: the asset library ships with kitchen_sim "
-            "(its textures are remade by python kitchen_sim/assets/make_textures.py)"
+            "(its textures are remade by python assets/make_textures.py)"
         )
     return json.loads(path.read_text())
 
@@ -49,7 +51,7 @@ def palette(name: str) -> Palette:
 
 @functools.cache
 def finishes() -> dict[str, tuple[float, float, float, float]]:
-    """Handle finishes: name -> colour (`kitchen_sim/assets/finishes.json`)."""
+    """Handle finishes: name -> colour (`assets/finishes.json`)."""
     rows = _read("finishes.json")
     assert isinstance(rows, dict)
     return {name: _rgba(hex_) for name, hex_ in rows.items() if name != "_"}
@@ -64,7 +66,7 @@ def finish(name: str) -> tuple[float, float, float, float]:
 
 @functools.cache
 def textures() -> dict[str, str]:
-    """The texture library: name -> family (`kitchen_sim/assets/textures.json`)."""
+    """The texture library: name -> family (`assets/textures.json`)."""
     rows = _read("textures.json")
     assert isinstance(rows, list)
     return {row["name"]: row["family"] for row in rows}

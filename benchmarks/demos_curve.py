@@ -1,0 +1,190 @@
+"""A policy learned from the scripted skills' demonstrations, per action family: LeRobot's
+ACT, trained by LeRobot's own trainer (`lerobot-train`) from scratch on Baxter's state and
+the seen target (no images: an image backbone from scratch is more than 2 cores train in
+hours, and pretrained ones cannot be downloaded here), scored on the benchmark's act tasks.
+
+For each family: `kitchen-sim demos --family F --episodes N --no-images` (seeds from 0),
+`lerobot-train` saving a checkpoint every `--save-every` steps, and each checkpoint over
+the family's 50 evaluation episodes (`kitchen-sim benchmark act --lerobot-policy`): the
+learning curve, training loss and success, in the JSON and a plot. Runs in LeRobot's
+environment; every stage resumes (demos, training by its checkpoints, each evaluation).
+The last checkpoints, one a task, are copied to `WORK/policies/act-F` for
+`kitchen-sim benchmark act --lerobot-policy WORK/policies`.
+
+    .venv-lerobot/bin/python benchmarks/demos_curve.py --work out/demos-curve \\
+        [--family drawer ...] [--demos 50] [--steps 6000] [--save-every 2000] \\
+        [--out benchmarks/results/demos_curve.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from kitchen_sim import benchmark
+from kitchen_sim.dataset import write_json
+from kitchen_sim.demos import REPO_ID, DemoConfig, record_demos
+from kitchen_sim.envs.act import FAMILIES
+
+LEROBOT_POLICY = "kitchen_sim.demos:lerobot_policy"
+# ACT, small enough for 2 cores: 128-wide, two encoder layers, chunks of 20 actions
+# predicted at every step and ensembled over time (ACT's temporal ensembling: a grasp
+# needs the closed loop); every input normalised (LeRobot leaves the environment state as
+# it is by default)
+ACT = {
+    "policy.type": "act",
+    "policy.chunk_size": 20,
+    "policy.n_action_steps": 1,
+    "policy.temporal_ensemble_coeff": 0.01,
+    "policy.dim_model": 128,
+    "policy.dim_feedforward": 512,
+    "policy.n_heads": 4,
+    "policy.n_encoder_layers": 2,
+    "policy.n_vae_encoder_layers": 2,
+    "policy.optimizer_lr": 3e-4,
+    "policy.normalization_mapping": json.dumps(
+        {"STATE": "MEAN_STD", "ENV": "MEAN_STD", "ACTION": "MEAN_STD"}
+    ),
+    "batch_size": 64,
+}
+LOG_EVERY = 200  # steps between the trainer's log lines (which round steps to thousands)
+LOSS = re.compile(r"step:\S+ .*? loss:([0-9.]+)")
+
+
+def train(demos: Path, out: Path, steps: int, save_every: int, seed: int) -> None:
+    """`lerobot-train` on the demos, its log kept in `out/train.log` (resumed from its last
+    checkpoint where one is saved)."""
+    last = out / "checkpoints" / f"{steps:06d}"
+    if last.is_dir():
+        return
+    args = {
+        **ACT,
+        "dataset.repo_id": REPO_ID,
+        "dataset.root": demos,
+        "policy.device": "cpu",
+        "policy.push_to_hub": "false",
+        "steps": steps,
+        "save_freq": save_every,
+        "log_freq": LOG_EVERY,
+        "num_workers": 0,
+        "wandb.enable": "false",
+        "output_dir": out,
+        "seed": seed,
+    }
+    if (out / "checkpoints/last").exists():
+        args = {"config_path": out / "checkpoints/last/pretrained_model/train_config.json"}
+        args["resume"] = "true"
+    trainer = Path(sys.executable).with_name("lerobot-train")
+    with open(out.with_name(out.name + ".log"), "a") as log:
+        subprocess.run(
+            [str(trainer), *(f"--{k}={v}" for k, v in args.items())],
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            check=True,
+        )
+
+
+def losses(log: Path) -> list[tuple[int, float]]:
+    """(step, loss) from the trainer's log lines, one every `LOG_EVERY` steps."""
+    found = LOSS.finditer(log.read_text() if log.is_file() else "")
+    return [(LOG_EVERY * (i + 1), float(m.group(1))) for i, m in enumerate(found)]
+
+
+def evaluate(checkpoint: Path, family: str, demos: int, out: Path) -> dict[str, Any]:
+    """The checkpoint over the family's act task: its result file (kept; resumes)."""
+    if out.is_file():
+        return json.loads(out.read_text())
+    return benchmark.run_act(
+        LEROBOT_POLICY,
+        out,
+        f"ACT from {demos} demonstrations, {family} (LeRobot; step {int(checkpoint.name)})",
+        tasks=(f"act-{family}",),
+        policy_args={"path": str(checkpoint / "pretrained_model")},
+        progress=False,
+    )
+
+
+def plot(curves: dict[str, Any], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax_loss, ax_success) = plt.subplots(1, 2, figsize=(10, 3.6))
+    for family, c in curves.items():
+        if c["loss"]:
+            ax_loss.plot(*zip(*c["loss"], strict=True), label=family)
+        points = [(p["step"], 100 * p["success_once"]) for p in c["checkpoints"]]
+        if points:
+            ax_success.plot(*zip(*points, strict=True), marker="o", label=family)
+    ax_loss.set(xlabel="training step", ylabel="training loss", yscale="log")
+    ax_success.set(xlabel="training step", ylabel="success, 50 benchmark episodes (%)")
+    ax_success.set_ylim(0, 100)
+    ax_success.axhline(42, color="grey", linestyle=":", linewidth=1)
+    ax_success.legend(fontsize=8)
+    fig.suptitle("ACT from 50 scripted demonstrations a family (LeRobot's trainer)")
+    fig.tight_layout()
+    buf = path.with_name("." + path.name)
+    fig.savefig(buf, dpi=110, format="png")
+    plt.close(fig)
+    buf.replace(path)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--work", type=Path, required=True)
+    parser.add_argument("--family", action="append", choices=FAMILIES)
+    parser.add_argument("--demos", type=int, default=50)
+    parser.add_argument("--steps", type=int, default=6000)
+    parser.add_argument("--save-every", type=int, default=2000)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", type=Path, default=Path("benchmarks/results/demos_curve.json"))
+    args = parser.parse_args()
+    curves: dict[str, Any] = {}
+    for family in args.family or FAMILIES:
+        work = args.work / family
+        started = time.perf_counter()
+        record_demos(work / "demos", DemoConfig(args.demos, 0, family, images=False))
+        demos_s = time.perf_counter() - started
+        started = time.perf_counter()
+        train(work / "demos", work / "train", args.steps, args.save_every, args.seed)
+        train_s = time.perf_counter() - started
+        checkpoints = sorted(p for p in (work / "train/checkpoints").iterdir() if p.name.isdigit())
+        points = []
+        for ckpt in checkpoints:
+            result = evaluate(ckpt, family, args.demos, work / f"eval-{ckpt.name}.json")
+            m = result["metrics"][f"act-{family}"]
+            points.append({"step": int(ckpt.name), **m})
+            print(f"{family} step {int(ckpt.name)}: {100 * m['success_once']:.0f}%", flush=True)
+        policy = args.work / "policies" / f"act-{family}"
+        if not policy.is_dir():
+            shutil.copytree(checkpoints[-1] / "pretrained_model", policy)
+        curves[family] = {
+            "demos": args.demos,
+            "demo_seconds": demos_s,
+            "train_seconds": train_s,
+            "loss": losses(work / "train.log"),
+            "checkpoints": points,
+        }
+        record = {
+            "benchmark": "demos_curve",
+            "act": ACT,
+            "steps": args.steps,
+            "machine": benchmark.machine(),
+            "date": time.strftime("%Y-%m-%d"),
+            "curves": curves,
+        }
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        write_json(args.out, record)
+        plot(curves, args.out.with_suffix(".png"))
+
+
+if __name__ == "__main__":
+    main()
