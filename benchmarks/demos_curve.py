@@ -12,7 +12,7 @@ The last checkpoints, one a task, are copied to `WORK/policies/act-F` for
 `kitchen-sim benchmark act --lerobot-policy WORK/policies`.
 
     .venv-lerobot/bin/python benchmarks/demos_curve.py --work out/demos-curve \\
-        [--family drawer ...] [--demos 50] [--steps 6000] [--save-every 2000] \\
+        [--family drawer ...] [--demos 50] [--steps 6000] [--save-every 2000] [--workers 1] \\
         [--out benchmarks/results/demos_curve.json]
 """
 
@@ -97,7 +97,7 @@ def losses(log: Path) -> list[tuple[int, float]]:
     return [(LOG_EVERY * (i + 1), float(m.group(1))) for i, m in enumerate(found)]
 
 
-def evaluate(checkpoint: Path, family: str, demos: int, out: Path) -> dict[str, Any]:
+def evaluate(checkpoint: Path, family: str, demos: int, out: Path, workers: int) -> dict[str, Any]:
     """The checkpoint over the family's act task: its result file (kept; resumes)."""
     if out.is_file():
         return json.loads(out.read_text())
@@ -107,6 +107,7 @@ def evaluate(checkpoint: Path, family: str, demos: int, out: Path) -> dict[str, 
         f"ACT from {demos} demonstrations, {family} (LeRobot; step {int(checkpoint.name)})",
         tasks=(f"act-{family}",),
         policy_args={"path": str(checkpoint / "pretrained_model")},
+        workers=workers,
         progress=False,
     )
 
@@ -145,6 +146,7 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=6000)
     parser.add_argument("--save-every", type=int, default=2000)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--workers", type=int, default=1, help="evaluation processes")
     parser.add_argument("--out", type=Path, default=Path("benchmarks/results/demos_curve.json"))
     args = parser.parse_args()
     curves: dict[str, Any] = {}
@@ -159,7 +161,9 @@ def main() -> None:
         checkpoints = sorted(p for p in (work / "train/checkpoints").iterdir() if p.name.isdigit())
         points = []
         for ckpt in checkpoints:
-            result = evaluate(ckpt, family, args.demos, work / f"eval-{ckpt.name}.json")
+            result = evaluate(
+                ckpt, family, args.demos, work / f"eval-{ckpt.name}.json", args.workers
+            )
             m = result["metrics"][f"act-{family}"]
             points.append({"step": int(ckpt.name), **m})
             print(f"{family} step {int(ckpt.name)}: {100 * m['success_once']:.0f}%", flush=True)

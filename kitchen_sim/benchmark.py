@@ -381,7 +381,8 @@ def leaderboard(results: list[dict[str, Any]]) -> str:
                 [
                     name,
                     *(_cell(m[t]["success_once"], True) if t in m else "" for t in TASKS),
-                    _cell(m["all"]["success_once"], True),
+                    # the mean over every task; a result of some tasks has none
+                    _cell(m["all"]["success_once"], True) if set(TASKS) <= set(m) else "",
                     _machine_cell(r),
                     (r["commit"] or "")[:7],
                 ]
