@@ -56,8 +56,8 @@ class DemoConfig:
     episodes: int
     seed: int = 0
     family: str | None = None
-    width: int = 160
-    height: int = 120
+    width: int = ACT_OBSERVATION["image_size"][0]  # the benchmark's: the same boxes' pixels
+    height: int = ACT_OBSERVATION["image_size"][1]
     images: bool = True
 
 
