@@ -14,6 +14,7 @@ stopped resumes where it stopped, and `demos.json` says `complete` only at the e
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 from pathlib import Path
 from typing import Any
@@ -37,8 +38,8 @@ STATE = (
     ("gripper", 1),
 )
 # ... and what it sees of the target (LeRobot's environment state), with the seen point's
-# offset from the tip (which a policy needs to within a centimetre or two, and learns
-# from 50 demonstrations far better given it than left to find the difference itself)
+# offset from the tip (which a grasp needs to within a centimetre or two: given, so that a
+# policy need not learn the difference of two inputs)
 SEEN = (("target_point", 3), ("target_box", 4))
 OFFSET = ("target_offset", 3)
 ACTION = ("x", "y", "z", "roll", "grip")  # with "ee" control
@@ -251,10 +252,11 @@ class LeRobotPolicy:
         from lerobot.configs.policies import PreTrainedConfig
         from lerobot.policies.factory import get_policy_class, make_pre_post_processors
 
-        folder = pretrained_folder(path, task)
-        config = PreTrainedConfig.from_pretrained(folder)
+        folder = pretrained_folder(path, task)  # a local folder: nothing is downloaded
+        config = PreTrainedConfig.from_pretrained(folder, local_files_only=True)
         config.device = "cpu"
-        self.policy = get_policy_class(config.type).from_pretrained(folder, config=config)
+        policy_class = get_policy_class(config.type)
+        self.policy = policy_class.from_pretrained(folder, config=config, local_files_only=True)
         self.policy.eval()
         self.pre, self.post = make_pre_post_processors(config, pretrained_path=str(folder))
         self.images = "observation.images.head" in config.input_features
@@ -278,5 +280,11 @@ def lerobot_policy(
     observation_space: Any, action_space: Any, task: str, path: str = ""
 ) -> LeRobotPolicy:
     """`kitchen-sim benchmark act --lerobot-policy DIR`'s factory: the task's policy in
-    `path` (`pretrained_folder`)."""
+    `path` (`pretrained_folder`), loaded once a worker (the benchmark asks for a policy an
+    episode, and `reset` clears its action queue)."""
+    return _loaded(path, task)
+
+
+@functools.cache
+def _loaded(path: str, task: str) -> LeRobotPolicy:
     return LeRobotPolicy(Path(path), task)
