@@ -12,8 +12,8 @@ The last checkpoints, one a task, are copied to `WORK/policies/act-F` for
 `kitchen-sim benchmark act --lerobot-policy WORK/policies`.
 
     .venv-lerobot/bin/python benchmarks/demos_curve.py --work out/demos-curve \\
-        [--family drawer ...] [--demos 50] [--steps 6000] [--save-every 2000] [--workers 1] \\
-        [--out benchmarks/results/demos_curve.json]
+        [--family drawer ...] [--demos 50] [--noise 0.3] [--steps 6000] [--save-every 2000] \\
+        [--workers 1] [--out benchmarks/results/demos_curve.json]
 """
 
 from __future__ import annotations
@@ -143,6 +143,9 @@ def main() -> None:
     parser.add_argument("--work", type=Path, required=True)
     parser.add_argument("--family", action="append", choices=FAMILIES)
     parser.add_argument("--demos", type=int, default=50)
+    parser.add_argument(
+        "--noise", type=float, default=0.0, help="DART noise on the demonstrations' actions"
+    )
     parser.add_argument("--steps", type=int, default=6000)
     parser.add_argument("--save-every", type=int, default=2000)
     parser.add_argument("--seed", type=int, default=0)
@@ -153,7 +156,8 @@ def main() -> None:
     for family in args.family or FAMILIES:
         work = args.work / family
         started = time.perf_counter()
-        record_demos(work / "demos", DemoConfig(args.demos, 0, family, images=False))
+        config = DemoConfig(args.demos, 0, family, images=False, noise=args.noise)
+        record_demos(work / "demos", config)
         demos_s = time.perf_counter() - started
         started = time.perf_counter()
         train(work / "demos", work / "train", args.steps, args.save_every, args.seed)
@@ -172,6 +176,7 @@ def main() -> None:
             shutil.copytree(checkpoints[-1] / "pretrained_model", policy)
         curves[family] = {
             "demos": args.demos,
+            "noise": args.noise,
             "demo_seconds": demos_s,
             "train_seconds": train_s,
             "loss": losses(work / "train.log"),

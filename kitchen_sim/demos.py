@@ -60,6 +60,7 @@ class DemoConfig:
     width: int = ACT_OBSERVATION["image_size"][0]  # the benchmark's: the same boxes' pixels
     height: int = ACT_OBSERVATION["image_size"][1]
     images: bool = True
+    noise: float = 0.0  # DART: the arm's and wrist's actions sent with this much noise
 
 
 def _names(keys: tuple[tuple[str, int], ...]) -> list[str]:
@@ -112,11 +113,20 @@ def observed(obs: dict[str, Any]) -> dict[str, np.ndarray]:
 
 
 class _Recorder:
-    """The scripted skill (`SkillPolicy`), keeping what it saw and sent at each step."""
+    """The scripted skill (`SkillPolicy`), keeping what it saw and asked for at each step.
 
-    def __init__(self) -> None:
+    With `noise`, the arm's and wrist's parts of what it asks for go to the environment
+    with Gaussian noise of that standard deviation (in the action's units, clipped to its
+    box) while the skill's own action is what is recorded: DART (Laskey et al., 2017), the
+    demonstrations then show how the skill comes back from where a learner's errors take
+    it, not only its own path. The noise is drawn from `seed`: the same seed, the same
+    demonstration."""
+
+    def __init__(self, noise: float = 0.0, seed: int = 0) -> None:
         self.skill = SkillPolicy()
         self.frames: list[dict[str, Any]] = []
+        self.noise = noise
+        self.rng = np.random.default_rng([seed, 0xDA])
 
     def reset(self, env: Any, obs: dict[str, Any]) -> None:
         self.frames = []
@@ -131,14 +141,20 @@ class _Recorder:
         if "image" in obs:
             frame["observation.images.head"] = obs["image"]
         self.frames.append(frame)
-        return action
+        if not self.noise:
+            return action
+        sent = action.copy()
+        sent[:-1] += self.rng.normal(0.0, self.noise, len(action) - 1)  # not the grip
+        return np.clip(sent, -1.0, 1.0)
 
 
-def _episode(env: Any, seed: int) -> tuple[list[dict[str, Any]], dict[str, Any]]:
-    """One episode of the scripted skill from `seed`: its frames (success, which ends an
-    episode, after the last one only) and `run_episode`'s result, a success only where the
-    skill acted on the target seen."""
-    recorder = _Recorder()
+def _episode(
+    env: Any, seed: int, noise: float = 0.0
+) -> tuple[list[dict[str, Any]], dict[str, Any]]:
+    """One episode of the scripted skill from `seed` (with `noise`: `_Recorder`): its
+    frames (success, which ends an episode, after the last one only) and `run_episode`'s
+    result, a success only where the skill acted on the target seen."""
+    recorder = _Recorder(noise, seed)
     result = run_episode(env, recorder, seed)
     result["success"] = result["success"] and recorder.seen_is_acted_on
     last = len(recorder.frames) - 1
@@ -187,7 +203,7 @@ def record_demos(out: Path, config: DemoConfig, progress: bool = True) -> dict[s
     try:
         while len(record["seeds"]) < config.episodes:
             seed = record["next_seed"]
-            frames, result = _episode(env, seed)
+            frames, result = _episode(env, seed, config.noise)
             record["next_seed"] = seed + 1
             if result["success"]:
                 if record["seeds"]:
