@@ -6,7 +6,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 export MUJOCO_GL ?= egl
 
-.PHONY: demo render test test-kernels lint typecheck docs bench clean lerobot
+.PHONY: demo render test test-kernels lint typecheck docs bench clean lerobot yolo
 
 $(BIN)/activate:
 	$(PYTHON) -m venv $(VENV)
@@ -25,6 +25,17 @@ $(LEROBOT)/.installed: pyproject.toml
 	touch $@
 
 lerobot: $(LEROBOT)/.installed
+
+# an outside detector on the benchmark (benchmarks/yolo_baseline.py): Ultralytics brings
+# opencv-python, whose cv2 would replace the one selective search needs, so its own venv
+YOLO := .venv-yolo
+$(YOLO)/.installed:
+	$(PYTHON) -m venv $(YOLO)
+	$(YOLO)/bin/pip install --quiet --upgrade pip
+	$(YOLO)/bin/pip install --quiet 'ultralytics>=8.3,<9'
+	touch $@
+
+yolo: $(YOLO)/.installed
 
 demo: $(VENV)/.installed
 	$(BIN)/dfsu reproduce --out out/reproduce-quick --preset quick
@@ -57,4 +68,4 @@ bench: $(VENV)/.installed
 	$(BIN)/python benchmarks/env_bench.py
 
 clean:
-	rm -rf $(VENV) $(LEROBOT) out site .pytest_cache .mypy_cache .ruff_cache
+	rm -rf $(VENV) $(LEROBOT) $(YOLO) out site .pytest_cache .mypy_cache .ruff_cache

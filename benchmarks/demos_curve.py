@@ -5,11 +5,13 @@ hours, and pretrained ones cannot be downloaded here), scored on the benchmark's
 
 For each family: `kitchen-sim demos --family F --episodes N --no-images` (seeds from 0),
 `lerobot-train` saving a checkpoint every `--save-every` steps, and each checkpoint over
-the family's 50 evaluation episodes (`kitchen-sim benchmark act --lerobot-policy`): the
-learning curve, training loss and success, in the JSON and a plot. Runs in LeRobot's
-environment; every stage resumes (demos, training by its checkpoints, each evaluation).
-The last checkpoints, one a task, are copied to `WORK/policies/act-F` for
-`kitchen-sim benchmark act --lerobot-policy WORK/policies`.
+25 validation episodes (development seeds, `VALIDATION`) and over the family's 50
+evaluation episodes (`kitchen-sim benchmark act --lerobot-policy`): the learning curve,
+training loss and success, in the JSON and a plot. Runs in LeRobot's environment; every
+stage resumes (demos, training by its checkpoints, each evaluation). The checkpoint best
+on validation, one a task, is copied to `WORK/policies/act-F` for
+`kitchen-sim benchmark act --lerobot-policy WORK/policies`: the benchmark's episodes
+choose nothing.
 
     .venv-lerobot/bin/python benchmarks/demos_curve.py --work out/demos-curve \\
         [--family drawer ...] [--demos 50] [--noise 0.3] [--steps 6000] [--save-every 2000] \\
@@ -54,6 +56,9 @@ ACT = {
     ),
     "batch_size": 64,
 }
+# the episodes a checkpoint is chosen on: seeds of the act task no demonstration (from 0)
+# and no benchmark episode (from 7,000,000) is drawn from
+VALIDATION = range(1_000_000, 1_000_025)
 LOG_EVERY = 200  # steps between the trainer's log lines (which round steps to thousands)
 LOSS = re.compile(r"step:\S+ .*? loss:([0-9.]+)")
 
@@ -112,6 +117,20 @@ def evaluate(checkpoint: Path, family: str, demos: int, out: Path, workers: int)
     )
 
 
+def validate(checkpoint: Path, family: str, out: Path) -> float:
+    """The checkpoint's success over `VALIDATION` episodes of the family's act task from
+    development seeds (none of the demonstrations', none of the benchmark's): where a
+    checkpoint is chosen. Kept in `out` (resumes)."""
+    if out.is_file():
+        return float(json.loads(out.read_text())["success_once"])
+    policy_args = {"path": str(checkpoint / "pretrained_model")}
+    runner = benchmark.Episodes(LEROBOT_POLICY, policy_args)
+    episodes = [runner.run(f"act-{family}", s) for s in VALIDATION]
+    success = sum(e["success_once"] for e in episodes) / len(episodes)
+    write_json(out, {"policy_args": policy_args, "success_once": success, "episodes": episodes})
+    return success
+
+
 def plot(curves: dict[str, Any], path: Path) -> None:
     import matplotlib
 
@@ -122,11 +141,21 @@ def plot(curves: dict[str, Any], path: Path) -> None:
     for family, c in curves.items():
         if c["loss"]:
             ax_loss.plot(*zip(*c["loss"], strict=True), label=family)
-        points = [(p["step"], 100 * p["success_once"]) for p in c["checkpoints"]]
-        if points:
-            ax_success.plot(*zip(*points, strict=True), marker="o", label=family)
+        steps = [p["step"] for p in c["checkpoints"]]
+        if steps:
+            line = ax_success.plot(
+                steps, [100 * p["success_once"] for p in c["checkpoints"]], marker="o",
+                label=f"{family} (chosen: step {c['chosen_step']})",
+            )  # fmt: skip
+            ax_success.plot(
+                steps, [100 * p["validation"] for p in c["checkpoints"]], marker="x",
+                linestyle="--", color=line[0].get_color(), alpha=0.6,
+            )  # fmt: skip
     ax_loss.set(xlabel="training step", ylabel="training loss", yscale="log")
-    ax_success.set(xlabel="training step", ylabel="success, 50 benchmark episodes (%)")
+    ax_success.set(
+        xlabel="training step",
+        ylabel="success (%): 50 benchmark episodes,\n25 validation (dashed)",
+    )
     ax_success.set_ylim(0, 100)
     ax_success.axhline(42, color="grey", linestyle=":", linewidth=1)
     ax_success.legend(fontsize=8)
@@ -165,15 +194,25 @@ def main() -> None:
         checkpoints = sorted(p for p in (work / "train/checkpoints").iterdir() if p.name.isdigit())
         points = []
         for ckpt in checkpoints:
+            val = validate(ckpt, family, work / f"val-{ckpt.name}.json")
             result = evaluate(
                 ckpt, family, args.demos, work / f"eval-{ckpt.name}.json", args.workers
             )
             m = result["metrics"][f"act-{family}"]
-            points.append({"step": int(ckpt.name), **m})
-            print(f"{family} step {int(ckpt.name)}: {100 * m['success_once']:.0f}%", flush=True)
+            points.append({"step": int(ckpt.name), "validation": val, **m})
+            print(
+                f"{family} step {int(ckpt.name)}: validation {100 * val:.0f}%, "
+                f"benchmark {100 * m['success_once']:.0f}%",
+                flush=True,
+            )
+        # the checkpoint best on validation (the earlier of equals): the leaderboard's
+        chosen = max(points, key=lambda p: (p["validation"], -p["step"]))["step"]
         policy = args.work / "policies" / f"act-{family}"
-        if not policy.is_dir():
-            shutil.copytree(checkpoints[-1] / "pretrained_model", policy)
+        staged = policy.with_name(policy.name + ".part")
+        shutil.rmtree(staged, ignore_errors=True)
+        shutil.copytree(work / f"train/checkpoints/{chosen:06d}/pretrained_model", staged)
+        shutil.rmtree(policy, ignore_errors=True)
+        staged.rename(policy)
         curves[family] = {
             "demos": args.demos,
             "noise": args.noise,
@@ -181,6 +220,7 @@ def main() -> None:
             "train_seconds": train_s,
             "loss": losses(work / "train.log"),
             "checkpoints": points,
+            "chosen_step": chosen,
         }
         record = {
             "benchmark": "demos_curve",

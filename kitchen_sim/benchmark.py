@@ -442,9 +442,11 @@ def task(name: str) -> Task:
     return TASKS[name]
 
 
-class _Episodes:
-    """One worker's environments (one per task, made at first use) and policies, made by
-    the factory `spec` with the keyword arguments `policy_args`."""
+class Episodes:
+    """A task's episodes from any seed, as the benchmark runs them: one worker's
+    environments (one per task, made at first use) and policies, made by the factory
+    `spec` with the keyword arguments `policy_args`. `run_act` runs the protocol's seeds;
+    seeds of one's own (development, validation) run here, and are no benchmark result."""
 
     def __init__(self, spec: str, policy_args: dict[str, Any]) -> None:
         self.factory = load_factory(spec)
@@ -489,12 +491,12 @@ class _Episodes:
         }
 
 
-_worker: _Episodes | None = None
+_worker: Episodes | None = None
 
 
 def _start_worker(spec: str, policy_args: dict[str, Any]) -> None:
     global _worker
-    _worker = _Episodes(spec, policy_args)
+    _worker = Episodes(spec, policy_args)
 
 
 def _run_one(item: tuple[str, int]) -> dict[str, Any]:
@@ -605,7 +607,7 @@ def run_act(
 
 def _videos(spec: str, policy_args: dict[str, Any], tasks: tuple[str, ...], folder: Path) -> None:
     folder.mkdir(parents=True, exist_ok=True)
-    runner = _Episodes(spec, policy_args)
+    runner = Episodes(spec, policy_args)
     for t in tasks:
         if (folder / f"{t}.gif").is_file():
             continue
