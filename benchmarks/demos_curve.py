@@ -4,12 +4,12 @@ the seen target (no images: an image backbone from scratch is more than 2 cores 
 hours, and pretrained ones cannot be downloaded here), scored on the benchmark's act tasks.
 
 For each family: `kitchen-sim demos --family F --episodes N --no-images` (seeds from 0),
-`lerobot-train` saving a checkpoint every `--save-every` steps, and each checkpoint over
-25 validation episodes (development seeds, `VALIDATION`) and over the family's 50
-evaluation episodes (`kitchen-sim benchmark act --lerobot-policy`): the learning curve,
-training loss and success, in the JSON and a plot. Runs in LeRobot's environment; every
-stage resumes (demos, training by its checkpoints, each evaluation). The checkpoint best
-on validation, one a task, is copied to `WORK/policies/act-F` for
+`lerobot-train` saving a checkpoint every `--save-every` steps, each checkpoint over 25
+validation episodes (development seeds, `VALIDATION`), and the one best there over the
+family's 50 evaluation episodes (`kitchen-sim benchmark act --lerobot-policy`): the
+learning curve, training loss and success, in the JSON and a plot. Runs in LeRobot's
+environment; every stage resumes (demos, training by its checkpoints, each evaluation).
+The chosen checkpoints, one a task, are copied to `WORK/policies/act-F` for
 `kitchen-sim benchmark act --lerobot-policy WORK/policies`: the benchmark's episodes
 choose nothing.
 
@@ -141,16 +141,16 @@ def plot(curves: dict[str, Any], path: Path) -> None:
     for family, c in curves.items():
         if c["loss"]:
             ax_loss.plot(*zip(*c["loss"], strict=True), label=family)
-        steps = [p["step"] for p in c["checkpoints"]]
-        if steps:
-            line = ax_success.plot(
-                steps, [100 * p["success_once"] for p in c["checkpoints"]], marker="o",
-                label=f"{family} (chosen: step {c['chosen_step']})",
-            )  # fmt: skip
-            ax_success.plot(
-                steps, [100 * p["validation"] for p in c["checkpoints"]], marker="x",
-                linestyle="--", color=line[0].get_color(), alpha=0.6,
-            )  # fmt: skip
+        scored = [p for p in c["checkpoints"] if "success_once" in p]
+        line = ax_success.plot(
+            [p["step"] for p in scored], [100 * p["success_once"] for p in scored],
+            marker="o", label=f"{family} (chosen: step {c['chosen_step']})",
+        )  # fmt: skip
+        ax_success.plot(
+            [p["step"] for p in c["checkpoints"]],
+            [100 * p["validation"] for p in c["checkpoints"]],
+            marker="x", linestyle="--", color=line[0].get_color(), alpha=0.6,
+        )  # fmt: skip
     ax_loss.set(xlabel="training step", ylabel="training loss", yscale="log")
     ax_success.set(
         xlabel="training step",
@@ -192,21 +192,25 @@ def main() -> None:
         train(work / "demos", work / "train", args.steps, args.save_every, args.seed)
         train_s = time.perf_counter() - started
         checkpoints = sorted(p for p in (work / "train/checkpoints").iterdir() if p.name.isdigit())
-        points = []
-        for ckpt in checkpoints:
-            val = validate(ckpt, family, work / f"val-{ckpt.name}.json")
-            result = evaluate(
-                ckpt, family, args.demos, work / f"eval-{ckpt.name}.json", args.workers
-            )
-            m = result["metrics"][f"act-{family}"]
-            points.append({"step": int(ckpt.name), "validation": val, **m})
+        points = [
+            {"step": int(c.name), "validation": validate(c, family, work / f"val-{c.name}.json")}
+            for c in checkpoints
+        ]
+        # the checkpoint best on validation (the earlier of equals) is the one the
+        # benchmark's episodes score (others only where an earlier run scored them)
+        chosen = max(points, key=lambda p: (p["validation"], -p["step"]))["step"]
+        for point in points:
+            ckpt, scored = work / f"train/checkpoints/{point['step']:06d}", ""
+            out = work / f"eval-{ckpt.name}.json"
+            if point["step"] == chosen or out.is_file():
+                result = evaluate(ckpt, family, args.demos, out, args.workers)
+                point.update(result["metrics"][f"act-{family}"])
+                scored = f", benchmark {100 * point['success_once']:.0f}%"
             print(
-                f"{family} step {int(ckpt.name)}: validation {100 * val:.0f}%, "
-                f"benchmark {100 * m['success_once']:.0f}%",
+                f"{family} step {point['step']}: validation {100 * point['validation']:.0f}%"
+                f"{scored}",
                 flush=True,
             )
-        # the checkpoint best on validation (the earlier of equals): the leaderboard's
-        chosen = max(points, key=lambda p: (p["validation"], -p["step"]))["step"]
         policy = args.work / "policies" / f"act-{family}"
         staged = policy.with_name(policy.name + ".part")
         shutil.rmtree(staged, ignore_errors=True)
