@@ -4,18 +4,18 @@ the seen target (no images: an image backbone from scratch is more than 2 cores 
 hours, and pretrained ones cannot be downloaded here), scored on the benchmark's act tasks.
 
 For each family: `kitchen-sim demos --family F --episodes N --no-images` (seeds from 0),
-`lerobot-train` saving a checkpoint every `--save-every` steps, each checkpoint over 25
-validation episodes (development seeds, `VALIDATION`), and the one best there over the
-family's 50 evaluation episodes (`kitchen-sim benchmark act --lerobot-policy`): the
-learning curve, training loss and success, in the JSON and a plot. Runs in LeRobot's
-environment; every stage resumes (demos, training by its checkpoints, each evaluation).
-The chosen checkpoints, one a task, are copied to `WORK/policies/act-F` for
-`kitchen-sim benchmark act --lerobot-policy WORK/policies`: the benchmark's episodes
-choose nothing.
+`lerobot-train` saving a checkpoint every `--save-every` steps, and each checkpoint over 25
+validation episodes (development seeds, `VALIDATION`): the learning curve, training loss
+and validation success, in the JSON and a plot. Runs in LeRobot's environment; every stage
+resumes (demos, training by its checkpoints, each validation). The checkpoint best on
+validation, one a task, is copied to `WORK/policies/act-F`, which the benchmark scores
+(the benchmark's episodes choose nothing):
 
     .venv-lerobot/bin/python benchmarks/demos_curve.py --work out/demos-curve \\
         [--family drawer ...] [--demos 50] [--noise 0.3] [--steps 6000] [--save-every 2000] \\
-        [--workers 1] [--out benchmarks/results/demos_curve.json]
+        [--out benchmarks/results/demos_curve.json]
+    .venv-lerobot/bin/kitchen-sim benchmark act --lerobot-policy out/demos-curve/policies \\
+        --task act-drawer ... --workers 2
 """
 
 from __future__ import annotations
@@ -102,21 +102,6 @@ def losses(log: Path) -> list[tuple[int, float]]:
     return [(LOG_EVERY * (i + 1), float(m.group(1))) for i, m in enumerate(found)]
 
 
-def evaluate(checkpoint: Path, family: str, demos: int, out: Path, workers: int) -> dict[str, Any]:
-    """The checkpoint over the family's act task: its result file (kept; resumes)."""
-    if out.is_file():
-        return json.loads(out.read_text())
-    return benchmark.run_act(
-        LEROBOT_POLICY,
-        out,
-        f"ACT from {demos} demonstrations, {family} (LeRobot; step {int(checkpoint.name)})",
-        tasks=(f"act-{family}",),
-        policy_args={"path": str(checkpoint / "pretrained_model")},
-        workers=workers,
-        progress=False,
-    )
-
-
 def validate(checkpoint: Path, family: str, out: Path) -> float:
     """The checkpoint's success over `VALIDATION` episodes of the family's act task from
     development seeds (none of the demonstrations', none of the benchmark's): where a
@@ -141,21 +126,13 @@ def plot(curves: dict[str, Any], path: Path) -> None:
     for family, c in curves.items():
         if c["loss"]:
             ax_loss.plot(*zip(*c["loss"], strict=True), label=family)
-        scored = [p for p in c["checkpoints"] if "success_once" in p]
-        line = ax_success.plot(
-            [p["step"] for p in scored], [100 * p["success_once"] for p in scored],
-            marker="o", label=f"{family} (chosen: step {c['chosen_step']})",
-        )  # fmt: skip
         ax_success.plot(
             [p["step"] for p in c["checkpoints"]],
             [100 * p["validation"] for p in c["checkpoints"]],
-            marker="x", linestyle="--", color=line[0].get_color(), alpha=0.6,
+            marker="o", label=f"{family} (kept: step {c['chosen_step']})",
         )  # fmt: skip
     ax_loss.set(xlabel="training step", ylabel="training loss", yscale="log")
-    ax_success.set(
-        xlabel="training step",
-        ylabel="success (%): 50 benchmark episodes,\n25 validation (dashed)",
-    )
+    ax_success.set(xlabel="training step", ylabel="success, 25 validation episodes (%)")
     ax_success.set_ylim(0, 100)
     ax_success.axhline(42, color="grey", linestyle=":", linewidth=1)
     ax_success.legend(fontsize=8)
@@ -178,39 +155,38 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=6000)
     parser.add_argument("--save-every", type=int, default=2000)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--workers", type=int, default=1, help="evaluation processes")
     parser.add_argument("--out", type=Path, default=Path("benchmarks/results/demos_curve.json"))
     args = parser.parse_args()
     curves: dict[str, Any] = {}
     for family in args.family or FAMILIES:
         work = args.work / family
-        started = time.perf_counter()
+        # each stage's time, where this or an earlier run did it from the start
+        seconds_path = work / "seconds.json"
+        seconds = json.loads(seconds_path.read_text()) if seconds_path.is_file() else {}
+        demos = work / "demos"
         config = DemoConfig(args.demos, 0, family, images=False, noise=args.noise)
-        record_demos(work / "demos", config)
-        demos_s = time.perf_counter() - started
-        started = time.perf_counter()
-        train(work / "demos", work / "train", args.steps, args.save_every, args.seed)
-        train_s = time.perf_counter() - started
+        if not (demos / "demos.json").is_file():
+            started = time.perf_counter()
+            record_demos(demos, config, progress=False)
+            seconds["demos"] = time.perf_counter() - started
+            write_json(seconds_path, seconds)
+        record_demos(demos, config, progress=False)  # finishes a stopped run
+        if not (work / "train/checkpoints").is_dir():
+            started = time.perf_counter()
+            train(demos, work / "train", args.steps, args.save_every, args.seed)
+            seconds["train"] = time.perf_counter() - started
+            write_json(seconds_path, seconds)
+        train(demos, work / "train", args.steps, args.save_every, args.seed)  # or resume it
         checkpoints = sorted(p for p in (work / "train/checkpoints").iterdir() if p.name.isdigit())
-        points = [
-            {"step": int(c.name), "validation": validate(c, family, work / f"val-{c.name}.json")}
-            for c in checkpoints
-        ]
-        # the checkpoint best on validation (the earlier of equals) is the one the
-        # benchmark's episodes score (others only where an earlier run scored them)
+        points = []
+        for ckpt in checkpoints:
+            point = {"step": int(ckpt.name)}
+            point["validation"] = validate(ckpt, family, work / f"val-{ckpt.name}.json")
+            points.append(point)
+            print(f"{family} step {point['step']}: {100 * point['validation']:.0f}%", flush=True)
+        # the checkpoint best on validation (the earlier of equals): the one the benchmark
+        # scores (`kitchen-sim benchmark act --lerobot-policy WORK/policies`)
         chosen = max(points, key=lambda p: (p["validation"], -p["step"]))["step"]
-        for point in points:
-            ckpt, scored = work / f"train/checkpoints/{point['step']:06d}", ""
-            out = work / f"eval-{ckpt.name}.json"
-            if point["step"] == chosen or out.is_file():
-                result = evaluate(ckpt, family, args.demos, out, args.workers)
-                point.update(result["metrics"][f"act-{family}"])
-                scored = f", benchmark {100 * point['success_once']:.0f}%"
-            print(
-                f"{family} step {point['step']}: validation {100 * point['validation']:.0f}%"
-                f"{scored}",
-                flush=True,
-            )
         policy = args.work / "policies" / f"act-{family}"
         staged = policy.with_name(policy.name + ".part")
         shutil.rmtree(staged, ignore_errors=True)
@@ -220,8 +196,7 @@ def main() -> None:
         curves[family] = {
             "demos": args.demos,
             "noise": args.noise,
-            "demo_seconds": demos_s,
-            "train_seconds": train_s,
+            "seconds": seconds,
             "loss": losses(work / "train.log"),
             "checkpoints": points,
             "chosen_step": chosen,
