@@ -25,11 +25,11 @@ def test_recorded_demos_resume_and_load_with_lerobots_loader(tmp_path, monkeypat
             "--episodes", "2", "--out", str(out)]  # fmt: skip
     episode, tried = demos._episode, []
 
-    def stopped_at_the_second(env, seed):
+    def stopped_at_the_second(env, seed, noise):
         if tried:
             raise KeyboardInterrupt
         tried.append(seed)
-        return episode(env, seed)
+        return episode(env, seed, noise)
 
     monkeypatch.setattr(demos, "_episode", stopped_at_the_second)
     assert main(argv) == 130  # Ctrl-C during the second episode
@@ -76,6 +76,31 @@ def test_a_resumed_run_asking_for_other_demos_is_refused(tmp_path, capsys):
     (other / "notes.txt").write_text("mine")
     assert main(["demos", "--episodes", "1", "--out", str(other)]) == 2
     assert "not a demos folder" in capsys.readouterr().err
+
+
+def test_dart_demonstrations_record_the_skills_actions_and_send_them_with_noise():
+    from kitchen_sim.envs import KitchenActEnv
+    from kitchen_sim.policies import run_episode
+
+    env = KitchenActEnv(image=False, family="drawer", **demos.ENV_SETTINGS)
+
+    def recorded(noise, seed=101):
+        recorder, sent = demos._Recorder(noise, seed), []
+        act = recorder.act
+        recorder.act = lambda obs: sent.append(act(obs)) or sent[-1]
+        run_episode(env, recorder, seed)
+        return np.array([f["action"] for f in recorder.frames]), np.array(sent)
+
+    clean, sent = recorded(0.0)
+    assert np.array_equal(clean, sent)  # no noise: what is recorded is what is sent
+    asked, sent = recorded(0.3)
+    assert np.array_equal(asked[:, -1], sent[:, -1])  # the grip as the skill asks
+    assert np.abs(sent).max() <= 1.0  # in the action's box
+    inside = np.abs(asked[:, :-1]) < 0.5  # where clipping takes nothing off
+    assert 0.2 < np.std((sent - asked)[:, :-1][inside]) < 0.4
+    assert np.array_equal(recorded(0.3)[0], asked)  # the same seed, the same demonstration
+    assert len(asked) != len(clean) or not np.array_equal(asked, clean)  # the skill corrects
+    env.close()
 
 
 @pytest.mark.skipif(HAS_LEROBOT, reason="the main environment's check: LeRobot not installed")
