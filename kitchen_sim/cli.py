@@ -240,6 +240,13 @@ def get_parser() -> argparse.ArgumentParser:
     demos.add_argument(
         "--no-images", action="store_true", help="Baxter's state and the seen target only"
     )
+    demos.add_argument(
+        "--noise",
+        type=probability,
+        default=0.0,
+        help="DART: the arm's and wrist's actions sent with Gaussian noise of this standard "
+        "deviation (0-1, in the action's units), the skill's own recorded (default 0)",
+    )
     _size_args(demos, *OBSERVATION["image_size"])  # the benchmark's: the same boxes' pixels
     regen = sub.add_parser("regenerate", help="re-create one image of a dataset from its manifest")
     regen.add_argument("folder", type=Path)
@@ -608,8 +615,9 @@ def cmd_demos(args: argparse.Namespace) -> str:
     from kitchen_sim.demos import DemoConfig, record_demos
 
     config = DemoConfig(
-        args.episodes, args.seed, args.family, args.width, args.height, not args.no_images
-    )
+        args.episodes, args.seed, args.family, args.width, args.height, not args.no_images,
+        args.noise,
+    )  # fmt: skip
     try:
         record = record_demos(args.out, config)
     except (ImportError, ValueError, RuntimeError) as exc:
