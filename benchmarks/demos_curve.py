@@ -59,8 +59,10 @@ ACT = {
 # the episodes a checkpoint is chosen on: seeds of the act task no demonstration (from 0)
 # and no benchmark episode (from 7,000,000) is drawn from
 VALIDATION = range(1_000_000, 1_000_025)
-LOG_EVERY = 200  # steps between the trainer's log lines (which round steps to thousands)
-LOSS = re.compile(r"step:\S+ .*? loss:([0-9.]+)")
+LOG_EVERY = 200  # steps between the trainer's log lines
+# a log line's loss and its step: the progress bar's count just before it (the line's own
+# "step:1K" rounds to thousands)
+LOSS = re.compile(r"(\d+)/\d+ \[[^\]]*\]INFO \S+ \S+ \S+ step:\S+ .*? loss:([0-9.]+)")
 
 
 def train(demos: Path, out: Path, steps: int, save_every: int, seed: int) -> None:
@@ -97,9 +99,10 @@ def train(demos: Path, out: Path, steps: int, save_every: int, seed: int) -> Non
 
 
 def losses(log: Path) -> list[tuple[int, float]]:
-    """(step, loss) from the trainer's log lines, one every `LOG_EVERY` steps."""
+    """(step, loss) from the trainer's log lines, one every `LOG_EVERY` steps (a step
+    logged again, by a resumed run, as it was last)."""
     found = LOSS.finditer(log.read_text() if log.is_file() else "")
-    return [(LOG_EVERY * (i + 1), float(m.group(1))) for i, m in enumerate(found)]
+    return sorted({int(m.group(1)): float(m.group(2)) for m in found}.items())
 
 
 def validate(checkpoint: Path, family: str, out: Path) -> float:
