@@ -139,7 +139,11 @@ def plot(curves: dict[str, Any], path: Path) -> None:
     ax_success.set_ylim(0, 100)
     ax_success.axhline(42, color="grey", linestyle=":", linewidth=1)
     ax_success.legend(fontsize=8)
-    fig.suptitle("ACT from 50 scripted demonstrations a family (LeRobot's trainer)")
+    noise = {c["noise"] for c in curves.values()}
+    fig.suptitle(
+        "ACT from 50 scripted demonstrations a family (LeRobot's trainer"
+        + (f"; DART noise {noise.pop()})" if len(noise) == 1 else ")")
+    )
     fig.tight_layout()
     buf = path.with_name("." + path.name)
     fig.savefig(buf, dpi=110, format="png")
