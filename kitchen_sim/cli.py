@@ -653,6 +653,7 @@ def cmd_benchmark(args: argparse.Namespace) -> str:
                 from kitchen_sim.demos import pretrained_folder
 
                 for t in args.task or benchmark.TASKS:
+                    benchmark.task(t)  # an unknown task is named as such first
                     pretrained_folder(args.lerobot_policy, t)
             result = benchmark.run_act(
                 spec,

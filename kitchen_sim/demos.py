@@ -251,9 +251,10 @@ def pretrained_folder(path: Path, task: str | None = None) -> Path:
     for folder in (path, path / "pretrained_model", path / "checkpoints/last/pretrained_model"):
         if (folder / "config.json").is_file() and (folder / "model.safetensors").is_file():
             return folder
+    where = f" for {task} (in {path / task} or {path} itself)" if task is not None else ""
     raise ValueError(
-        f"{path}: no LeRobot policy (config.json and model.safetensors, as lerobot-train "
-        "saves under checkpoints/last/pretrained_model)"
+        f"{path}: no LeRobot policy{where}: config.json and model.safetensors, as "
+        "lerobot-train saves under checkpoints/last/pretrained_model"
     )
 
 

@@ -260,7 +260,12 @@ def test_the_scripted_baseline_is_privileged_and_handed_the_environment(tmp_path
             ["--policy", "kitchen_sim.benchmark:random_policy", "--task", "fly"],
             "unknown task 'fly'",
         ),
-        (["--lerobot-policy", "no/such/folder"], "no LeRobot policy"),
+        (["--lerobot-policy", "no/such/folder"], "no LeRobot policy for reach"),
+        (
+            ["--lerobot-policy", "no/such/folder", "--task", "act-door"],
+            "no LeRobot policy for act-door (in no/such/folder/act-door",
+        ),
+        (["--lerobot-policy", "no/such/folder", "--task", "fly"], "unknown task 'fly'"),
     ],
 )
 def test_a_bad_policy_or_task_is_refused_in_one_line(args, message, tmp_path, capsys):
