@@ -172,18 +172,15 @@ def main() -> None:
         seconds = json.loads(seconds_path.read_text()) if seconds_path.is_file() else {}
         demos = work / "demos"
         config = DemoConfig(args.demos, 0, family, images=False, noise=args.noise)
-        if not (demos / "demos.json").is_file():
-            started = time.perf_counter()
-            record_demos(demos, config, progress=False)
+        fresh, started = not (demos / "demos.json").is_file(), time.perf_counter()
+        record_demos(demos, config, progress=False)  # or finish a stopped run
+        if fresh:
             seconds["demos"] = time.perf_counter() - started
-            write_json(seconds_path, seconds)
-        record_demos(demos, config, progress=False)  # finishes a stopped run
-        if not (work / "train/checkpoints").is_dir():
-            started = time.perf_counter()
-            train(demos, work / "train", args.steps, args.save_every, args.seed)
-            seconds["train"] = time.perf_counter() - started
-            write_json(seconds_path, seconds)
+        fresh, started = not (work / "train/checkpoints").is_dir(), time.perf_counter()
         train(demos, work / "train", args.steps, args.save_every, args.seed)  # or resume it
+        if fresh:
+            seconds["train"] = time.perf_counter() - started
+        write_json(seconds_path, seconds)
         checkpoints = sorted(p for p in (work / "train/checkpoints").iterdir() if p.name.isdigit())
         points = []
         for ckpt in checkpoints:
