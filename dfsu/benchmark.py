@@ -5,6 +5,8 @@ package versions and the machine, beside a report per split."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -99,6 +101,23 @@ def detect(
     }
     write_json(out, result)
     return result
+
+
+def _load_detector(checkpoint: Path, runtime: str, threshold: float) -> Any:
+    from dfsu.core.detector import Detector
+
+    return Detector.from_checkpoint(checkpoint, runtime=runtime, score_threshold=threshold)
+
+
+def detector_maker(
+    checkpoint: Path, runtime: str = "torch", threshold: float = 0.1
+) -> tuple[Callable[[], Any], str]:
+    """For the acting track fed by a checkpoint (`kitchen_sim.benchmark.run_act`'s
+    `detector`): a picklable callable that loads it in each worker, checked by loading it
+    once here, and what feeds the detections, as the result file says."""
+    _load_detector(checkpoint, runtime, threshold)  # a bad checkpoint fails here, in one line
+    what = f"dfsu checkpoint {checkpoint} ({runtime}, scores >= {threshold:g})"
+    return partial(_load_detector, checkpoint, runtime, threshold), what
 
 
 def _score_results(folder: Path, path: Path, report: Path) -> dict[str, Any]:

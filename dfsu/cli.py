@@ -17,6 +17,8 @@
     dfsu proposals-recall --data DIR [--mode quality|fast] [--num-images N]
     dfsu benchmark detect (--checkpoint CKPT | --detections DIR) [--data DIR] [--name NAME]
                           [--out RESULT.json] [--photos DIR --category-map NAME=CATEGORY]
+    dfsu benchmark act --checkpoint CKPT [--policy MODULE:FACTORY] [--task NAME ...]
+                       [--workers K]   (the acting track, the checkpoint's detections fed)
     dfsu categories
 
 Bad input ends with a one-line message on stderr and exit status 2; no traceback.
@@ -37,7 +39,9 @@ from typing import Any
 from kitchen_sim.cli import (
     CliError,
     Parser,
+    add_act_arguments,
     add_reach_arguments,
+    benchmark_act,
     non_negative_int,
     positive_int,
     probability,
@@ -46,6 +50,7 @@ from kitchen_sim.cli import (
 )
 
 REACH_THRESHOLD = 0.1  # reach-eval's score threshold: the policy takes the best reachable one
+SEEING_POLICY = "kitchen_sim.benchmark:detection_policy"  # dfsu benchmark act's default
 
 # `dfsu train` options of the learned detector alone (RcnnTrainConfig fields, each >= 0)
 RCNN_OPTIONS = ("lr", "backbone_lr", "repeat_threshold", "threshold_tolerance", "epoch_images")
@@ -257,6 +262,28 @@ def get_parser() -> argparse.ArgumentParser:
         "--out", type=Path, help="result file (default: out/benchmark/results/NAME.json)"
     )
     _runtime_arg(bdet)
+
+    bact = track.add_parser(
+        "act",
+        help="run a policy over the acting track's episodes with a checkpoint's detections in "
+        "place of the true boxes: a result file",
+    )
+    bact.add_argument("--checkpoint", type=Path, required=True, help="a dfsu checkpoint")
+    bact.add_argument(
+        "--policy",
+        metavar="MODULE:FACTORY",
+        default=SEEING_POLICY,
+        help=f"the policy, as for kitchen-sim benchmark act (default {SEEING_POLICY}: see, "
+        "choose, reach, act from the detections; privileged)",
+    )
+    bact.add_argument(
+        "--threshold",
+        type=probability,
+        default=REACH_THRESHOLD,
+        help=f"detector score threshold (default {REACH_THRESHOLD}, as reach-eval's)",
+    )
+    _runtime_arg(bact)
+    add_act_arguments(bact)
 
     rep = sub.add_parser("reproduce", help="the paper's whole experiment: data, rounds, table")
     rep.add_argument("--out", type=Path, required=True)
@@ -599,6 +626,14 @@ def cmd_benchmark(args: argparse.Namespace) -> str:
     from dfsu.core.checkpoint import CheckpointError
     from kitchen_sim.benchmark import VerifyError, leaderboard
 
+    if args.track == "act":
+        from dfsu.benchmark import detector_maker
+
+        try:
+            maker, what = detector_maker(args.checkpoint, args.runtime, args.threshold)
+        except (CheckpointError, FileNotFoundError, ValueError) as exc:
+            raise CliError(str(exc)) from None
+        return benchmark_act(args, args.policy, {}, detector=maker, detections=what)
     source = args.checkpoint or args.detections
     if not source.exists():
         raise CliError(f"{source} does not exist")

@@ -16,7 +16,7 @@ import hashlib
 import json
 import platform
 from collections import defaultdict
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -51,6 +51,7 @@ TEST_SPLITS = ("kitchen-test", "indoor-test")
 # Evaluation episodes are seeded from here on; no development run used these seeds.
 FIRST_EPISODE_SEED = 7_000_000
 EPISODES = 50  # a task, as RoboCasa's and LIBERO's
+TRUE_BOXES = "true boxes"  # what feeds the tasks' detections unless a detector does
 
 
 @dataclass(frozen=True)
@@ -445,12 +446,17 @@ def task(name: str) -> Task:
 class Episodes:
     """A task's episodes from any seed, as the benchmark runs them: one worker's
     environments (one per task, made at first use) and policies, made by the factory
-    `spec` with the keyword arguments `policy_args`. `run_act` runs the protocol's seeds;
+    `spec` with the keyword arguments `policy_args`; `detector` (a callable, called once
+    here, that makes one: image -> `Detections`) feeds the environments in place of the true
+    boxes, on the same episodes. `run_act` runs the protocol's seeds;
     seeds of one's own (development, validation) run here, and are no benchmark result."""
 
-    def __init__(self, spec: str, policy_args: dict[str, Any]) -> None:
+    def __init__(
+        self, spec: str, policy_args: dict[str, Any], detector: Callable[[], Any] | None = None
+    ) -> None:
         self.factory = load_factory(spec)
         self.policy_args = policy_args
+        self.detector = None if detector is None else detector()
         self.envs: dict[str, Any] = {}
 
     def run(self, name: str, seed: int, frames: list[np.ndarray] | None = None) -> dict[str, Any]:
@@ -460,7 +466,8 @@ class Episodes:
 
         t = TASKS[name]
         if name not in self.envs:
-            self.envs[name] = gym.make(t.env_id, **t.kwargs)
+            fed = {} if self.detector is None else {"detector": self.detector}
+            self.envs[name] = gym.make(t.env_id, **t.kwargs, **fed)
         env = self.envs[name]
         policy = self.factory(env.observation_space, env.action_space, name, **self.policy_args)
         privileged = bool(getattr(policy, "privileged", False))
@@ -494,9 +501,11 @@ class Episodes:
 _worker: Episodes | None = None
 
 
-def _start_worker(spec: str, policy_args: dict[str, Any]) -> None:
+def _start_worker(
+    spec: str, policy_args: dict[str, Any], detector: Callable[[], Any] | None
+) -> None:
     global _worker
-    _worker = Episodes(spec, policy_args)
+    _worker = Episodes(spec, policy_args, detector)
 
 
 def _run_one(item: tuple[str, int]) -> dict[str, Any]:
@@ -536,12 +545,17 @@ def run_act(
     videos: Path | None = None,
     progress: bool = True,
     policy_args: dict[str, Any] | None = None,
+    detector: Callable[[], Any] | None = None,
+    detections: str = TRUE_BOXES,
 ) -> dict[str, Any]:
     """Run the policy `spec` (MODULE:FACTORY, called with the keyword arguments
     `policy_args` beside the contract's) over each task's first `episodes` evaluation
     episodes with `workers` processes; every finished episode is kept in `OUT.parts/`, so a
     run stopped midway resumes there; the result file `out` is written at the end. `videos`:
-    a folder for the first episode of each task as a GIF of the head camera's frames."""
+    a folder for the first episode of each task as a GIF of the head camera's frames.
+    `detector` (a picklable callable that makes a detector in each worker) feeds the
+    environments' `detections` and seen target in place of the true boxes; `detections`
+    says what fed them, in the result."""
     import multiprocessing as mp
 
     from tqdm import tqdm
@@ -556,6 +570,7 @@ def run_act(
     config = {
         "policy": spec,
         **({"policy_args": policy_args} if policy_args else {}),
+        "detections": detections,
         "protocol_version": VERSION,
         "tasks": list(tasks),
         "episodes": episodes,
@@ -571,7 +586,7 @@ def run_act(
         (p.stem.rsplit("-", 1)[0], int(p.stem.rsplit("-", 1)[1])) for p in parts.glob("*-*.json")
     }
     if videos is not None:
-        _videos(spec, policy_args, tasks, videos)
+        _videos(Episodes(spec, policy_args, detector), tasks, videos)
     left = [item for item in todo if item not in done]
     bar = tqdm(total=len(todo), initial=len(todo) - len(left), desc=name, disable=not progress)
 
@@ -580,12 +595,12 @@ def run_act(
         bar.update(1)
 
     if workers == 1:
-        _start_worker(spec, policy_args)
+        _start_worker(spec, policy_args, detector)
         for item in left:
             keep(_run_one(item))
     else:
         context = mp.get_context("spawn")  # Mesa cannot render in a child forked after GL
-        with context.Pool(workers, _start_worker, (spec, policy_args)) as pool:
+        with context.Pool(workers, _start_worker, (spec, policy_args, detector)) as pool:
             for episode in pool.imap_unordered(_run_one, left):
                 keep(episode)
     bar.close()
@@ -594,6 +609,7 @@ def run_act(
         **result_header("act", name, any(e["privileged"] for e in results)),
         "policy": spec,
         **({"policy_args": policy_args} if policy_args else {}),
+        "detections": detections,
         "complete": set(tasks) == set(TASKS) and episodes == EPISODES,
         "metrics": act_metrics(results),
         "episodes": results,
@@ -605,9 +621,8 @@ def run_act(
     return result
 
 
-def _videos(spec: str, policy_args: dict[str, Any], tasks: tuple[str, ...], folder: Path) -> None:
+def _videos(runner: Episodes, tasks: tuple[str, ...], folder: Path) -> None:
     folder.mkdir(parents=True, exist_ok=True)
-    runner = Episodes(spec, policy_args)
     for t in tasks:
         if (folder / f"{t}.gif").is_file():
             continue
@@ -641,19 +656,24 @@ def random_policy(observation_space: Any, action_space: Any, task: str) -> _Rand
 
 class _Scripted:
     """The project's scripted controllers, handed the environment: privileged (they read
-    where the true target is, and how its joint moves)."""
+    how the target's joint moves, and without `seeing` where the true target is). With
+    `seeing`, they see, choose, reach and act from the `detections` (whatever feeds them:
+    the true boxes, or a detector with `dfsu benchmark act --checkpoint`): the target
+    category's best reachable detection lifted by the head camera's depth, then the skill
+    its category chooses."""
 
     privileged = True
 
-    def __init__(self, task: str) -> None:
-        self.task = task
+    def __init__(self, task: str, seeing: bool) -> None:
+        self.task, self.seeing = task, seeing
 
     def reset(self, observation: Any, info: dict[str, Any], env: Any) -> None:
-        from kitchen_sim.policies import FindPolicy, OraclePolicy
-        from kitchen_sim.skills import SkillPolicy
+        from kitchen_sim.policies import DetectionPolicy, FindPolicy, OraclePolicy
+        from kitchen_sim.skills import DetectionSkillPolicy, SkillPolicy
 
-        scripted: dict[str, type] = {"reach": OraclePolicy, "find": FindPolicy}
-        self.policy: Any = scripted.get(self.task, SkillPolicy)()
+        reach: type = DetectionPolicy if self.seeing else OraclePolicy
+        act: type = DetectionSkillPolicy if self.seeing else SkillPolicy
+        self.policy: Any = {"reach": reach, "find": FindPolicy}.get(self.task, act)()
         self.policy.reset(env, observation)
 
     def act(self, observation: Any) -> np.ndarray:
@@ -661,4 +681,8 @@ class _Scripted:
 
 
 def scripted_policy(observation_space: Any, action_space: Any, task: str) -> _Scripted:
-    return _Scripted(task)
+    return _Scripted(task, seeing=False)
+
+
+def detection_policy(observation_space: Any, action_space: Any, task: str) -> _Scripted:
+    return _Scripted(task, seeing=True)

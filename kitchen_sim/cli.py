@@ -146,7 +146,7 @@ def _render_args(p: argparse.ArgumentParser, shadow: int, samples: int) -> None:
 
 
 def get_parser() -> argparse.ArgumentParser:
-    from kitchen_sim.benchmark import DETECTION_SPLITS, EPISODES, OBSERVATION, TASKS, VERSION
+    from kitchen_sim.benchmark import DETECTION_SPLITS, OBSERVATION, VERSION
     from kitchen_sim.dataset import SPLITS
     from kitchen_sim.render import DATASET_RENDER, PICTURE_RENDER
     from kitchen_sim.scene import ROOMS
@@ -283,22 +283,7 @@ def get_parser() -> argparse.ArgumentParser:
         help="a policy lerobot-train learnt from kitchen-sim demos (its output folder), or "
         "a folder of them, one a task, named by task",
     )
-    bact.add_argument(
-        "--task", action="append", help=f"one task (repeatable; default all: {', '.join(TASKS)})"
-    )
-    bact.add_argument(
-        "--episodes",
-        type=positive_int,
-        default=EPISODES,
-        help=f"the first N of each task's {EPISODES}",
-    )
-    bact.add_argument("--workers", type=positive_int, default=1, help="parallel processes")
-    bact.add_argument("--name", help="the leaderboard row's name (default: the factory's)")
-    bact.add_argument(
-        "--out", type=Path, help="result file (default out/benchmark/results/NAME.json)"
-    )
-    bact.add_argument("--video", type=Path, help="a folder for each task's first episode (GIF)")
-    bact.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_act_arguments(bact)
     track.add_parser("protocol", help="the whole protocol as JSON: splits, tasks, episodes")
     btab = track.add_parser("table", help="the leaderboard's tables from result files")
     btab.add_argument("results", type=Path, nargs="+", help="result files, or folders of them")
@@ -508,6 +493,59 @@ FILMSTRIP = 6  # frames in `reach-eval --video NAME.png`
 LEROBOT_POLICY = "kitchen_sim.demos:lerobot_policy"  # benchmark act --lerobot-policy DIR
 
 
+def add_act_arguments(p: argparse.ArgumentParser) -> None:
+    """The arguments of a run over the acting track's episodes, beside the policy's
+    (`kitchen-sim benchmark act`, `dfsu benchmark act`)."""
+    from kitchen_sim.benchmark import EPISODES, TASKS
+
+    p.add_argument(
+        "--task", action="append", help=f"one task (repeatable; default all: {', '.join(TASKS)})"
+    )
+    p.add_argument(
+        "--episodes",
+        type=positive_int,
+        default=EPISODES,
+        help=f"the first N of each task's {EPISODES}",
+    )
+    p.add_argument("--workers", type=positive_int, default=1, help="parallel processes")
+    p.add_argument("--name", help="the leaderboard row's name (default: the factory's)")
+    p.add_argument("--out", type=Path, help="result file (default out/benchmark/results/NAME.json)")
+    p.add_argument("--video", type=Path, help="a folder for each task's first episode (GIF)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def benchmark_act(
+    args: argparse.Namespace,
+    spec: str,
+    policy_args: dict[str, Any],
+    source: Path | None = None,
+    **fed: Any,
+) -> str:
+    """Run `benchmark.run_act` with `add_act_arguments`' arguments (and `fed`: a detector,
+    and what it is); the result's path and its leaderboard row. The row is named after
+    `source` (a policy's folder) or the factory by default."""
+    from kitchen_sim import benchmark
+
+    name = args.name or (source or Path(spec.rpartition(":")[2])).name
+    out = args.out or Path("out/benchmark/results") / f"{name}.json"
+    try:
+        result = benchmark.run_act(
+            spec,
+            out,
+            name,
+            tasks=tuple(args.task or benchmark.TASKS),
+            episodes=args.episodes,
+            workers=args.workers,
+            videos=args.video,
+            progress=not args.quiet,
+            policy_args=policy_args,
+            **fed,
+        )
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
+    return f"{out}\n{benchmark.leaderboard([result]).rstrip()}"
+
+
 def add_reach_arguments(
     p: argparse.ArgumentParser, policies: Sequence[str], default: str | None = None
 ) -> None:
@@ -646,29 +684,16 @@ def cmd_benchmark(args: argparse.Namespace) -> str:
         spec, policy_args = args.policy, {}
         if args.lerobot_policy is not None:
             spec, policy_args = LEROBOT_POLICY, {"path": str(args.lerobot_policy)}
-        name = args.name or (args.lerobot_policy or Path(spec.rpartition(":")[2])).name
-        out = args.out or Path("out/benchmark/results") / f"{name}.json"
-        try:
-            if args.lerobot_policy is not None:  # each task's policy there, or refused now
-                from kitchen_sim.demos import pretrained_folder
+        if args.lerobot_policy is not None:  # each task's policy there, or refused now
+            from kitchen_sim.demos import pretrained_folder
 
+            try:
                 for t in args.task or benchmark.TASKS:
                     benchmark.task(t)  # an unknown task is named as such first
                     pretrained_folder(args.lerobot_policy, t)
-            result = benchmark.run_act(
-                spec,
-                out,
-                name,
-                tasks=tuple(args.task or benchmark.TASKS),
-                episodes=args.episodes,
-                workers=args.workers,
-                videos=args.video,
-                progress=not args.quiet,
-                policy_args=policy_args,
-            )
-        except ValueError as exc:
-            raise CliError(str(exc)) from None
-        return f"{out}\n{benchmark.leaderboard([result]).rstrip()}"
+            except ValueError as exc:
+                raise CliError(str(exc)) from None
+        return benchmark_act(args, spec, policy_args, args.lerobot_policy)
     if args.track == "table":
         paths = [p for r in args.results for p in (sorted(r.glob("*.json")) if r.is_dir() else [r])]
         if not paths:

@@ -250,6 +250,46 @@ def test_the_scripted_baseline_is_privileged_and_handed_the_environment(tmp_path
     assert result["episodes"][0]["success_once"] is True  # drawers: 100% from true positions
 
 
+class _Blind:
+    """A detector that sees nothing, and keeps what it was shown."""
+
+    def __init__(self):
+        self.images = []
+
+    def __call__(self, image):
+        from kitchen_sim.detections import Detections
+
+        self.images.append(image.shape)
+        return Detections.empty()
+
+
+def test_a_detector_feeds_the_episodes_in_place_of_the_true_boxes(tmp_path):
+    blind = _Blind()
+    result = benchmark.run_act(
+        "kitchen_sim.benchmark:detection_policy",
+        tmp_path / "blind.json",
+        "blind",
+        tasks=("reach",),
+        episodes=1,
+        progress=False,
+        detector=lambda: blind,
+        detections="nothing seen",
+    )
+    assert blind.images == [(128, 128, 3)]  # the head's view at reset, at the task's size
+    (episode,) = result["episodes"]
+    assert episode["steps"] == 150 and not episode["success_once"]  # nothing seen: it holds
+    assert result["detections"] == "nothing seen" and result["privileged"] is True
+    seen = benchmark.run_act(  # the same policy and episode from the true boxes
+        "kitchen_sim.benchmark:detection_policy",
+        tmp_path / "true.json",
+        "true",
+        tasks=("reach",),
+        episodes=1,
+        progress=False,
+    )
+    assert seen["episodes"][0]["success_once"] and seen["detections"] == benchmark.TRUE_BOXES
+
+
 @pytest.mark.parametrize(
     ("args", "message"),
     [
@@ -296,5 +336,14 @@ def test_a_checkpoint_scores_over_the_test_splits_and_real_photo_sets(
     assert result["metrics"]["photos:photos"]["images"] == 8
     assert result["metrics"]["kitchen-test"]["seconds_per_image"] > 0
     assert result["detector"] == {"checkpoint": str(checkpoint)}
+    act = ["benchmark", "act", "--checkpoint", str(checkpoint), "--task", "act-drawer"]
+    assert dfsu_main([*act, "--episodes", "1", "--quiet", "--out", str(tmp_path / "a.json")]) == 0
+    acted = benchmark.read_result(tmp_path / "a.json")
+    assert acted["track"] == "act" and acted["privileged"] is True  # the skills read joints
+    assert acted["detections"].startswith(f"dfsu checkpoint {checkpoint} (torch")
+    assert acted["metrics"]["act-drawer"]["episodes"] == 1
+    capsys.readouterr()
+    assert dfsu_main(["benchmark", "act", "--checkpoint", str(tmp_path / "none.safetensors")]) == 2
+    assert "no checkpoint at" in capsys.readouterr().err
     assert dfsu_main([*args, "--photos", str(photos)]) == 2  # photos without a map
     assert "go with a checkpoint and a --category-map" in capsys.readouterr().err
