@@ -6,10 +6,18 @@ episodes against environment steps, as JSON and as a learning-curve figure. Need
 `pip install -e '.[rl]'`.
 
     python benchmarks/rl_bench.py [--env KitchenReachGoal-v0|KitchenActGoal-v0]
-        [--family drawer] [--steps 50000] [--eval-every 5000] [--eval-episodes 50]
+        [--benchmark] [--family drawer] [--steps 50000] [--eval-every 5000] [--eval-episodes 50]
         [--gamma 0.95] [--reward-type sparse|dense] [--net 64] [--gradient-steps 1]
         [--model AGENT.zip]
         [--out benchmarks/results/rl.json] [--figure benchmarks/results/rl_curve.png]
+
+`--benchmark` trains on the benchmark's reach task as it is observed and stepped
+(`kitchen_sim.benchmark.TASKS["reach"]`: 2 cm steps, 150 a episode; the observation holds
+Baxter's tip and joints, the goal is the seen target's point): save the agent with
+`--model`, then score it on the benchmark's episodes through the policy contract,
+
+    kitchen-sim benchmark act --policy benchmarks/rl_bench.py:benchmark_policy \
+        --policy-arg model=AGENT.zip --task reach
 
 Target (issue "Reaching that agents can learn"): >= 80% success on 50 held-out seeds
 within 50,000 environment steps on 2 cores, for reaching (the dashed line of the figure);
@@ -22,6 +30,7 @@ from __future__ import annotations
 
 import argparse
 import copy
+import functools
 import json
 import os
 import platform
@@ -34,12 +43,26 @@ import numpy as np
 import torch
 
 import kitchen_sim  # noqa: F401  (sets MUJOCO_GL, registers the envs)
+from kitchen_sim import benchmark
 from kitchen_sim.dataset import write_json
 from kitchen_sim.envs.act import FAMILIES
+from kitchen_sim.envs.goal import SENSOR_OBSERVATION
 from kitchen_sim.policies import evaluate_policy
 from kitchen_sim.visualize import pyplot, save_figure
 
 HELD_OUT = 1_000_000  # first held-out episode seed
+# `--benchmark`: KitchenReachGoal-v0 stepped as the benchmark's reach task, observing of it
+# what that task observes (its image aside)
+_REACH = benchmark.TASKS["reach"].kwargs
+BENCHMARK_REACH = {
+    "max_step": 0.02,  # KitchenReach-v0's, which the task keeps
+    "frame_skip": 10,
+    "max_steps": _REACH["max_steps"],
+    "frame": _REACH["frame"],
+    "image_size": tuple(_REACH["image_size"]),  # the labels' size: the same episodes
+    "layout": "sensors",
+    "goal": "seen",
+}
 ENVS = ("KitchenReachGoal-v0", "KitchenActGoal-v0")
 
 
@@ -55,6 +78,47 @@ class Agent:
 
     def act(self, obs: dict[str, Any]) -> np.ndarray:
         return self.model.predict(obs, deterministic=True)[0]
+
+
+class BenchmarkAgent:
+    """An agent trained with `--benchmark`, behind the benchmark's policy contract: its goal
+    observation rebuilt from what the reach task observes (Baxter's tip and joints, the
+    seen target's point); it is never handed the environment."""
+
+    def __init__(self, model: Any) -> None:
+        self.model = model
+
+    def reset(self, observation: dict[str, Any], info: dict[str, Any]) -> None:
+        pass
+
+    def act(self, observation: dict[str, Any]) -> np.ndarray:
+        goal = {
+            "observation": np.concatenate([observation[k] for k, _ in SENSOR_OBSERVATION]),
+            "achieved_goal": observation["gripper_pos"],
+            "desired_goal": observation["target_point"],
+        }
+        return self.model.predict(goal, deterministic=True)[0]
+
+
+@functools.cache
+def _load_sac(path: str) -> Any:
+    from stable_baselines3 import SAC
+    from stable_baselines3.common.buffers import DictReplayBuffer
+
+    torch.set_num_threads(1)
+    # acting needs no replay: a plain, one-slot buffer in place of HER's (which needs an env)
+    loaded = {"replay_buffer_class": DictReplayBuffer, "replay_buffer_kwargs": {}}
+    return SAC.load(path, device="cpu", custom_objects={**loaded, "buffer_size": 1})
+
+
+def benchmark_policy(
+    observation_space: Any, action_space: Any, task: str, model: str
+) -> BenchmarkAgent:
+    """`kitchen-sim benchmark act --policy benchmarks/rl_bench.py:benchmark_policy
+    --policy-arg model=AGENT.zip --task reach`: the reach task only."""
+    if task != "reach":
+        raise ValueError(f"an agent of rl_bench.py --benchmark reaches; it has no {task!r}")
+    return BenchmarkAgent(_load_sac(model))
 
 
 def success_rate(model: Any, env: Any, episodes: int) -> tuple[float, float]:
@@ -81,6 +145,11 @@ def plot(curve: list[dict[str, float]], path: Path, title: str, target: bool) ->
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--env", choices=ENVS, default=ENVS[0])
+    parser.add_argument(
+        "--benchmark",
+        action="store_true",
+        help="KitchenReachGoal-v0 as the benchmark's reach task steps and observes it",
+    )
     parser.add_argument("--family", choices=FAMILIES, default=None, help="KitchenActGoal-v0's")
     parser.add_argument("--steps", type=int, default=50_000)
     parser.add_argument("--eval-every", type=int, default=5_000)
@@ -96,6 +165,8 @@ def main() -> None:
     args = parser.parse_args()
     if args.family is not None and args.env != "KitchenActGoal-v0":
         parser.error("--family is KitchenActGoal-v0's: add --env KitchenActGoal-v0")
+    if args.benchmark and args.env != ENVS[0]:
+        parser.error("--benchmark trains for the benchmark's reach task: KitchenReachGoal-v0")
     try:
         from stable_baselines3 import SAC, HerReplayBuffer
         from stable_baselines3.common.callbacks import BaseCallback
@@ -106,6 +177,8 @@ def main() -> None:
     options: dict[str, Any] = {"reward_type": args.reward_type}
     if args.family is not None:
         options["family"] = args.family
+    if args.benchmark:
+        options.update(BENCHMARK_REACH)
     env = gym.make(args.env, **options)
     held_out = gym.make(args.env, **options)
     hyper: dict[str, Any] = {
@@ -160,6 +233,7 @@ def main() -> None:
     results = {
         "machine": {"platform": platform.platform(), "cpus": os.cpu_count()},
         "env": f"{args.env} (ground-truth detector, {args.reward_type} reward)",
+        "env_kwargs": options,
         "family": args.family,
         "algorithm": "SAC + HerReplayBuffer (Stable-Baselines3)",
         "hyperparameters": hyper,
@@ -173,6 +247,8 @@ def main() -> None:
     }
     write_json(args.out, results)
     name = args.env if args.family is None else f"{args.env}, {args.family}s"
+    if args.benchmark:
+        name += " as the benchmark's reach"
     plot(curve, args.figure, f"SAC + HER on {name}", target=args.env == ENVS[0])
     print(json.dumps({k: v for k, v in results.items() if k != "curve"}, indent=1))
     print(f"wrote {args.out} and {args.figure}")

@@ -18,6 +18,7 @@ import platform
 from collections import defaultdict
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
+from inspect import signature
 from pathlib import Path
 from typing import Any
 
@@ -419,17 +420,39 @@ def _markdown(rows: list[list[str]]) -> str:
 INSTRUCTION = ("target", "family")  # what a policy's reset `info` holds beside the task
 
 
-def load_factory(spec: str) -> Any:
-    """The policy factory `MODULE:FACTORY` names (`ValueError`, one line, if none)."""
+def _import(module: str) -> Any:
+    """A module by its name, or by its file's path where `module` ends in `.py`."""
     import importlib
+    import importlib.util
+    import sys
 
+    if not module.endswith(".py"):
+        return importlib.import_module(module)
+    path = Path(module)
+    name = f"_policy_{path.stem}"
+    if name not in sys.modules:
+        spec = importlib.util.spec_from_file_location(name, path)
+        if spec is None or spec.loader is None or not path.is_file():
+            raise ImportError(f"no Python file {module}")
+        sys.modules[name] = loaded = importlib.util.module_from_spec(spec)
+        try:
+            spec.loader.exec_module(loaded)
+        except BaseException:
+            del sys.modules[name]
+            raise
+    return sys.modules[name]
+
+
+def load_factory(spec: str) -> Any:
+    """The policy factory `MODULE:FACTORY` (or `PATH.py:FACTORY`) names (`ValueError`, one
+    line, if none)."""
     module, _, name = spec.partition(":")
     if not module or not name:
         raise ValueError(
             f"policy {spec!r}: expected MODULE:FACTORY, e.g. kitchen_sim.benchmark:random_policy"
         )
     try:
-        factory = getattr(importlib.import_module(module), name, None)
+        factory = getattr(_import(module), name, None)
     except ImportError as exc:
         raise ValueError(f"policy {spec!r}: cannot import {module!r} ({exc})") from None
     if not callable(factory):
@@ -564,8 +587,11 @@ def run_act(
         task(t)
     if not 1 <= episodes <= EPISODES:
         raise ValueError(f"episodes must be in [1, {EPISODES}], got {episodes}")
-    load_factory(spec)  # fails here, in one line, not in a worker
     policy_args = policy_args or {}
+    try:  # fails here, in one line, not in a worker
+        signature(load_factory(spec)).bind(None, None, tasks[0], **policy_args)
+    except TypeError as exc:
+        raise ValueError(f"policy {spec!r} with arguments {policy_args}: {exc}") from None
     parts = out.with_name(out.name + ".parts")
     config = {
         "policy": spec,

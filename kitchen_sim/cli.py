@@ -276,6 +276,14 @@ def get_parser() -> argparse.ArgumentParser:
         "reset(observation, info) and act(observation) (docs/benchmark.md), e.g. "
         "kitchen_sim.benchmark:scripted_policy",
     )
+    bact.add_argument(
+        "--policy-arg",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="a keyword argument for --policy's FACTORY, a string (repeatable), e.g. "
+        "model=agent.zip",
+    )
     policy.add_argument(
         "--lerobot-policy",
         type=Path,
@@ -682,10 +690,17 @@ def cmd_benchmark(args: argparse.Namespace) -> str:
         return json.dumps(benchmark.protocol(), indent=1)
     if args.track == "act":
         spec, policy_args = args.policy, {}
-        if args.lerobot_policy is not None:
-            spec, policy_args = LEROBOT_POLICY, {"path": str(args.lerobot_policy)}
+        for item in args.policy_arg:
+            key, is_set, value = item.partition("=")
+            if not key.isidentifier() or not is_set:
+                raise CliError(f"--policy-arg {item!r}: expected KEY=VALUE, KEY a Python name")
+            policy_args[key] = value
         if args.lerobot_policy is not None:  # each task's policy there, or refused now
             from kitchen_sim.demos import pretrained_folder
+
+            if policy_args:
+                raise CliError("--policy-arg goes with --policy (a factory's arguments)")
+            spec, policy_args = LEROBOT_POLICY, {"path": str(args.lerobot_policy)}
 
             try:
                 for t in args.task or benchmark.TASKS:

@@ -246,6 +246,26 @@ def test_goal_observation_is_the_true_target_and_the_tip_in_the_base_frame(goal_
     assert moved @ heading < -0.05 and abs(moved @ across) < 0.02
 
 
+def test_the_sensors_layout_and_seen_goal_are_what_the_benchmark_reach_observes():
+    from kitchen_sim.benchmark import TASKS
+
+    reach = TASKS["reach"]
+    bench = gym.make(reach.env_id, **reach.kwargs)
+    goal = gym.make("KitchenReachGoal-v0", layout="sensors", goal="seen", max_step=0.02)
+    seen, _ = bench.reset(seed=reach.seeds[0])
+    obs, _ = goal.reset(seed=reach.seeds[0])
+    sensors = np.concatenate([seen[k] for k in ("gripper_pos", "joint_pos", "joint_vel")])
+    assert np.allclose(obs["observation"], sensors) and obs["observation"].shape == (17,)
+    assert np.allclose(obs["desired_goal"], seen["target_point"])
+    assert not np.allclose(
+        obs["desired_goal"], goal.unwrapped.to_frame(goal.unwrapped.closest_target_point()[1])
+    )  # the seen point, not the true closest one
+    for env in (bench, goal):
+        env.close()
+    with pytest.raises(ValueError, match="layout must be one of"):
+        gym.make("KitchenReachGoal-v0", layout="everything")
+
+
 def test_compute_reward_is_vectorised_and_agrees_with_step(goal_env):
     obs, _ = goal_env.reset(seed=5)
     obs, reward, *_, info = goal_env.step(np.zeros(3))

@@ -489,7 +489,8 @@ class KitchenActGoalEnv(KitchenActEnv, KitchenReachGoalEnv):
         super().__init__(render_mode, max_step=max_step, frame_skip=frame_skip, **kwargs)
 
     def _state_spaces(self) -> dict[str, spaces.Space]:
-        size = sum(n for _, n in ACT_GOAL_OBSERVATION)
+        size = sum(n for _, n in ACT_GOAL_OBSERVATION[len(GOAL_OBSERVATION) :])
+        size += KitchenReachGoalEnv._state_spaces(self)["observation"].shape[0]
         return {
             "observation": spaces.Box(-np.inf, np.inf, (size,), np.float64),
             "achieved_goal": spaces.Box(-np.inf, np.inf, (1,), np.float64),

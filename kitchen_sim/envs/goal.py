@@ -20,6 +20,11 @@ GOAL_OBSERVATION = (
     ("joint_vel", 7),
     ("arm", 1),  # +1 left, -1 right
 )
+# what the benchmark's reach task observes of Baxter (`kitchen_sim.benchmark.OBSERVATION`):
+# an agent trained on it runs on the benchmark's episodes
+SENSOR_OBSERVATION = (("gripper_pos", 3), ("joint_pos", 7), ("joint_vel", 7))
+LAYOUTS = {"full": GOAL_OBSERVATION, "sensors": SENSOR_OBSERVATION}
+GOALS = ("true", "seen")
 
 
 class KitchenReachGoalEnv(KitchenReachEnv):
@@ -37,12 +42,15 @@ class KitchenReachGoalEnv(KitchenReachEnv):
     | observation | Box((24,)) | `GOAL_OBSERVATION`: tip, tip velocity, servo lead, joints, arm |
     | desired_goal | Box((3,)) | where the detections say the target is, in `frame` |
     | achieved_goal | Box((3,)) | the gripper tip, in `frame` |
-    (plus image and depth when asked for). `desired_goal` is the point that the best
-    reachable detection of the target category lifts to (`detection_goal`), fixed at reset;
-    with the ground-truth detector (`detector=None`) it is the true target surface's point
-    closest to the tip. With no reachable detection it is the tip itself (`info["has_goal"]`
-    False). The reward is `compute_reward(achieved_goal, desired_goal, info)`, vectorised
-    over leading axes; success, and so termination, stays `KitchenReachEnv`'s (the tip
+    (plus image and depth when asked for). `layout="sensors"` keeps of `observation` what
+    the benchmark's tasks observe of Baxter (`SENSOR_OBSERVATION`: tip and joints, 17).
+    `desired_goal` is the point that the best reachable detection of the target category
+    lifts to (`detection_goal`), fixed at reset; with the ground-truth detector
+    (`detector=None`) it is the true target surface's point closest to the tip, unless
+    `goal="seen"`: then the best reachable true box's, as the benchmark's `target_point`.
+    With no reachable detection it is the tip itself (`info["has_goal"]` False). The
+    reward is `compute_reward(achieved_goal, desired_goal, info)`, vectorised over leading
+    axes; success, and so termination, stays `KitchenReachEnv`'s (the tip
     within `success_distance` of a true target surface).
     `info` adds `has_goal` and `goal_distance` (tip to desired goal, metres).
     """
@@ -57,8 +65,15 @@ class KitchenReachGoalEnv(KitchenReachEnv):
         max_step: float = 0.05,
         frame_skip: int = 25,
         max_steps: int = 50,
+        layout: str = "full",
+        goal: str = "true",
         **kwargs: Any,
     ) -> None:
+        if layout not in LAYOUTS:
+            raise ValueError(f"layout must be one of {tuple(LAYOUTS)}, got {layout!r}")
+        if goal not in GOALS:
+            raise ValueError(f"goal must be one of {GOALS}, got {goal!r}")
+        self.layout, self.goal = layout, goal
         super().__init__(
             render_mode,
             frame=frame,
@@ -71,7 +86,7 @@ class KitchenReachGoalEnv(KitchenReachEnv):
         )
 
     def _state_spaces(self) -> dict[str, spaces.Space]:
-        size = sum(n for _, n in GOAL_OBSERVATION)
+        size = sum(n for _, n in LAYOUTS[self.layout])
         return {
             "observation": spaces.Box(-np.inf, np.inf, (size,), np.float64),
             "achieved_goal": spaces.Box(-np.inf, np.inf, (3,), np.float64),
@@ -83,7 +98,10 @@ class KitchenReachGoalEnv(KitchenReachEnv):
 
     def _desired_goal(self) -> np.ndarray:
         """The desired goal, world frame (see the class docstring)."""
-        point = self.closest_target_point()[1] if self.detector is None else self.detection_goal()
+        if self.detector is None and self.goal == "true":
+            point = self.closest_target_point()[1]
+        else:
+            point = self.detection_goal()
         self._has_goal = point is not None
         return self.tip_position if point is None else point
 
@@ -114,16 +132,16 @@ class KitchenReachGoalEnv(KitchenReachEnv):
             self.model, self.data, mujoco.mjtObj.mjOBJ_SITE, self._tip_site, velocity, 0
         )
         lead = self._tip_goal - tip if self.control == "ee" else np.zeros(3)
-        state = [
-            achieved,
-            self.to_frame(velocity[3:], vector=True),
-            self.to_frame(lead, vector=True),
-            self.data.qpos[self._qadr],
-            self.data.qvel[self._dadr],
-            [1.0 if self.side == "left" else -1.0],
-        ]
+        state = {
+            "gripper_pos": achieved,
+            "gripper_vel": self.to_frame(velocity[3:], vector=True),
+            "servo_lead": self.to_frame(lead, vector=True),
+            "joint_pos": self.data.qpos[self._qadr],
+            "joint_vel": self.data.qvel[self._dadr],
+            "arm": [1.0 if self.side == "left" else -1.0],
+        }
         obs: dict[str, Any] = {
-            "observation": np.concatenate(state),
+            "observation": np.concatenate([state[k] for k, _ in LAYOUTS[self.layout]]),
             "achieved_goal": achieved,
             "desired_goal": self.to_frame(self._desired),
         }
