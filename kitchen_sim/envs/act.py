@@ -490,7 +490,7 @@ class KitchenActGoalEnv(KitchenActEnv, KitchenReachGoalEnv):
 
     def _state_spaces(self) -> dict[str, spaces.Space]:
         size = sum(n for _, n in ACT_GOAL_OBSERVATION[len(GOAL_OBSERVATION) :])
-        size += KitchenReachGoalEnv._state_spaces(self)["observation"].shape[0]
+        size += int(np.prod(KitchenReachGoalEnv._state_spaces(self)["observation"].shape or ()))
         return {
             "observation": spaces.Box(-np.inf, np.inf, (size,), np.float64),
             "achieved_goal": spaces.Box(-np.inf, np.inf, (1,), np.float64),

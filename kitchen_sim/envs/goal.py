@@ -98,10 +98,8 @@ class KitchenReachGoalEnv(KitchenReachEnv):
 
     def _desired_goal(self) -> np.ndarray:
         """The desired goal, world frame (see the class docstring)."""
-        if self.detector is None and self.goal == "true":
-            point = self.closest_target_point()[1]
-        else:
-            point = self.detection_goal()
+        truth = self.detector is None and self.goal == "true"
+        point = self.closest_target_point()[1] if truth else self.detection_goal()
         self._has_goal = point is not None
         return self.tip_position if point is None else point
 
