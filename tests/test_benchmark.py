@@ -217,6 +217,26 @@ def test_a_policy_from_module_factory_runs_the_fixed_episodes_and_resumes(tmp_pa
         benchmark.run_act(spec, out, "watcher", **kw)
 
 
+def test_a_policy_from_a_file_takes_its_arguments_from_the_command_line(tmp_path, capsys):
+    (tmp_path / "mine.py").write_text(
+        "import numpy as np\n"
+        "class Still:\n"
+        "    def __init__(self, space, speed):\n"
+        "        self.action = np.full(space.shape, float(speed), space.dtype)\n"
+        "    def reset(self, observation, info):\n"
+        "        pass\n"
+        "    def act(self, observation):\n"
+        "        return self.action\n"
+        "def make(observation_space, action_space, task, speed):\n"
+        "    return Still(action_space, speed)\n"
+    )
+    out = tmp_path / "mine.json"
+    args = ["benchmark", "act", "--policy", f"{tmp_path / 'mine.py'}:make", "--task", "reach"]
+    assert main([*args, "--policy-arg", "speed=0", "--episodes", "1", "--out", str(out)]) == 0
+    result = benchmark.read_result(out)
+    assert result["policy_args"] == {"speed": "0"} and result["episodes"][0]["steps"] == 150
+
+
 def test_the_acting_tasks_observe_baxters_sensors_and_the_seen_target_only():
     import gymnasium as gym
 
@@ -306,6 +326,13 @@ def test_a_detector_feeds_the_episodes_in_place_of_the_true_boxes(tmp_path):
             "no LeRobot policy for act-door (in no/such/folder/act-door",
         ),
         (["--lerobot-policy", "no/such/folder", "--task", "fly"], "unknown task 'fly'"),
+        (["--lerobot-policy", "d", "--policy-arg", "a=b"], "--policy-arg goes with --policy"),
+        (["--policy", "no/such.py:make"], "no Python file no/such.py"),
+        (["--policy", "kitchen_sim.benchmark:random_policy", "--policy-arg", "x"], "KEY=VALUE"),
+        (
+            ["--policy", "kitchen_sim.benchmark:random_policy", "--policy-arg", "x=1"],
+            "unexpected keyword argument 'x'",
+        ),
     ],
 )
 def test_a_bad_policy_or_task_is_refused_in_one_line(args, message, tmp_path, capsys):
