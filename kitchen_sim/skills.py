@@ -23,7 +23,8 @@ import mujoco
 import numpy as np
 
 from kitchen_sim.detections import Detections
-from kitchen_sim.envs.act import HINGE, SLIDE, STANDOFF, KitchenActEnv, area_points
+from kitchen_sim.envs.act import STANDOFF, KitchenActEnv, area_points
+from kitchen_sim.motion import HINGE, SLIDE
 from kitchen_sim.ontology import category
 from kitchen_sim.policies import RandomPolicy
 
@@ -418,7 +419,8 @@ def seen_skill(env: KitchenActEnv, point: np.ndarray, box: np.ndarray) -> Skill 
     what stands out nearest the hand (a mixer's: its highest points, the lever over the
     spout; a faucet handle's: all of its post above the counter), a switch is pressed on
     the half of its rocker that stands out. None where the points show nothing to act on:
-    too few, or a plate without a rocker (an outlet)."""
+    too few, a plate without a rocker (an outlet), or a faucet's box with nothing standing
+    above the counter."""
     family = FAMILY_OF.get(category(env.target_category).name, "door")
     pose, k = env.seen_pose, env.seen_intrinsics
     mixer = (
@@ -441,6 +443,8 @@ def seen_skill(env: KitchenActEnv, point: np.ndarray, box: np.ndarray) -> Skill 
     if family == "faucet":  # a handle: all of it, its post and cross-bar, not the counter
         rim = np.cross([0.0, 0.0, 1.0], out)  # its post's front rim, level across the hand
         held = points[:, 2] > points[:, 2].min() + ON_COUNTER
+        if not held.any():  # all of it flat on the counter: no handle there
+            return None
         return grasp_skill(env, points, held, family, axis=rim / np.linalg.norm(rim))
     held = depth >= depth.max() - PIECE_DEPTH
     return grasp_skill(env, points, held, family, round_piece=family in ("drawer", "door"))
