@@ -105,6 +105,8 @@ def _load_sac(path: str) -> Any:
     from stable_baselines3 import SAC
     from stable_baselines3.common.buffers import DictReplayBuffer
 
+    if not Path(path).is_file():
+        raise ValueError(f"no agent at {path!r}: expected rl_bench.py --benchmark --model's .zip")
     torch.set_num_threads(1)
     # acting needs no replay: a plain, one-slot buffer in place of HER's (which needs an env)
     loaded = {"replay_buffer_class": DictReplayBuffer, "replay_buffer_kwargs": {}}
