@@ -1,13 +1,14 @@
-"""DFSU-Kitchen's benchmark protocol, version 1.1: what a reported figure was measured on.
+"""DFSU-Kitchen's benchmark protocol, version 1.2: what a reported figure was measured on.
 
 The detection track's splits (`DETECTION_SPLITS`) are `GenerateConfig`s: a fresh clone
 generates them (`kitchen-sim benchmark generate`), and `kitchen-sim verify` compares what it
-made with the digests recorded in `benchmark-1.1.json` beside this module, per image
+made with the digests recorded in `benchmark-1.2.json` beside this module, per image
 (decoded pixels; the image's COCO record and annotations), naming the images that differ.
 The digests were recorded with the MuJoCo version and OpenGL renderer the file names: other
 versions may draw other pixels. The acting track's tasks (`TASKS`) fix each task's
 environment, settings and evaluation episodes. Any change that could move a result is a
-new protocol version, as Gymnasium bumps an environment's `-vN` (docs/benchmark.md).
+new protocol version, as Gymnasium bumps an environment's `-vN` (docs/benchmark.md); a
+track's results compare across the versions that left it unchanged (`TRACK_SINCE`).
 """
 
 from __future__ import annotations
@@ -29,7 +30,11 @@ from kitchen_sim import dataset
 from kitchen_sim.envs.act import FAMILIES
 from kitchen_sim.generate import GenerateConfig
 
-VERSION = "1.1"
+VERSIONS = ("1.0", "1.1", "1.2")
+VERSION = VERSIONS[-1]
+# the first version whose results of each track compare with this one's: since then the
+# track's splits or episodes, what it observes and how it is scored have not changed
+TRACK_SINCE = {"detect": "1.2", "act": "1.1"}
 CHECKSUMS = Path(__file__).with_name(f"benchmark-{VERSION}.json")
 WIDTH, HEIGHT = 320, 240
 
@@ -102,6 +107,7 @@ def protocol() -> dict[str, Any]:
     """The whole protocol as JSON holds it (what a result file refers to by version)."""
     return {
         "version": VERSION,
+        "results_since": TRACK_SINCE,
         "detection": {
             "image_size": [WIDTH, HEIGHT],
             "splits": {name: c.to_dict() for name, c in DETECTION_SPLITS.items()},
@@ -324,22 +330,29 @@ class ResultError(ValueError):
     """A result file that is not one of this protocol's."""
 
 
+def comparable(track: str) -> tuple[str, ...]:
+    """The protocol versions whose results of `track` compare with this version's."""
+    return VERSIONS[VERSIONS.index(TRACK_SINCE[track]) :]
+
+
 def read_result(path: Path) -> dict[str, Any]:
-    """A result file, refused (`ResultError`, one line) where it is not a result of this
-    protocol version."""
+    """A result file, refused (`ResultError`, one line) where it is not a result that
+    compares with this protocol version's (`comparable`)."""
     try:
         result = json.loads(Path(path).read_text())
     except (OSError, ValueError) as exc:
         raise ResultError(f"cannot read result {str(path)!r}: {exc}") from None
     if not isinstance(result, dict) or result.get("benchmark") != "DFSU-Kitchen":
         raise ResultError(f"{path}: not a DFSU-Kitchen result file")
-    if result.get("protocol_version") != VERSION:
-        raise ResultError(
-            f"{path}: a result of protocol {result.get('protocol_version')!r}; this is "
-            f"{VERSION}, whose rows compare only with their own"
-        )
-    if result.get("track") not in TRACKS or not isinstance(result.get("metrics"), dict):
+    track = result.get("track")
+    if track not in TRACKS or not isinstance(result.get("metrics"), dict):
         raise ResultError(f"{path}: expected track one of {TRACKS} and per-split metrics")
+    if result.get("protocol_version") not in comparable(track):
+        raise ResultError(
+            f"{path}: a {track} result of protocol {result.get('protocol_version')!r}; "
+            f"{VERSION}'s {track} rows compare only with those of "
+            f"{', '.join(comparable(track))}"
+        )
     return result
 
 
@@ -359,7 +372,7 @@ def leaderboard(results: list[dict[str, Any]]) -> str:
             *(f"F1 {s}" for s in TEST_SPLITS),
             *(f"AP@0.5 {s}" for s in TEST_SPLITS),
         ]
-        rows = [[*head, "s / image", "machine", "commit"]]
+        rows = [[*head, "s / image", *PROVENANCE]]
         for r in detect:
             m = r["metrics"]
             rows.append(
@@ -368,14 +381,13 @@ def leaderboard(results: list[dict[str, Any]]) -> str:
                     *(_cell(m[s]["f1"]) for s in TEST_SPLITS),
                     *(_cell(m[s]["ap50"]) for s in TEST_SPLITS),
                     _seconds([m[s]["seconds_per_image"] for s in TEST_SPLITS]),
-                    _machine_cell(r),
-                    (r["commit"] or "")[:7],
+                    *_provenance(r),
                 ]
             )
         out.append(_markdown(rows))
     act = [r for r in results if r["track"] == "act"]
     if act:
-        rows = [["policy", *TASKS, "all", "machine", "commit"]]
+        rows = [["policy", *TASKS, "all", *PROVENANCE]]
         for r in act:
             m = r["metrics"]
             name = r["name"] + (" (privileged)" if r["privileged"] else "")
@@ -385,8 +397,7 @@ def leaderboard(results: list[dict[str, Any]]) -> str:
                     *(_cell(m[t]["success_once"], True) if t in m else "" for t in TASKS),
                     # the mean over every task; a result of some tasks has none
                     _cell(m["all"]["success_once"], True) if set(TASKS) <= set(m) else "",
-                    _machine_cell(r),
-                    (r["commit"] or "")[:7],
+                    *_provenance(r),
                 ]
             )
         out.append(_markdown(rows))
@@ -399,10 +410,14 @@ def _seconds(values: list[float | None]) -> str:
     return f"{np.mean(known):.2f}" if len(known) == len(values) else ""
 
 
-def _machine_cell(result: dict[str, Any]) -> str:
+PROVENANCE = ("machine", "protocol", "commit")
+
+
+def _provenance(result: dict[str, Any]) -> list[str]:
     m = result["machine"]
     kernels = f", {m['kernels']} kernels" if m.get("kernels") else ""
-    return f"{m['cores']}-core {m['cpu']}{kernels}"
+    commit = (result["commit"] or "")[:7]
+    return [f"{m['cores']}-core {m['cpu']}{kernels}", result["protocol_version"], commit]
 
 
 def _markdown(rows: list[list[str]]) -> str:

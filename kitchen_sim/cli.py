@@ -352,7 +352,10 @@ def _write_view(out: Path, scene: Any, view: Any, png: bytes, params: Any, setti
         out / "segmentation.png", _png(segmentation_image(frame.segmentation, area_category))
     )
     dataset.write_bytes(out / "overlay.png", _png(overlay))
-    image = dataset.coco_image(1, "rgb.png", width, height, seed=spec.seed, room=spec.room)
+    camera = dataset.camera_record(frame.intrinsics, frame.pose)
+    image = dataset.coco_image(
+        1, "rgb.png", width, height, seed=spec.seed, room=spec.room, camera=camera
+    )
     anns = [dataset.coco_annotation(i + 1, 1, lb) for i, lb in enumerate(labels)]
     info = {
         "description": f"kitchen-sim render, {spec.room} seed {spec.seed}",

@@ -4,7 +4,10 @@
 Boxes in memory are `xyxy` floats with the origin at the top-left corner of the top-left
 pixel; COCO files hold `[x, y, w, h]` with the same origin. Each annotation's `area` is its
 visible pixel count (the segment area, as in COCO), and carries the extra fields
-`visibility`, `full_bbox` (COCO `xywh`), `truncated`, `instance_id`, `fixture` and `part`.
+`visibility`, `full_bbox` (COCO `xywh`), `truncated`, `instance_id`, `fixture` and `part`,
+and, where the area's fixture moves, `motion` (`kitchen_sim.motion`: type, axis, origin,
+state and range in the camera's optical frame); each image record carries its `camera`
+(`camera_record`: intrinsics and pose).
 Every write is atomic: a file appears complete or not at all.
 """
 
@@ -19,11 +22,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from kitchen_sim.camera import CameraPose, Intrinsics
 from kitchen_sim.labels import AreaLabel
 from kitchen_sim.ontology import coco_categories
 from kitchen_sim.scene.spec import CLOSE_VIEW, PHOTO_VIEW, Randomization, SceneSpec
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # 2: each image's `camera`, each moving area's `motion`
 
 
 def _file_mode() -> int:
@@ -48,7 +52,25 @@ def coco_image(
     return {"id": image_id, "file_name": file_name, "width": width, "height": height, **extra}
 
 
+CAMERA_KEYS = ("fx", "fy", "cx", "cy", "position", "rotation")  # `camera_record`'s
+
+
+def camera_record(intrinsics: Intrinsics, pose: CameraPose) -> dict[str, Any]:
+    """An image's camera, as its COCO record and manifest row hold it: pinhole intrinsics
+    (pixels) and the optical frame's pose in the world (`rotation`: optical -> world, rows;
+    OpenCV's axes, x right, y down, z forward), the frame of the annotations' `motion`."""
+    return {
+        "fx": intrinsics.fx,
+        "fy": intrinsics.fy,
+        "cx": intrinsics.cx,
+        "cy": intrinsics.cy,
+        "position": pose.position.tolist(),
+        "rotation": pose.rotation.tolist(),
+    }
+
+
 def coco_annotation(ann_id: int, image_id: int, label: AreaLabel) -> dict[str, Any]:
+    motion = {} if label.motion is None else {"motion": label.motion.to_dict()}
     return {
         "id": ann_id,
         "image_id": image_id,
@@ -62,6 +84,7 @@ def coco_annotation(ann_id: int, image_id: int, label: AreaLabel) -> dict[str, A
         "instance_id": label.instance_id,
         "fixture": label.fixture,
         "part": label.part,
+        **motion,
     }
 
 

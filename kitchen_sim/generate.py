@@ -220,7 +220,6 @@ def _label(
     Image.fromarray(rgb).save(buf, format="PNG")
     t4 = time.perf_counter()
     pose = camera_pose(scene.model, data, scene.camera)
-    k = labelled.frame.intrinsics
     manifest = {
         "image_id": index + 1,
         "file_name": file_name(index),
@@ -231,12 +230,7 @@ def _label(
         "layout": spec.layout,
         "palette": spec.style.palette.name,
         "camera": {
-            "position": pose.position.tolist(),
-            "rotation": pose.rotation.tolist(),
-            "fx": k.fx,
-            "fy": k.fy,
-            "cx": k.cx,
-            "cy": k.cy,
+            **dataset.camera_record(labelled.frame.intrinsics, pose),
             "pitch_deg": spec.robot.camera.pitch_deg,
             "fovy_deg": spec.robot.camera.fovy_deg,
             "head_pan": spec.robot.head_pan if view is None else view.head_pan,
@@ -368,6 +362,7 @@ def _finish(out: Path, config: GenerateConfig) -> None:
                 config.height,
                 seed=row["seed"],
                 room=row["room"],
+                camera={k: row["camera"][k] for k in dataset.CAMERA_KEYS},
             )
         )
         for ann in part["annotations"]:

@@ -1,4 +1,5 @@
-"""Automatic labels: for every functional area, its visible box, full box and visibility.
+"""Automatic labels: for every functional area, its visible box, full box, visibility and,
+where its fixture moves, its motion (`kitchen_sim.motion`).
 
 - visible ("tight") box: the extent of the area's pixels in the segmentation;
 - full box: the projection of the area's geometry (surface points of its primitives, vertices
@@ -21,6 +22,7 @@ import mujoco
 import numpy as np
 
 from kitchen_sim.camera import project
+from kitchen_sim.motion import Motion, area_motion
 from kitchen_sim.render import Frame, Renderer
 from kitchen_sim.scene.builder import FunctionalArea, Scene
 
@@ -55,6 +57,7 @@ class AreaLabel:
     truncated: bool
     visibility: float
     pixels: int
+    motion: Motion | None = None  # how its fixture moves, in the camera's optical frame
 
 
 def _sphere_dirs(n: int = 160) -> np.ndarray:
@@ -199,6 +202,7 @@ def label_frame(
         if visibility < params.min_visibility:
             continue
         area: FunctionalArea = scene.areas[k]
+        motion = area_motion(scene.model, data, index.geom_ids[k])
         labels.append(
             AreaLabel(
                 instance_id=area.instance_id,
@@ -210,6 +214,7 @@ def label_frame(
                 truncated=truncated,
                 visibility=round(float(visibility), 4),
                 pixels=int(counts[k]),
+                motion=None if motion is None else motion.to_camera(frame.pose),
             )
         )
     return labels

@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from kitchen_sim.dataset import read_annotations
+from kitchen_sim.motion import MOTION_TYPES
 from kitchen_sim.ontology import CATEGORIES
 
 
@@ -38,6 +39,9 @@ def dataset_stats(folder: Path) -> dict[str, Any]:
             "p90": float(np.percentile(sizes, 90)) if len(sizes) else 0.0,
         },
         "truncated": sum(bool(a.get("truncated")) for a in anns),
+        "motion": {
+            t: sum(a.get("motion", {}).get("type") == t for a in anns) for t in MOTION_TYPES
+        },
     }
 
 
@@ -52,6 +56,9 @@ def stats_table(stats: dict[str, Any]) -> str:
         f"box side (sqrt(w*h)) px: p10 {stats['box_side_px']['p10']:.0f}, median "
         f"{stats['box_side_px']['median']:.0f}, p90 {stats['box_side_px']['p90']:.0f}   "
         f"truncated {stats['truncated']}",
+        "areas that move: "
+        + ", ".join(f"{t} {n}" for t, n in stats["motion"].items())
+        + " (motion labels)",
         "",
         f"{'id':>2}  {'category':<24} {'areas':>7} {'share':>7}",
     ]

@@ -136,10 +136,11 @@ def test_outside_detections_score_over_every_test_split_into_a_versioned_result(
     assert main(["benchmark", "table", str(result_path.parent)]) == 0
     assert "| truth |" in capsys.readouterr().out
     old = tmp_path / "old.json"
-    old.write_text(json.dumps({**result, "protocol_version": "0.9"}))
+    old.write_text(json.dumps({**result, "protocol_version": "1.1"}))  # splits of other bytes
     assert main(["benchmark", "table", str(result_path), str(old)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "a result of protocol '0.9'" in err[0]
+    assert len(err) == 1 and "a detect result of protocol '1.1'" in err[0], err
+    assert benchmark.comparable("act") == ("1.1", "1.2")  # acting has not changed since 1.1
 
 
 def test_missing_or_malformed_detections_are_refused_in_one_line(test_splits, tmp_path, capsys):

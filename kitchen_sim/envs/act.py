@@ -16,12 +16,12 @@ from kitchen_sim.envs.base import REACH_RANDOMIZATION, ArmIK
 from kitchen_sim.envs.goal import GOAL_OBSERVATION, KitchenReachGoalEnv
 from kitchen_sim.envs.reach import KitchenReachEnv
 from kitchen_sim.labels import AreaLabel, geom_surface_points
+from kitchen_sim.motion import SLIDE, joint_body
 from kitchen_sim.ontology import category
 from kitchen_sim.robot.baxter import SIDES
 from kitchen_sim.scene.spec import Randomization
 
 # the action families, with what success asks of the fixture's joint (radians or metres)
-HINGE, SLIDE = int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)
 FREE = int(mujoco.mjtJoint.mjJNT_FREE)
 FAMILIES = ("drawer", "door", "stove_knob", "faucet", "switch")
 OPEN_HINGE = np.radians(25.0)  # doors, fridge, oven and dishwasher flaps
@@ -84,19 +84,6 @@ class Affordance:
         return self.sign * (q - self.start)
 
 
-def _joint_body(model: mujoco.MjModel, geoms: Sequence[int]) -> int | None:
-    """The body of an area's fixture joint: the nearest ancestor with a hinge or slide of
-    any of the area's geoms (a faucet's spout is fixed; its lever moves)."""
-    for g in geoms:
-        body = int(model.geom_bodyid[g])
-        while body > 0:
-            n, adr = model.body_jntnum[body], model.body_jntadr[body]
-            if n and int(model.jnt_type[adr]) in (HINGE, SLIDE):
-                return body
-            body = int(model.body_parentid[body])
-    return None
-
-
 def affordance(
     model: mujoco.MjModel, data: mujoco.MjData, geoms: Sequence[int], category_id: int
 ) -> Affordance | None:
@@ -105,7 +92,7 @@ def affordance(
     name = category(category_id).name
     if name not in (*ACT_CATEGORIES, SWITCH):
         return None
-    body = _joint_body(model, geoms)
+    body = joint_body(model, geoms)
     if body is None:
         return None
     joint = int(model.body_jntadr[body])

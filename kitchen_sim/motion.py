@@ -1,0 +1,106 @@
+"""How a functional area's fixture moves: the motion labels of every area whose fixture has
+a hinge or slide (door, drawer, flap, stove knob, faucet lever, switch rocker).
+
+Every fixture joint is built shut at 0 and fully open at its range's other end
+(`SceneBuilder.joint`), so one convention serves them all: the axis is oriented so that
+opening (turning on, for knobs, faucets and switches) is positive, a right-hand rotation
+about it or travel along it, and `state` is how far open the joint is, 0 shut to 1 at the
+range's end. Labels are in the camera's optical frame (OpenCV's: x right, y down, z
+forward), as OPD (Jiang et al., ECCV 2022) labels openable parts.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from kitchen_sim.camera import CameraPose
+
+HINGE, SLIDE = int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)
+MOTION_TYPES = ("rotation", "translation")
+Vector = tuple[float, float, float]
+
+
+def joint_body(model: mujoco.MjModel, geoms: Sequence[int] | np.ndarray) -> int | None:
+    """The body of an area's fixture joint: the nearest ancestor with a hinge or slide of
+    any of the area's geoms (a faucet's spout is fixed; its lever moves)."""
+    for g in geoms:
+        body = int(model.geom_bodyid[g])
+        while body > 0:
+            n, adr = model.body_jntnum[body], model.body_jntadr[body]
+            if n and int(model.jnt_type[adr]) in (HINGE, SLIDE):
+                return body
+            body = int(model.body_parentid[body])
+    return None
+
+
+@dataclass(frozen=True)
+class Motion:
+    """How an area's fixture moves, in the world frame.
+
+    Attributes:
+        type: "rotation" (a hinge) or "translation" (a slide).
+        axis: unit vector, oriented so that opening is positive.
+        origin: a point on a rotation's axis (metres; the hinge's anchor), None for a
+            translation.
+        state: how far open now, 0 shut to 1 at the range's end.
+        range: the joint's travel from shut to fully open (radians or metres).
+    """
+
+    type: str
+    axis: Vector
+    origin: Vector | None
+    state: float
+    range: float
+
+    def to_camera(self, pose: CameraPose) -> Motion:
+        """This motion in the optical frame of the camera at `pose` (optical -> world)."""
+        axis = _vector(np.asarray(self.axis) @ pose.rotation)
+        origin = (
+            None
+            if self.origin is None
+            else _vector(pose.world_to_camera(np.array([self.origin]))[0])
+        )
+        return Motion(self.type, axis, origin, self.state, self.range)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The COCO annotation's `motion` object (no `origin` for a translation)."""
+        out: dict[str, Any] = {"type": self.type, "axis": [round(v, 6) for v in self.axis]}
+        if self.origin is not None:
+            out["origin"] = [round(v, 6) for v in self.origin]
+        out["state"] = round(self.state, 6)
+        out["range"] = round(self.range, 6)
+        return out
+
+
+def _vector(v: np.ndarray) -> Vector:
+    x, y, z = (float(c) for c in v)
+    return (x, y, z)
+
+
+def area_motion(
+    model: mujoco.MjModel, data: mujoco.MjData, geoms: Sequence[int] | np.ndarray
+) -> Motion | None:
+    """The motion of the area made of `geoms` (ids), or None where its fixture has no
+    hinge or slide (outlets, counters, objects, furniture)."""
+    body = joint_body(model, geoms)
+    if body is None:
+        return None
+    joint = int(model.body_jntadr[body])
+    lo, hi = (float(v) for v in model.jnt_range[joint])
+    open_to = hi if abs(hi) >= abs(lo) else lo  # the range's end that is not shut (0)
+    opens = 1.0 if open_to > 0 else -1.0
+    q = float(data.qpos[model.jnt_qposadr[joint]])
+    axis = opens * data.xaxis[joint]
+    rotation = int(model.jnt_type[joint]) == HINGE
+    return Motion(
+        type="rotation" if rotation else "translation",
+        axis=_vector(axis / max(float(np.linalg.norm(axis)), 1e-12)),
+        origin=_vector(data.xanchor[joint]) if rotation else None,
+        state=float(np.clip(q / open_to, 0.0, 1.0)) if open_to else 0.0,
+        range=abs(open_to),
+    )

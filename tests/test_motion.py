@@ -1,0 +1,103 @@
+"""Motion labels (kitchen_sim.motion): how each moving fixture moves, from the scene's own
+joints, in the camera's optical frame."""
+
+import mujoco
+import numpy as np
+import pytest
+
+from kitchen_sim import dataset
+from kitchen_sim.envs import KitchenActEnv
+from kitchen_sim.envs.base import VIEW_LABELS
+from kitchen_sim.labels import render_labelled
+from kitchen_sim.stats import dataset_stats
+
+
+@pytest.fixture(scope="module", params=["drawer", "door"])
+def episode(request):
+    env = KitchenActEnv(family=request.param, image=False, image_size=(160, 120))
+    env.reset(seed=101)
+    yield env
+    env.close()
+
+
+def _label(env, instance_id):
+    labels = render_labelled(env.scene, env.data, env._renderer, VIEW_LABELS).labels
+    return next(lb for lb in labels if lb.instance_id == instance_id)
+
+
+def test_a_drawer_slides_and_a_door_turns_about_its_hinge_opening_positive(episode):
+    target = episode.targets[0]
+    motion, joint = target.motion, episode.affordance.joint
+    pose = episode._head.pose
+    axis = pose.rotation @ np.asarray(motion.axis)  # back to the world
+    lo, hi = episode.model.jnt_range[joint]
+    opens = 1.0 if hi > 0 else -1.0
+    assert np.allclose(axis, opens * episode.data.xaxis[joint], atol=1e-6)
+    assert np.isclose(np.linalg.norm(motion.axis), 1.0)
+    assert motion.range == pytest.approx(max(abs(lo), abs(hi)))
+    if episode.affordance.family == "drawer":
+        assert motion.type == "translation" and motion.origin is None
+        assert int(episode.model.jnt_type[joint]) == mujoco.mjtJoint.mjJNT_SLIDE
+    else:
+        assert motion.type == "rotation"
+        origin = pose.camera_to_world(np.asarray(motion.origin)[None])[0]
+        off = origin - episode.data.xanchor[joint]  # on the hinge's line
+        assert np.linalg.norm(off - (off @ axis) * axis) < 1e-6
+        assert np.linalg.norm(off) < 1e-6
+    # opening along the axis moves the part that way: a right-hand turn or a slide
+    q = episode.model.jnt_qposadr[joint]
+    handle = episode.model.geom(episode.scene.areas[target.instance_id - 1].geoms[0]).id
+    before = episode.data.geom_xpos[handle].copy()
+    start = episode.data.qpos[q]
+    episode.data.qpos[q] = start + opens * 0.05 * motion.range
+    mujoco.mj_forward(episode.model, episode.data)
+    moved = episode.data.geom_xpos[handle] - before
+    if motion.type == "translation":
+        assert moved @ axis == pytest.approx(0.05 * motion.range, rel=1e-6)
+    else:  # right-handed about the axis through its origin
+        turning = np.cross(axis, before - episode.data.xanchor[joint])
+        assert moved @ turning > 0
+    episode.data.qpos[q] = start
+    mujoco.mj_forward(episode.model, episode.data)
+
+
+def test_a_shut_and_a_half_open_fixture_differ_only_in_state(episode):
+    target = episode.targets[0]
+    joint = episode.affordance.joint
+    q = episode.model.jnt_qposadr[joint]
+    lo, hi = episode.model.jnt_range[joint]
+    open_to = hi if abs(hi) >= abs(lo) else lo
+    start = float(episode.data.qpos[q])
+    episode.data.qpos[q] = 0.0
+    mujoco.mj_forward(episode.model, episode.data)
+    shut = _label(episode, target.instance_id).motion
+    episode.data.qpos[q] = 0.5 * open_to
+    mujoco.mj_forward(episode.model, episode.data)
+    half = _label(episode, target.instance_id).motion
+    episode.data.qpos[q] = start
+    mujoco.mj_forward(episode.model, episode.data)
+    assert shut.state == 0.0 and half.state == pytest.approx(0.5)
+    a, b = shut.to_dict(), half.to_dict()
+    assert {k: v for k, v in a.items() if k != "state"} == {
+        k: v for k, v in b.items() if k != "state"
+    }
+
+
+def test_coco_holds_motion_for_moving_areas_and_cameras_for_images(tiny_dataset):
+    coco = dataset.read_annotations(tiny_dataset)
+    moving = [a for a in coco["annotations"] if "motion" in a]
+    assert moving, "a kitchen view shows doors, drawers or knobs"
+    for a in moving:
+        m = a["motion"]
+        assert m["type"] in ("rotation", "translation") and 0.0 <= m["state"] <= 1.0
+        assert np.isclose(np.linalg.norm(m["axis"]), 1.0, atol=1e-5)
+        assert ("origin" in m) == (m["type"] == "rotation") and m["range"] > 0
+    objects = [a for a in coco["annotations"] if a["category_id"] in range(6, 12)]
+    assert objects and not any("motion" in a for a in objects)  # objects and furniture
+    for image in coco["images"]:
+        camera = image["camera"]
+        assert set(camera) == set(dataset.CAMERA_KEYS)
+        assert np.allclose(np.asarray(camera["rotation"]) @ np.asarray(camera["rotation"]).T,
+                           np.eye(3), atol=1e-6)  # fmt: skip
+    counts = dataset_stats(tiny_dataset)["motion"]
+    assert counts["rotation"] + counts["translation"] == len(moving)
