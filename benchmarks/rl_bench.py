@@ -251,7 +251,12 @@ def main() -> None:
     name = args.env if args.family is None else f"{args.env}, {args.family}s"
     if args.benchmark:
         name += " as the benchmark's reach"
-    plot(curve, args.figure, f"SAC + HER on {name}", target=args.env == ENVS[0])
+    plot(
+        curve,
+        args.figure,
+        f"SAC + HER on {name}",
+        target=args.env == ENVS[0] and not args.benchmark,
+    )
     print(json.dumps({k: v for k, v in results.items() if k != "curve"}, indent=1))
     print(f"wrote {args.out} and {args.figure}")
 

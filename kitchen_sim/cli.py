@@ -336,7 +336,7 @@ def _write_view(out: Path, scene: Any, view: Any, png: bytes, params: Any, setti
     from kitchen_sim import dataset
     from kitchen_sim.labels import area_index
     from kitchen_sim.ontology import category
-    from kitchen_sim.visualize import draw_boxes, segmentation_image
+    from kitchen_sim.visualize import draw_boxes, draw_motion, segmentation_image
 
     spec, frame, labels = scene.spec, view.frame, view.labels
     height, width = frame.rgb.shape[:2]
@@ -344,7 +344,8 @@ def _write_view(out: Path, scene: Any, view: Any, png: bytes, params: Any, setti
     area_category = np.zeros(scene.model.ngeom + 1, dtype=np.int64)
     for k, area in enumerate(scene.areas):
         area_category[index.geom_ids[k]] = area.category_id
-    overlay = draw_boxes(frame.rgb, [lb.bbox for lb in labels], [lb.category_id for lb in labels])
+    boxes = draw_boxes(frame.rgb, [lb.bbox for lb in labels], [lb.category_id for lb in labels])
+    overlay = draw_motion(boxes, labels, frame)
     dataset.write_bytes(out / "rgb.png", png)
     dataset.write_bytes(out / "depth.npy", _npy(frame.depth))
     dataset.write_bytes(out / "segmentation.npy", _npy(frame.segmentation))

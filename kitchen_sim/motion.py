@@ -69,12 +69,16 @@ class Motion:
 
     def to_dict(self) -> dict[str, Any]:
         """The COCO annotation's `motion` object (no `origin` for a translation)."""
-        out: dict[str, Any] = {"type": self.type, "axis": [round(v, 6) for v in self.axis]}
+        out: dict[str, Any] = {"type": self.type, "axis": [_round(v) for v in self.axis]}
         if self.origin is not None:
-            out["origin"] = [round(v, 6) for v in self.origin]
-        out["state"] = round(self.state, 6)
-        out["range"] = round(self.range, 6)
+            out["origin"] = [_round(v) for v in self.origin]
+        out["state"] = _round(self.state)
+        out["range"] = _round(self.range)
         return out
+
+
+def _round(v: float) -> float:
+    return round(v, 6) + 0.0  # to the micron or microradian; no -0.0
 
 
 def _vector(v: np.ndarray) -> Vector:

@@ -13,7 +13,9 @@ import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
 from kitchen_sim.dataset import write_bytes
+from kitchen_sim.labels import AreaLabel
 from kitchen_sim.ontology import CATEGORIES, category
+from kitchen_sim.render import Frame
 
 BoxLike = Sequence[float]
 
@@ -80,6 +82,59 @@ def draw_boxes(
     if not legend or colours:
         return image
     return _with_legend(image, Counter(int(c) for c in category_ids))
+
+
+MOTION_COLOURS = {"rotation": (255, 230, 0), "translation": (0, 230, 255)}
+MOTION_LENGTH = 0.15  # metres of axis drawn
+
+
+def draw_motion(image: Image.Image, labels: Sequence[AreaLabel], frame: Frame) -> Image.Image:
+    """Draw each moving area's motion label onto `image` (`draw_boxes`' picture of `frame`):
+    a rotation's axis through its hinge's origin (yellow, a dot on the origin), a
+    translation from the part's visible centre, lifted by the frame's depth (cyan), each
+    arrow pointing the way that opens it (for a rotation, right-handed about it)."""
+    k = frame.intrinsics
+    draw = ImageDraw.Draw(image)
+    width = max(2, round(frame.rgb.shape[0] / 160))
+
+    def pixel(p: np.ndarray) -> tuple[float, float] | None:
+        return None if p[2] <= 1e-3 else (k.fx * p[0] / p[2] + k.cx, k.fy * p[1] / p[2] + k.cy)
+
+    for lb in labels:
+        m = lb.motion
+        if m is None:
+            continue
+        axis = np.asarray(m.axis)
+        if m.origin is not None:
+            start = np.asarray(m.origin) - MOTION_LENGTH / 2 * axis
+        else:
+            x0, y0, x1, y1 = lb.bbox
+            u, v = int((x0 + x1) / 2), int((y0 + y1) / 2)
+            z = float(frame.depth[min(v, k.height - 1), min(u, k.width - 1)])
+            if not np.isfinite(z):
+                continue
+            start = z * np.array([(u + 0.5 - k.cx) / k.fx, (v + 0.5 - k.cy) / k.fy, 1.0])
+        a, b = pixel(start), pixel(start + MOTION_LENGTH * axis)
+        if a is None or b is None:
+            continue
+        colour = MOTION_COLOURS[m.type]
+        draw.line((a, b), fill=(0, 0, 0), width=width + 2)
+        draw.line((a, b), fill=colour, width=width)
+        d = np.subtract(b, a)
+        n = float(np.hypot(*d))
+        if n > 1e-6:  # the arrowhead
+            d /= n
+            side = np.array([-d[1], d[0]])
+            head = 3.0 * width
+            tip = np.asarray(b)
+            wing = [tuple(tip - head * d + s * head * 0.6 * side) for s in (-1, 1)]
+            draw.polygon([tuple(tip), *wing], fill=colour, outline=(0, 0, 0))
+        if m.origin is not None:
+            o = pixel(np.asarray(m.origin))
+            if o is not None:
+                r = width + 1
+                draw.ellipse((o[0] - r, o[1] - r, o[0] + r, o[1] + r), fill=colour)
+    return image
 
 
 def _with_legend(image: Image.Image, counts: Counter[int]) -> Image.Image:

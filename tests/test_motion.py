@@ -101,3 +101,16 @@ def test_coco_holds_motion_for_moving_areas_and_cameras_for_images(tiny_dataset)
                            np.eye(3), atol=1e-6)  # fmt: skip
     counts = dataset_stats(tiny_dataset)["motion"]
     assert counts["rotation"] + counts["translation"] == len(moving)
+
+
+def test_the_overlay_draws_each_motion_the_way_it_opens(episode):
+    from kitchen_sim.visualize import MOTION_COLOURS, draw_boxes, draw_motion
+
+    frame, target = episode._head, episode.targets[0]
+    plain = draw_boxes(frame.rgb, [target.bbox], [target.category_id], legend=False)
+    drawn = np.asarray(draw_motion(plain.copy(), [target], frame)).astype(int)
+    changed = np.any(drawn != np.asarray(plain), axis=-1)
+    assert changed.sum() > 20
+    colour = np.array(MOTION_COLOURS[target.motion.type])
+    assert (np.abs(drawn[changed] - colour).sum(axis=1) < 30).any()
+    assert not np.any(np.asarray(draw_motion(plain.copy(), [], frame)) != np.asarray(plain))
