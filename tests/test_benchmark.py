@@ -258,15 +258,14 @@ def test_the_acting_tasks_observe_baxters_sensors_and_the_seen_target_only():
     env.close()
 
 
+def _first_episode(out, factory, task, **kw):
+    """The result of `kitchen_sim.benchmark:FACTORY` on `task`'s first episode."""
+    spec = f"kitchen_sim.benchmark:{factory}"
+    return benchmark.run_act(spec, out, factory, tasks=(task,), episodes=1, progress=False, **kw)
+
+
 def test_the_scripted_baseline_is_privileged_and_handed_the_environment(tmp_path):
-    result = benchmark.run_act(
-        "kitchen_sim.benchmark:scripted_policy",
-        tmp_path / "scripted.json",
-        "scripted",
-        tasks=("act-drawer",),
-        episodes=1,
-        progress=False,
-    )
+    result = _first_episode(tmp_path / "scripted.json", "scripted_policy", "act-drawer")
     assert result["privileged"] is True
     assert result["episodes"][0]["success_once"] is True  # drawers: 100% from true positions
 
@@ -286,13 +285,10 @@ class _Blind:
 
 def test_a_detector_feeds_the_episodes_in_place_of_the_true_boxes(tmp_path):
     blind = _Blind()
-    result = benchmark.run_act(
-        "kitchen_sim.benchmark:detection_policy",
+    result = _first_episode(
         tmp_path / "blind.json",
-        "blind",
-        tasks=("reach",),
-        episodes=1,
-        progress=False,
+        "detection_policy",
+        "reach",
         detector=lambda: blind,
         detections="nothing seen",
     )
@@ -300,14 +296,8 @@ def test_a_detector_feeds_the_episodes_in_place_of_the_true_boxes(tmp_path):
     (episode,) = result["episodes"]
     assert episode["steps"] == 150 and not episode["success_once"]  # nothing seen: it holds
     assert result["detections"] == "nothing seen" and result["privileged"] is True
-    seen = benchmark.run_act(  # the same policy and episode from the true boxes
-        "kitchen_sim.benchmark:detection_policy",
-        tmp_path / "true.json",
-        "true",
-        tasks=("reach",),
-        episodes=1,
-        progress=False,
-    )
+    # the same policy and episode from the true boxes
+    seen = _first_episode(tmp_path / "true.json", "detection_policy", "reach")
     assert seen["episodes"][0]["success_once"] and seen["detections"] == benchmark.TRUE_BOXES
 
 
