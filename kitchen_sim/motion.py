@@ -49,6 +49,9 @@ class Motion:
             translation.
         state: how far open now, 0 shut to 1 at the range's end.
         range: the joint's travel from shut to fully open (radians or metres).
+        diagonal: the size of the part that moves (the door, the drawer, the knob: every
+            geom the joint carries), the diagonal of its box in its own frame (metres), as
+            OPD scales its origin threshold.
     """
 
     type: str
@@ -56,6 +59,7 @@ class Motion:
     origin: Vector | None
     state: float
     range: float
+    diagonal: float
 
     def to_camera(self, pose: CameraPose) -> Motion:
         """This motion in the optical frame of the camera at `pose` (optical -> world)."""
@@ -65,7 +69,7 @@ class Motion:
             if self.origin is None
             else _vector(pose.world_to_camera(np.array([self.origin]))[0])
         )
-        return Motion(self.type, axis, origin, self.state, self.range)
+        return Motion(self.type, axis, origin, self.state, self.range, self.diagonal)
 
     def to_dict(self) -> dict[str, Any]:
         """The COCO annotation's `motion` object (no `origin` for a translation)."""
@@ -74,6 +78,7 @@ class Motion:
             out["origin"] = [_round(v) for v in self.origin]
         out["state"] = _round(self.state)
         out["range"] = _round(self.range)
+        out["diagonal"] = _round(self.diagonal)
         return out
 
 
@@ -107,4 +112,24 @@ def area_motion(
         origin=_vector(data.xanchor[joint]) if rotation else None,
         state=float(np.clip(q / open_to, 0.0, 1.0)) if open_to else 0.0,
         range=abs(open_to),
+        diagonal=_diagonal(model, data, body),
     )
+
+
+def _diagonal(model: mujoco.MjModel, data: mujoco.MjData, body: int) -> float:
+    """The diagonal of the box, in `body`'s frame, around every geom of `body` and the
+    bodies it carries (each geom's own bounding box corners): the same however far open."""
+    carried = {body}
+    for b in range(body + 1, model.nbody):  # a child's id is above its parent's
+        if int(model.body_parentid[b]) in carried:
+            carried.add(b)
+    signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
+    corners = []
+    for g in np.nonzero(np.isin(model.geom_bodyid, list(carried)))[0]:
+        centre, half = model.geom_aabb[g, :3], model.geom_aabb[g, 3:]
+        local = centre + signs * half  # the geom's frame
+        corners.append(local @ data.geom_xmat[g].reshape(3, 3).T + data.geom_xpos[g])
+    if not corners:
+        return 0.0
+    own = (np.vstack(corners) - data.xpos[body]) @ data.xmat[body].reshape(3, 3)
+    return float(np.linalg.norm(np.ptp(own, axis=0)))

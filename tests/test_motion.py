@@ -35,6 +35,7 @@ def test_a_drawer_slides_and_a_door_turns_about_its_hinge_opening_positive(episo
     assert np.allclose(axis, opens * episode.data.xaxis[joint], atol=1e-6)
     assert np.isclose(np.linalg.norm(motion.axis), 1.0)
     assert motion.range == pytest.approx(max(abs(lo), abs(hi)))
+    assert 0.2 < motion.diagonal < 2.0  # the door or the drawer, not its handle
     if episode.affordance.family == "drawer":
         assert motion.type == "translation" and motion.origin is None
         assert int(episode.model.jnt_type[joint]) == mujoco.mjtJoint.mjJNT_SLIDE
@@ -92,6 +93,7 @@ def test_coco_holds_motion_for_moving_areas_and_cameras_for_images(tiny_dataset)
         assert m["type"] in ("rotation", "translation") and 0.0 <= m["state"] <= 1.0
         assert np.isclose(np.linalg.norm(m["axis"]), 1.0, atol=1e-5)
         assert ("origin" in m) == (m["type"] == "rotation") and m["range"] > 0
+        assert 0.01 < m["diagonal"] < 3.0
     objects = [a for a in coco["annotations"] if a["category_id"] in range(6, 12)]
     assert objects and not any("motion" in a for a in objects)  # objects and furniture
     for image in coco["images"]:
