@@ -6,7 +6,7 @@ package versions and the machine, beside a report per split."""
 from __future__ import annotations
 
 from collections.abc import Callable
-from functools import partial
+from functools import cache, partial
 from pathlib import Path
 from typing import Any
 
@@ -103,6 +103,7 @@ def detect(
     return result
 
 
+@cache  # one detector a process: the check below and a one-process run share it
 def _load_detector(checkpoint: Path, runtime: str, threshold: float) -> Any:
     from dfsu.core.detector import Detector
 

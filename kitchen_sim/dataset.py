@@ -5,8 +5,9 @@ Boxes in memory are `xyxy` floats with the origin at the top-left corner of the 
 pixel; COCO files hold `[x, y, w, h]` with the same origin. Each annotation's `area` is its
 visible pixel count (the segment area, as in COCO), and carries the extra fields
 `visibility`, `full_bbox` (COCO `xywh`), `truncated`, `instance_id`, `fixture` and `part`,
-and, where the area's fixture moves, `motion` (`kitchen_sim.motion`: type, axis, origin,
-state and range in the camera's optical frame); each image record carries its `camera`
+and, where the area's fixture moves, `motion` (`kitchen_sim.motion`: type, axis and origin
+in the camera's optical frame, state, range and the moving part's diagonal); each image
+record carries its `camera`
 (`camera_record`: intrinsics and pose).
 Every write is atomic: a file appears complete or not at all.
 """

@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
+from kitchen_sim.camera import backproject, project
 from kitchen_sim.dataset import write_bytes
 from kitchen_sim.labels import AreaLabel
 from kitchen_sim.ontology import CATEGORIES, category
@@ -93,30 +94,31 @@ def draw_motion(image: Image.Image, labels: Sequence[AreaLabel], frame: Frame) -
     a rotation's axis through its hinge's origin (yellow, a dot on the origin), a
     translation from the part's visible centre, lifted by the frame's depth (cyan), each
     arrow pointing the way that opens it (for a rotation, right-handed about it)."""
-    k = frame.intrinsics
+    k, pose = frame.intrinsics, frame.pose
     draw = ImageDraw.Draw(image)
     width = max(2, round(frame.rgb.shape[0] / 160))
-
-    def pixel(p: np.ndarray) -> tuple[float, float] | None:
-        return None if p[2] <= 1e-3 else (k.fx * p[0] / p[2] + k.cx, k.fy * p[1] / p[2] + k.cy)
-
     for lb in labels:
         m = lb.motion
         if m is None:
             continue
-        axis = np.asarray(m.axis)
+        axis = pose.rotation @ np.asarray(m.axis)  # the label's camera frame -> the world's
         if m.origin is not None:
-            start = np.asarray(m.origin) - MOTION_LENGTH / 2 * axis
+            origin = pose.camera_to_world(np.array([m.origin]))[0]
+            start = origin - MOTION_LENGTH / 2 * axis
         else:
             x0, y0, x1, y1 = lb.bbox
             u, v = int((x0 + x1) / 2), int((y0 + y1) / 2)
             z = float(frame.depth[min(v, k.height - 1), min(u, k.width - 1)])
             if not np.isfinite(z):
                 continue
-            start = z * np.array([(u + 0.5 - k.cx) / k.fx, (v + 0.5 - k.cy) / k.fy, 1.0])
-        a, b = pixel(start), pixel(start + MOTION_LENGTH * axis)
-        if a is None or b is None:
+            start = backproject(np.array([[u + 0.5, v + 0.5]]), np.array([z]), pose, k)[0]
+        ends = [start, start + MOTION_LENGTH * axis]
+        if m.origin is not None:
+            ends.append(origin)
+        uv, depth = project(np.array(ends), pose, k)
+        if (depth <= 1e-3).any():
             continue
+        a, b = (tuple(p) for p in uv[:2])
         colour = MOTION_COLOURS[m.type]
         draw.line((a, b), fill=(0, 0, 0), width=width + 2)
         draw.line((a, b), fill=colour, width=width)
@@ -130,10 +132,8 @@ def draw_motion(image: Image.Image, labels: Sequence[AreaLabel], frame: Frame) -
             wing = [tuple(tip - head * d + s * head * 0.6 * side) for s in (-1, 1)]
             draw.polygon([tuple(tip), *wing], fill=colour, outline=(0, 0, 0))
         if m.origin is not None:
-            o = pixel(np.asarray(m.origin))
-            if o is not None:
-                r = width + 1
-                draw.ellipse((o[0] - r, o[1] - r, o[0] + r, o[1] + r), fill=colour)
+            (ox, oy), r = uv[2], width + 1
+            draw.ellipse((ox - r, oy - r, ox + r, oy + r), fill=colour)
     return image
 
 
