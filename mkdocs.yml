@@ -12,7 +12,7 @@ nav:
   - The learned detector: learned-detector.md
   - Real photos and transfer: real-photos.md
   - Environments: environments.md
-  - The benchmark, 1.0: benchmark.md
+  - The benchmark, 1.2: benchmark.md
   - Leaderboard: leaderboard.md
   - Speed benchmarks: benchmarks.md
   - API: api.md

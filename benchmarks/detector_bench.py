@@ -12,10 +12,13 @@ At 640x480 the images are the dataset's, upscaled (bicubic), so every detector s
 pixels; the learned detector runs at its checkpoint's own scale times the upscaling (one
 that detects 320x240 renders at 480x360 detects their 640x480 upscales at 960x720).
 Each learned detector is timed again as its exported ONNX graph in ONNX Runtime (NAME-onnx:
-`dfsu export`, the same boxes), F1 and AP included.
+`dfsu export`, the same boxes), F1 and AP included; one with motion heads also without them
+(the same weights, the heads taken off, timed in turn with them: `motion_cost_SIZE`, the
+ratio of its time with them to without).
 Targets (issue "Learned proposals"): the learned detector <= 0.15 s per 320x240 image and
 <= 0.5 s per 640x480 image on 2 cores, >= 3x faster than fast selective search +
-classification; (issue "Speed and scale") <= 0.03 s and <= 0.12 s, exported or not.
+classification; (issue "Speed and scale") <= 0.03 s and <= 0.12 s, exported or not;
+(issue "How it moves") the motion heads add at most 10% to a detection.
 """
 
 from __future__ import annotations
@@ -48,6 +51,20 @@ def seconds_per_image(detector: Detector, images: list[np.ndarray]) -> float:
     for image in images[1:]:
         detector(image)
     return (time.perf_counter() - start) / max(len(images) - 1, 1)
+
+
+def motion_cost(detector: Detector, images: list[np.ndarray], rounds: int = 3) -> float:
+    """A learned detector's time per image with its motion heads over its time without them
+    (taken off and put back in turn, the best of `rounds` each)."""
+    heads = detector.model.roi_heads
+    motion = heads.motion_head
+    timed: dict[bool, list[float]] = {True: [], False: []}
+    for _ in range(rounds):
+        for on in (True, False):
+            heads.motion_head = motion if on else None
+            timed[on].append(seconds_per_image(detector, images))
+    heads.motion_head = motion
+    return min(timed[True]) / min(timed[False])
 
 
 def at_scale(detector: Detector, factor: float) -> Detector:
@@ -143,6 +160,8 @@ def main() -> None:
                     Detector.from_checkpoint(path, proposal_cache=Path(cache)), size_width / width
                 )
                 entry[f"seconds_{size}"] = seconds_per_image(detector, ims)
+                if detector.predicts_motion:
+                    entry[f"motion_cost_{size}"] = motion_cost(detector, ims)
         entries = {name: entry}
         if entry["mode"] == "rcnn":
             entries[f"{name}-onnx"] = onnx_entry(Path(path), data, images, width)

@@ -37,6 +37,7 @@ def _summary(metrics: dict[str, Any]) -> dict[str, Any]:
         "ap": metrics["coco"]["ap"],
         "seconds_per_image": metrics.get("seconds_per_image"),
         "f1_per_category": {k: v["f1"] for k, v in op["per_category"].items()},
+        "motion": metrics.get("motion"),  # OPD's levels over the parts that move
     }
 
 

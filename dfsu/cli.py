@@ -176,6 +176,12 @@ def get_parser() -> argparse.ArgumentParser:
         "best's own)",
     )
     train.add_argument(
+        "--no-motion",
+        action="store_true",
+        help="--arch rcnn: no motion heads (by default they learn how each part moves, "
+        "where the data labels it)",
+    )
+    train.add_argument(
         "--seed",
         type=int,
         default=None,
@@ -358,6 +364,8 @@ def _train_config(args: argparse.Namespace) -> Any:
             raise CliError(f"--{name.replace('_', '-')} belongs to --arch rcnn")
     if args.preset == "finetune":
         raise CliError("--preset finetune belongs to --arch rcnn (with --init)")
+    if args.no_motion:
+        raise CliError("--no-motion belongs to --arch rcnn")
     config = PRESETS[args.preset or "quick"]
     changes: dict[str, Any] = {}
     if args.backbone:
@@ -450,6 +458,12 @@ def _train_rcnn(args: argparse.Namespace) -> str:
         config = dataclasses.replace(config, epochs=args.epochs)
     if args.seed is not None:
         config = dataclasses.replace(config, seed=args.seed)
+    if args.no_motion:
+        if args.init is not None:
+            raise CliError("--no-motion builds new heads; with --init they are the checkpoint's")
+        config = dataclasses.replace(
+            config, params=dataclasses.replace(config.params, motion=False)
+        )
     for name in RCNN_OPTIONS:
         value = getattr(args, name)
         if value is not None:
@@ -507,7 +521,8 @@ def cmd_detect(args: argparse.Namespace) -> str:
     from dfsu.core.checkpoint import CheckpointError
     from dfsu.core.detector import Detector
     from kitchen_sim import dataset
-    from kitchen_sim.visualize import draw_boxes
+    from kitchen_sim.robot.baxter import HeadCamera
+    from kitchen_sim.visualize import draw_boxes, draw_motion
 
     overrides = {} if args.threshold is None else {"score_threshold": args.threshold}
     try:
@@ -534,6 +549,10 @@ def cmd_detect(args: argparse.Namespace) -> str:
         total += len(det)
         results += det.coco_results(k)
         overlay = draw_boxes(rgb, det.boxes, det.labels, det.scores)
+        if det.motion is not None:  # placed as Baxter's head camera would see it
+            overlay = draw_motion(
+                overlay, det.boxes, det.motion, HeadCamera().intrinsics(rgb.shape[1], rgb.shape[0])
+            )
         buf = io.BytesIO()
         overlay.save(buf, format="PNG")
         dataset.write_bytes(out / f"{path.stem}_detections.png", buf.getvalue())

@@ -244,6 +244,7 @@ def write_table(out: Path, rows: list[dict[str, Any]]) -> str:
         "AP@0.5 by pycocotools; seconds per image: the whole detection (proposals included) "
         "on kitchen-test, on this machine.",
     ]
+    lines += _motion_table(rows)
     if photos:
         lines.append(
             f"On {photos}: recall at the operating threshold and AP@0.5 (mean over the mapped "
@@ -304,6 +305,34 @@ def write_table(out: Path, rows: list[dict[str, Any]]) -> str:
         writer.writerow(["paper", net, rnd, *sun, *nyu, "", "", ""])
     write_bytes(out / "table.csv", buf.getvalue().encode())
     return text
+
+
+def _motion_table(rows: list[dict[str, Any]]) -> list[str]:
+    """The rows that predict motion, scored as OPD scores it (`motion_ap`), per test split;
+    nothing where none does."""
+    from dfsu.core.evaluate import MOTION_LEVELS
+
+    moving = [r for r in rows if (r.get("kitchen-test_motion") or {}).get("predicted")]
+    if not moving:
+        return []
+    names = ("PDet", "+M", "+MA", "+MAO", "+MAOD")
+    header = " | ".join(f"{n} {s}" for s in ("kitchen", "indoor") for n in names)
+    lines = ["", "How the parts move (AP@0.5 over the parts that move, OPD's levels):", ""]
+    lines += [f"| network | {header} |", "|---" * 11 + "|"]
+    for r in moving:
+        cells = [
+            f"{m[level]:.3f}" if (m := r.get(f"{split}_motion")) else ""
+            for split in ("kitchen-test", "indoor-test")
+            for level in MOTION_LEVELS
+        ]
+        lines.append(f"| {r['network']} | " + " | ".join(cells) + " |")
+    lines += [
+        "",
+        "+M: the motion type right too; +MA: and the axis within 10 degrees (sign ignored); "
+        "+MAO: and a rotation's origin within 0.25 of the part's diagonal from the axis "
+        "line; +MAOD: and the axis's sign, the way it opens.",
+    ]
+    return lines
 
 
 def reproduce(
@@ -372,6 +401,7 @@ def reproduce(
                 row[f"{split}_best_f1"] = metrics["best_f1"]
                 row[f"{split}_coco"] = metrics["coco"]
                 row[f"{split}_seconds_per_image"] = metrics["seconds_per_image"]
+                row[f"{split}_motion"] = metrics.get("motion")
                 curves[split][label] = metrics["curves"]
             if photos is not None:
                 _say(f"evaluate {label} on {photos[0].name}")

@@ -371,6 +371,7 @@ def leaderboard(results: list[dict[str, Any]]) -> str:
             "detector",
             *(f"F1 {s}" for s in TEST_SPLITS),
             *(f"AP@0.5 {s}" for s in TEST_SPLITS),
+            f"motion {TEST_SPLITS[0]}: +MA / +MAO / +MAOD",
         ]
         rows = [[*head, "s / image", *PROVENANCE]]
         for r in detect:
@@ -380,6 +381,7 @@ def leaderboard(results: list[dict[str, Any]]) -> str:
                     r["name"],
                     *(_cell(m[s]["f1"]) for s in TEST_SPLITS),
                     *(_cell(m[s]["ap50"]) for s in TEST_SPLITS),
+                    _motion_cell(m[TEST_SPLITS[0]].get("motion")),
                     _seconds([m[s]["seconds_per_image"] for s in TEST_SPLITS]),
                     *_provenance(r),
                 ]
@@ -402,6 +404,14 @@ def leaderboard(results: list[dict[str, Any]]) -> str:
             )
         out.append(_markdown(rows))
     return "\n\n".join(out) + "\n"
+
+
+def _motion_cell(motion: dict[str, Any] | None) -> str:
+    """A detector's motion AP@0.5 at OPD's +MA and +MAO and at +MAOD ("" where it predicts
+    none: every level past PDet is 0)."""
+    if not motion or not motion.get("predicted"):
+        return ""
+    return " / ".join(_cell(motion[level]) for level in ("ma", "mao", "maod"))
 
 
 def _seconds(values: list[float | None]) -> str:
@@ -431,7 +441,10 @@ def _markdown(rows: list[list[str]]) -> str:
 # reset(observation, info) and act(observation) -> action; `info` holds the task's name and
 # instruction (the target category, the action family), and the policy is never handed the
 # environment. A policy that reads the simulator beyond Baxter's own sensors declares
-# `privileged = True` and is then reset with reset(observation, info, env).
+# `privileged = True` and is then reset with reset(observation, info, env); one that needs
+# more of Baxter's own sensors than the observation holds (the head camera's depth and pose,
+# the detections' motion) declares `sensors = True` and is reset with reset(observation,
+# info, view), `view` a `kitchen_sim.envs.view.RobotView`: no privilege.
 INSTRUCTION = ("target", "family")  # what a policy's reset `info` holds beside the task
 
 
@@ -515,6 +528,10 @@ class Episodes:
         told = {"task": name, **{k: info[k] for k in INSTRUCTION if k in info}}
         if privileged:
             policy.reset(obs, told, env.unwrapped)
+        elif getattr(policy, "sensors", False):
+            from kitchen_sim.envs.view import RobotView
+
+            policy.reset(obs, told, RobotView(env.unwrapped))
         else:
             policy.reset(obs, told)
         steps, once = 0, False
@@ -701,20 +718,33 @@ class _Scripted:
     `seeing`, they see, choose, reach and act from the `detections` (whatever feeds them:
     the true boxes, or a detector with `dfsu benchmark act --checkpoint`): the target
     category's best reachable detection lifted by the head camera's depth, then the skill
-    its category chooses."""
+    its category chooses. Acting with `motion` "predicted" or "felt" (the detections'
+    motion; corrected from the hand's path), they read Baxter's own sensors alone (a
+    `RobotView`): no privilege on the acting tasks."""
 
-    privileged = True
+    def __init__(self, task: str, seeing: bool, motion: str = "privileged") -> None:
+        from kitchen_sim.skills import MOTION_MODES
 
-    def __init__(self, task: str, seeing: bool) -> None:
-        self.task, self.seeing = task, seeing
+        if motion not in MOTION_MODES or (motion != "privileged" and not seeing):
+            raise ValueError(
+                f"motion {motion!r}: expected one of {MOTION_MODES} (any but privileged "
+                "needs the seeing policy, kitchen_sim.benchmark:detection_policy)"
+            )
+        self.task, self.seeing, self.motion = task, seeing, motion
+        self.privileged = motion == "privileged" or not task.startswith("act-")
+        self.sensors = not self.privileged
 
     def reset(self, observation: Any, info: dict[str, Any], env: Any) -> None:
         from kitchen_sim.policies import DetectionPolicy, FindPolicy, OraclePolicy
         from kitchen_sim.skills import DetectionSkillPolicy, SkillPolicy
 
         reach: type = DetectionPolicy if self.seeing else OraclePolicy
-        act: type = DetectionSkillPolicy if self.seeing else SkillPolicy
-        self.policy: Any = {"reach": reach, "find": FindPolicy}.get(self.task, act)()
+        if not self.task.startswith("act-"):
+            self.policy: Any = {"reach": reach, "find": FindPolicy}[self.task]()
+        elif self.seeing:
+            self.policy = DetectionSkillPolicy(self.motion)
+        else:
+            self.policy = SkillPolicy()
         self.policy.reset(env, observation)
 
     def act(self, observation: Any) -> np.ndarray:
@@ -725,5 +755,7 @@ def scripted_policy(observation_space: Any, action_space: Any, task: str) -> _Sc
     return _Scripted(task, seeing=False)
 
 
-def detection_policy(observation_space: Any, action_space: Any, task: str) -> _Scripted:
-    return _Scripted(task, seeing=True)
+def detection_policy(
+    observation_space: Any, action_space: Any, task: str, motion: str = "privileged"
+) -> _Scripted:
+    return _Scripted(task, seeing=True, motion=motion)

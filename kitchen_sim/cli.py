@@ -37,6 +37,7 @@ import numpy as np
 from kitchen_sim.envs.act import FAMILIES
 from kitchen_sim.ontology import CATEGORIES
 from kitchen_sim.scene.spec import Randomization
+from kitchen_sim.skills import MOTION_MODES
 
 
 class CliError(Exception):
@@ -334,6 +335,7 @@ def _write_view(out: Path, scene: Any, view: Any, png: bytes, params: Any, setti
     """Write the files of `kitchen-sim render` for one labelled view: `png` is its RGB
     image, encoded."""
     from kitchen_sim import dataset
+    from kitchen_sim.detections import Detections
     from kitchen_sim.labels import area_index
     from kitchen_sim.ontology import category
     from kitchen_sim.visualize import draw_boxes, draw_motion, segmentation_image
@@ -345,7 +347,11 @@ def _write_view(out: Path, scene: Any, view: Any, png: bytes, params: Any, setti
     for k, area in enumerate(scene.areas):
         area_category[index.geom_ids[k]] = area.category_id
     boxes = draw_boxes(frame.rgb, [lb.bbox for lb in labels], [lb.category_id for lb in labels])
-    overlay = draw_motion(boxes, labels, frame)
+    motion = Detections.from_labels(labels).motion
+    assert motion is not None
+    overlay = draw_motion(
+        boxes, np.array([lb.bbox for lb in labels]), motion, frame.intrinsics, frame.depth
+    )
     dataset.write_bytes(out / "rgb.png", png)
     dataset.write_bytes(out / "depth.npy", _npy(frame.depth))
     dataset.write_bytes(out / "segmentation.npy", _npy(frame.segmentation))
@@ -589,6 +595,14 @@ def add_reach_arguments(
         default=None,
         help="the action family every act episode does (default: drawn per episode)",
     )
+    p.add_argument(
+        "--motion",
+        choices=MOTION_MODES,
+        default="privileged",
+        help="--task act --policy detector: how the held part moves: read from the "
+        "simulator's joint (privileged), the detection's motion (predicted), or that "
+        "corrected from the hand's path (felt); the last two see only Baxter's own sensors",
+    )
     p.add_argument("--episodes", type=positive_int, default=20)
     p.add_argument("--seed", type=_seed, default=0)
     _size_args(p, 320, 240)
@@ -607,7 +621,7 @@ def reach_eval(args: argparse.Namespace, detector: Any = None, source: str = "tr
     from kitchen_sim import dataset
     from kitchen_sim.envs import KitchenActEnv, KitchenFindEnv, KitchenReachEnv
     from kitchen_sim.policies import POLICIES, evaluate_policy, summary_table
-    from kitchen_sim.skills import ACT_POLICIES
+    from kitchen_sim.skills import ACT_POLICIES, DetectionSkillPolicy
 
     size = (args.width, args.height)
     if args.task == "act":
@@ -621,10 +635,17 @@ def reach_eval(args: argparse.Namespace, detector: Any = None, source: str = "tr
         env: KitchenReachEnv = KitchenActEnv(
             image_size=size, image=False, detector=detector, family=args.family
         )
-        policy: Any = ACT_POLICIES[args.policy]()  # the skills' policies act on KitchenActEnv
+        if args.motion != "privileged" and args.policy != "detector":
+            raise CliError(f"--motion {args.motion} goes with --policy detector")
+        # the skills' policies act on KitchenActEnv
+        policy: Any = (
+            DetectionSkillPolicy(args.motion)
+            if args.policy == "detector"
+            else ACT_POLICIES[args.policy]()
+        )
     else:
-        if args.family is not None:
-            raise CliError("--family names an action: it goes with --task act")
+        if args.family is not None or args.motion != "privileged":
+            raise CliError("--family and --motion are about acting: they go with --task act")
         env_class = KitchenFindEnv if args.policy == "find" else KitchenReachEnv
         env = env_class(image_size=size, image=False, detector=detector, target=args.target)
         policy = POLICIES[args.policy]()
@@ -635,7 +656,10 @@ def reach_eval(args: argparse.Namespace, detector: Any = None, source: str = "tr
     finally:
         env.close()
     if args.out:
-        record = {"task": args.task, "policy": args.policy, "detections": source, **result}
+        record = {"task": args.task, "policy": args.policy, "detections": source}
+        if args.task == "act":
+            record["motion"] = args.motion
+        record |= result
         dataset.write_json(args.out, record)
     if frames:
         from PIL import Image
@@ -652,7 +676,9 @@ def reach_eval(args: argparse.Namespace, detector: Any = None, source: str = "tr
         dataset.write_bytes(args.video, buf.getvalue())
     return (
         summary_table(result["summary"])
-        + f"\n{args.policy} policy ({source}), {args.episodes} episodes from seed {args.seed} "
+        + f"\n{args.policy} policy ({source}"
+        + (f", motion {args.motion}" if args.task == "act" else "")
+        + f"), {args.episodes} episodes from seed {args.seed} "
         f"({time.perf_counter() - start:.0f} s)"
     )
 

@@ -29,12 +29,19 @@ def joint_body(model: mujoco.MjModel, geoms: Sequence[int] | np.ndarray) -> int 
     """The body of an area's fixture joint: the nearest ancestor with a hinge or slide of
     any of the area's geoms (a faucet's spout is fixed; its lever moves)."""
     for g in geoms:
-        body = int(model.geom_bodyid[g])
-        while body > 0:
-            n, adr = model.body_jntnum[body], model.body_jntadr[body]
-            if n and int(model.jnt_type[adr]) in (HINGE, SLIDE):
-                return body
-            body = int(model.body_parentid[body])
+        body = moving_ancestor(model, int(model.geom_bodyid[g]))
+        if body is not None:
+            return body
+    return None
+
+
+def moving_ancestor(model: mujoco.MjModel, body: int) -> int | None:
+    """`body` or its nearest ancestor whose joint is a hinge or slide, if any."""
+    while body > 0:
+        n, adr = model.body_jntnum[body], model.body_jntadr[body]
+        if n and int(model.jnt_type[adr]) in (HINGE, SLIDE):
+            return body
+        body = int(model.body_parentid[body])
     return None
 
 
@@ -133,3 +140,104 @@ def _diagonal(model: mujoco.MjModel, data: mujoco.MjData, body: int) -> float:
         return 0.0
     own = (np.vstack(corners) - data.xpos[body]) @ data.xmat[body].reshape(3, 3)
     return float(np.linalg.norm(np.ptp(own, axis=0)))
+
+
+@dataclass(frozen=True)
+class BoxMotions:
+    """The motions of K boxes as arrays: what a detector predicts per box and what the
+    ground truth holds per labelled box (`Detections.motion`, `DetectionData.gt_motion`).
+
+    Attributes:
+        types: `[K]` int64, an index of `MOTION_TYPES`, or -1 for a box whose part moves
+            nothing (or whose motion is unknown).
+        axes: `[K, 3]` float32 unit vectors, camera frame, opening positive (0 where -1).
+        origins: `[K, 3]` float32, a point on a rotation's axis, camera frame, metres (NaN
+            for translations and boxes without motion).
+        diagonals: `[K]` float32, the moving part's size (`Motion.diagonal`; NaN where
+            unknown, as in predictions).
+    """
+
+    types: np.ndarray
+    axes: np.ndarray
+    origins: np.ndarray
+    diagonals: np.ndarray
+
+    def __post_init__(self) -> None:
+        types = np.asarray(self.types, dtype=np.int64).reshape(-1)
+        axes = np.asarray(self.axes, dtype=np.float32).reshape(-1, 3)
+        origins = np.asarray(self.origins, dtype=np.float32).reshape(-1, 3)
+        diagonals = np.asarray(self.diagonals, dtype=np.float32).reshape(-1)
+        if not len(types) == len(axes) == len(origins) == len(diagonals):
+            raise ValueError(
+                f"box motions need as many types, axes, origins and diagonals, got "
+                f"{len(types)}, {len(axes)}, {len(origins)}, {len(diagonals)}"
+            )
+        if ((types < -1) | (types >= len(MOTION_TYPES))).any():
+            raise ValueError(f"motion types are -1 (none) or indices of {MOTION_TYPES}")
+        object.__setattr__(self, "types", types)
+        object.__setattr__(self, "axes", axes)
+        object.__setattr__(self, "origins", origins)
+        object.__setattr__(self, "diagonals", diagonals)
+
+    def __len__(self) -> int:
+        return len(self.types)
+
+    def __getitem__(self, index: Any) -> BoxMotions:
+        """A subset by index array, mask or slice."""
+        return BoxMotions(
+            self.types[index], self.axes[index], self.origins[index], self.diagonals[index]
+        )
+
+    @classmethod
+    def none(cls, k: int) -> BoxMotions:
+        """K boxes that move nothing."""
+        return cls(np.full(k, -1), np.zeros((k, 3)), np.full((k, 3), np.nan), np.full(k, np.nan))
+
+    @classmethod
+    def from_dicts(cls, motions: Sequence[dict[str, Any] | None]) -> BoxMotions:
+        """From COCO `motion` objects (`Motion.to_dict`'s; None or {} for none); `ValueError`
+        naming the problem for one of another form."""
+        empty = cls.none(len(motions))
+        types, axes, origins, diagonals = (
+            empty.types,
+            empty.axes,
+            empty.origins,
+            empty.diagonals,
+        )  # fresh arrays, filled in place
+        for k, m in enumerate(motions):
+            if not m:
+                continue
+            try:
+                types[k] = MOTION_TYPES.index(m["type"])
+                axes[k] = np.asarray(m["axis"], dtype=np.float32).reshape(3)
+                if m.get("origin") is not None:
+                    origins[k] = np.asarray(m["origin"], dtype=np.float32).reshape(3)
+                diagonals[k] = float(m.get("diagonal", np.nan))
+            except (KeyError, TypeError, ValueError):
+                raise ValueError(
+                    f"a motion must be {{type: {' or '.join(MOTION_TYPES)}, axis: [x, y, z], "
+                    f"origin: [x, y, z] (rotations)}}, got {m!r}"
+                ) from None
+        return cls(types, axes, origins, diagonals)
+
+    def to_dict(self, k: int) -> dict[str, Any] | None:
+        """Box `k`'s COCO `motion` object (type, axis, and origin for a rotation), or None."""
+        if self.types[k] < 0:
+            return None
+        out: dict[str, Any] = {
+            "type": MOTION_TYPES[int(self.types[k])],
+            "axis": [_round(float(v)) for v in self.axes[k]],
+        }
+        if not np.isnan(self.origins[k]).any():
+            out["origin"] = [_round(float(v)) for v in self.origins[k]]
+        return out
+
+    def mirrored(self) -> BoxMotions:
+        """The motions of the image mirrored left to right (x -> -x in the camera frame, the
+        principal point mirrored with it): a translation's axis mirrors, a rotation's (a
+        pseudovector) mirrors and flips, so that opening stays positive and right-handed."""
+        mirror = np.array([-1.0, 1.0, 1.0], np.float32)
+        axes = self.axes * mirror
+        rotation = self.types == MOTION_TYPES.index("rotation")
+        axes[rotation] *= -1
+        return BoxMotions(self.types, axes, self.origins * mirror, self.diagonals)

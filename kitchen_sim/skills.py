@@ -11,12 +11,25 @@ close them, then act:
   knobs, faucet handles);
 - rocker press: fingers shut, push the half of a switch's rocker that stands out.
 
-The motion after the grasp comes from the joint of the part the fingers touch (found by
-their contacts, as a hand feels what it holds), not from the episode's target.
+How the part moves once held comes from one of three sources (`MOTION_MODES`):
+
+- "privileged": the joint of the part the fingers touch (found by their contacts), its
+  type, axis, anchor and opening sign read from the simulator: the oracle;
+- "predicted": the detector's motion for the chosen box (`Detections.motion`: type, axis,
+  origin in the head camera's frame, placed in the world by the camera's pose), or where it
+  predicts none, a straight pull out along the fingers;
+- "felt": the predicted (or default) motion corrected as the hand moves, as mobile
+  manipulators open unknown doors and drawers (Jain & Kemp 2010): the hand's own path,
+  once long enough, fitted with the circle about the axis (a hinge's centre and radius)
+  or a line (a slide).
+
+In "predicted" and "felt" a policy reads only Baxter's own sensors (`RobotView`): what it
+holds it learns from its fingers' opening, how far the part has come from its hand's path.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import mujoco
@@ -24,7 +37,8 @@ import numpy as np
 
 from kitchen_sim.detections import Detections
 from kitchen_sim.envs.act import STANDOFF, KitchenActEnv, area_points
-from kitchen_sim.motion import HINGE, SLIDE
+from kitchen_sim.envs.view import RobotView
+from kitchen_sim.motion import MOTION_TYPES, SLIDE, moving_ancestor
 from kitchen_sim.ontology import category
 from kitchen_sim.policies import RandomPolicy
 
@@ -43,6 +57,9 @@ STALL_STEPS, STALL_MOTION = 15, 0.005  # no more than this far (rad or m) in tha
 # a knob twisted in the fingers: the wrist's servo lags its goal ~0.3 rad and the fingers
 # turn ~0.5 rad about the pointer before it turns with them
 TWIST_STALL_STEPS = 30
+# sensed, the knob's joint unread: a twist this far (radians) without the part done is taken
+# to slip round in the fingers (a stove knob needs 60 degrees, ~30 more slip before it turns)
+TWIST_TRY = 2.5
 FEEL_STEPS = 5  # steps after closing to feel a part in hand before trying again
 # what the depth in a detection's box shows (`seen_skill`)
 # metres along the fingers about the lifted front: the part, and what is just behind it (a
@@ -61,6 +78,53 @@ LEVER_CLEAR = 0.02  # metres over a lever's top: the shut fingers' tip, clear of
 ON_COUNTER = 0.005  # a faucet handle's box: its points this near the lowest are the counter
 # the family of action a detection's category asks for (grasp to open: doors and drawers alike)
 FAMILY_OF = {"turn_fire": "stove_knob", "turn_water": "faucet", "turn_electricity": "switch"}
+MOTION_MODES = ("privileged", "predicted", "felt")
+HELD_OPENING = 0.04  # fingers closed on something stop at least this open (nothing: ~0)
+STOPPED_STEPS, STOPPED_MOTION = 3, 0.0005  # the fingers' ends stopped: less in that many steps
+PRESS_TRAVEL = 0.001  # metres the shut hand must gain in STALL_STEPS: a press that gives
+PRESS_MOVED = 0.004  # metres past where it touched: the shut hand has moved what it pressed
+FELT_PATH = 0.08  # metres of the hand's path before it is fitted (`felt`)
+FELT_RECENT = 6  # till then the hand follows the way its last points went (2 mm apart)
+FELT_RADIUS = (0.03, 1.2)  # metres: a fitted circle outside these is no hinge of a kitchen's
+FELT_AGREE = 0.01  # metres the hand may lag off the motion's path before it is felt anew
+FELT_ARM = 0.1  # metres: a part turned closer than this about its axis leaves no path to feel
+
+
+@dataclass(frozen=True)
+class PartMotion:
+    """How a policy takes the part it holds to move (world frame): a "rotation" about
+    `axis` through `origin`, or a "translation" along `axis`; opening positive."""
+
+    type: str
+    axis: np.ndarray
+    origin: np.ndarray | None = None
+
+    @classmethod
+    def seen(cls, env: Any, box: np.ndarray, out: np.ndarray) -> PartMotion:
+        """The motion that the detections (`env.detections`) give the box `box`, placed in
+        the world by the head camera's pose; a straight pull along `out` where they give
+        none (a detector without motion heads, or none for this box)."""
+        found = env.detections
+        same = np.nonzero(np.all(np.isclose(found.boxes, box), axis=1))[0]
+        m = found.motion
+        if m is None or not len(same) or m.types[same[0]] < 0:
+            return cls("translation", np.asarray(out, float))
+        k, pose = int(same[0]), env.seen_pose
+        axis = pose.rotation @ m.axes[k].astype(float)
+        if MOTION_TYPES[int(m.types[k])] == "translation":
+            return cls("translation", axis / np.linalg.norm(axis))
+        origin = pose.camera_to_world(m.origins[k][None].astype(float))[0]
+        return cls("rotation", axis / np.linalg.norm(axis), origin)
+
+
+@dataclass(frozen=True)
+class Sensing:
+    """A skill that senses instead of reading the simulator: the `motion` it begins from
+    (None for a press, which needs none) and whether it corrects it from the hand's path
+    (`felt`)."""
+
+    motion: PartMotion | None = None
+    felt: bool = False
 
 
 def _hand_axes(fingers: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -115,6 +179,10 @@ class Skill:
             (world, unit); None: on along the fingers, through a rocker's face.
         then: for a press, the skill to go on with where it stalls (the part's joint
             gains less than `PRESS_GAIN` of what success needs in `STALL_STEPS` steps).
+        sensing: act from Baxter's own sensors (`Sensing`), not the simulator's joints:
+            a touch is the fingers' ends stopping, a hold the fingers stopping open, the
+            part's motion `sensing.motion` (corrected from the hand's path where felt), how
+            far it has come the hand's own path.
     """
 
     def __init__(
@@ -127,8 +195,13 @@ class Skill:
         stop_on_touch: bool = False,
         push: np.ndarray | None = None,
         then: Skill | None = None,
+        sensing: Sensing | None = None,
     ):
         self.env = env
+        self.sensing = sensing
+        self.motion = None if sensing is None else sensing.motion
+        self._moved = False  # the part has moved (by the hand's path, where sensing)
+        self.recent: list[np.ndarray] = []  # the tip's last positions (a stop, sensed)
         self.depth = depth
         self.stop_on_touch = stop_on_touch
         self.grasp = np.asarray(grasp, np.float64)
@@ -151,6 +224,14 @@ class Skill:
         nothing or stalled (the skill tries again all the same)."""
         return self.then.failed if self.handed_over and self.then is not None else self.missed
 
+    @property
+    def moved(self) -> bool:
+        """Whether the part has moved as it held or pressed it (sensed: by the hand's
+        path; the skill handed over to says for it)."""
+        if self.handed_over and self.then is not None:
+            return self.then.moved
+        return self._moved
+
     def action(self) -> np.ndarray:
         if self.handed_over:
             assert self.then is not None
@@ -163,15 +244,15 @@ class Skill:
             standoff = self.grasp + self.out * STANDOFF
             off = np.linalg.norm(standoff - tip)
             aligned = off < 0.006 or (off < 0.02 and self.steps > 60)
-            if aligned and abs(env._roll - self.roll) < 0.05:
-                self.stage, self.steps = "insert", 0
+            if aligned and abs(env.roll - self.roll) < 0.05:
+                self.stage, self.steps, self.recent = "insert", 0, []
             return self._to(standoff, self.roll, grip)
         if self.press:
             inside = self.grasp + self.push * (PRESS_DEPTH if self._through else 0.0)
         else:
             inside = self.grasp - self.out * self.depth
         if self.stage == "insert":
-            touched = self.stop_on_touch and bool(self._touched(("_tip",), "ahead"))
+            touched = self.stop_on_touch and self._stopped_ahead(tip)
             if touched or np.linalg.norm(inside - tip) < 0.006 or self.steps > 40:
                 self.stage, self.steps = ("act" if self.press else "close"), 0
                 self.hold = tip + self.out * 0.002 if touched else inside
@@ -184,11 +265,22 @@ class Skill:
         return self._act(tip)
 
     def _to(self, goal: np.ndarray, roll: float, grip: float, speed: float = 1.0) -> np.ndarray:
-        roll_speed = np.clip((roll - self.env._roll) / self.env.max_roll_step, -1.0, 1.0)
+        roll_speed = np.clip((roll - self.env.roll) / self.env.max_roll_step, -1.0, 1.0)
         env = self.env  # steer the servo goal, not the lagging tip: it settles where asked
-        move = np.clip(env.to_frame(goal - env._tip_goal, vector=True) / env.max_step, -1, 1)
+        move = np.clip(env.to_frame(goal - env.tip_goal, vector=True) / env.max_step, -1, 1)
         move = move * speed
         return np.append(move, [roll_speed * speed, grip]).astype(np.float32)
+
+    def _stopped_ahead(self, tip: np.ndarray) -> bool:
+        """Whether the fingers' ends have met something going in: their pads' contacts
+        ahead, or sensing, the tip gaining less than `STOPPED_MOTION` along the fingers in
+        `STOPPED_STEPS` steps."""
+        if self.sensing is None:
+            return bool(self._touched(("_tip",), "ahead"))
+        self.recent = [*self.recent[-STOPPED_STEPS:], tip]
+        if len(self.recent) <= STOPPED_STEPS:
+            return False
+        return float((self.recent[-1] - self.recent[0]) @ self.env.fingers) < STOPPED_MOTION
 
     def _touched(self, parts: tuple[str, ...] = ("", "_tip"), way: str = "any") -> list[int]:
         """The bodies outside the hand that its fingers (or the given parts of them:
@@ -221,12 +313,22 @@ class Skill:
 
     def _feel(self) -> None:
         """The joint of the part the fingers touch (the nearest jointed ancestor of the
-        touched body), and the grasp point in that part's frame."""
+        touched body), and the grasp point in that part's frame; sensing, whether the
+        fingers stopped open on something, and where the hand and wrist are then."""
+        if self.sensing is not None:
+            if self.env.gripper_opening() >= HELD_OPENING:
+                self.joint = 0  # holding (no joint is read)
+                self.start, self.start_roll = self.env.tip_position, self.env.roll
+                self.path = [self.start]
+                self._first_way = _first_way(self.start, self.motion)
+                self.straying = False  # the hand's path has left the motion's (`felt`)
+                self.trusted: PartMotion | None = self.motion  # this hold's start: the last one's
+                self.best, self.since = -np.inf, 0
+            return
         m = self.env.model
-        for body in self._touched(way="between"):
-            while body > 0 and not m.body_jntnum[body]:
-                body = int(m.body_parentid[body])
-            if body > 0 and int(m.jnt_type[m.body_jntadr[body]]) in (HINGE, SLIDE):
+        for touched in self._touched(way="between"):
+            body = moving_ancestor(m, touched)
+            if body is not None:
                 self.joint = int(m.body_jntadr[body])
                 held = self.env.joint_affordance(self.joint)  # the target's, or another area's
                 self.sign = 1.0 if held is None else held.sign  # the way that part opens
@@ -255,7 +357,13 @@ class Skill:
     def _act(self, tip: np.ndarray) -> np.ndarray:
         env = self.env
         if self.press:  # push on through the rocker's half, or the lever down
-            if self._stalled(env.progress, PRESS_GAIN):
+            if self.sensing is None:
+                stalled = self._stalled(env.progress, PRESS_GAIN)
+            else:
+                travel = float((tip - self.grasp) @ self.push)
+                self._moved = self._moved or travel > PRESS_MOVED
+                stalled = self._stalled(travel, PRESS_TRAVEL)
+            if stalled:
                 self.missed = True
                 if self.then is not None:
                     self.handed_over = True  # it does not give: the other way
@@ -267,35 +375,141 @@ class Skill:
                 if self.steps > FEEL_STEPS:  # nothing in hand: open, back off, again
                     self.stage, self.steps, self.missed = "align", 0, True
                 return self._to(tip, self.roll, 1.0)
-        m, d = env.model, env.data
-        sign = self.sign
-        moved = sign * float(d.qpos[m.jnt_qposadr[self.joint]])
-        axis = d.xaxis[self.joint].copy()
-        anchor = d.xanchor[self.joint]
-        held = self._world(self.held)
+        if self.sensing is None:
+            m, d = env.model, env.data
+            sign = self.sign
+            moved = sign * float(d.qpos[m.jnt_qposadr[self.joint]])
+            axis = d.xaxis[self.joint].copy()
+            anchor = d.xanchor[self.joint]
+            held = self._world(self.held)
+            slide = int(m.jnt_type[self.joint]) == SLIDE
+        else:
+            sign, held = 1.0, tip
+            motion = self._sensed_motion(tip)
+            axis, slide = motion.axis, motion.type == "translation"
+            anchor = tip if motion.origin is None else motion.origin
+            held = _on_path(tip, self.start, motion)
         arm = held - anchor
         radial = arm - (arm @ axis) * axis
-        slide = int(m.jnt_type[self.joint]) == SLIDE
-        twist = not slide and np.linalg.norm(radial) < TWIST_RADIUS  # turn it in place
+        twist = bool(not slide and np.linalg.norm(radial) < TWIST_RADIUS)  # turn it in place
+        if self.sensing is not None:
+            moved = self._hand_moved(tip, motion, twist)
+        self._moved = self._moved or moved > STALL_MOTION
         # an arm at its limits (or a knob slipping in the fingers): let go, grasp again
         if self._stalled(moved, STALL_MOTION, TWIST_STALL_STEPS if twist else STALL_STEPS):
-            self.grasp = self._world(self.grasp_local)
+            if self.sensing is None:
+                self.grasp = self._world(self.grasp_local)
+            else:  # the part came with the hand
+                self.grasp = self.grasp + (tip - self.start)
             self.stage, self.steps, self.joint, self.missed = "align", 0, None, True
             return self._to(tip, self.roll, -1.0)
         if slide:
             return self._to(held + sign * axis * LINE_LEAD, self.roll, 1.0, ACT_SPEED)
         if twist:  # turn the wrist about the hinge
             along = float(np.sign(axis @ env.fingers)) or 1.0
-            if abs(env._roll) > np.pi - 0.1:  # the wrist's end: let go, turn back, again
-                self.roll = env._roll - np.sign(env._roll) * np.pi  # the same closing line
+            if abs(env.roll) > np.pi - 0.1:  # the wrist's end: let go, turn back, again
+                self.roll = env.roll - np.sign(env.roll) * np.pi  # the same closing line
                 self.stage, self.steps, self.joint = "align", 0, None
-            return self._to(held, env._roll + sign * along, 1.0, ACT_SPEED)
+            elif self.sensing is not None and moved > TWIST_TRY:  # slipping round: again
+                self.stage, self.steps, self.joint, self.missed = "align", 0, None, True
+            return self._to(held, env.roll + sign * along, 1.0, ACT_SPEED)
         turn = np.zeros(4)  # a lead of at least ARC_STEP along the arc: a small one drives little
         lead = max(ARC_LEAD, ARC_STEP / max(float(np.linalg.norm(radial)), 1e-6))
         mujoco.mju_axisAngle2Quat(turn, axis, sign * lead)
         ahead = np.zeros(3)
         mujoco.mju_rotVecQuat(ahead, arm, turn)
         return self._to(anchor + ahead, self.roll, 1.0, ACT_SPEED)
+
+    def _hand_moved(self, tip: np.ndarray, motion: PartMotion, twist: bool) -> float:
+        """How far the held part has come along `motion`, from the hand alone: the wrist's
+        turn for a part turned in place, the angle the tip has turned through about a
+        hinge (radians), its travel along a slide (metres)."""
+        if twist:
+            return abs(self.env.roll - self.start_roll)
+        if motion.origin is None:
+            return float((tip - self.start) @ motion.axis)
+        a, b = self.start - motion.origin, tip - motion.origin
+        a, b = a - (a @ motion.axis) * motion.axis, b - (b @ motion.axis) * motion.axis
+        return float(np.arctan2(np.cross(a, b) @ motion.axis, a @ b))
+
+    def _sensed_motion(self, tip: np.ndarray) -> PartMotion:
+        """The motion the skill began from, or where felt, corrected by the hand's path
+        once the path strays from it (`FELT_AGREE`): the hand then follows the way the part
+        gives, and once its path is `FELT_PATH` long, takes the circle about the motion's
+        axis (vertical for a pull) that fits the path, turning the way the hand went, or
+        where no circle of a kitchen's hinge fits it, a slide along the path. A part turned
+        close about its axis (a knob, a faucet's handle) leaves too short a path to feel:
+        its motion stays as it began."""
+        assert self.sensing is not None and self.motion is not None
+        begun = self.trusted  # the motion this hold began from
+        if not self.sensing.felt or begun is None:
+            return self.motion
+        if begun.origin is not None and _radius(self.start, begun) < FELT_ARM:
+            return self.motion
+        if np.linalg.norm(tip - self.path[-1]) > 0.002:
+            self.path.append(tip)
+        if not self.straying:
+            self.straying = bool(
+                np.linalg.norm(tip - _on_path(tip, self.start, begun)) > FELT_AGREE
+            )
+            if not self.straying:
+                return self.motion
+        path = np.array(self.path)
+        chord = path[-1] - path[0]
+        if np.linalg.norm(chord) < FELT_PATH:  # the way it gives, as far as it has gone
+            recent = path[-1] - path[max(0, len(path) - FELT_RECENT)]
+            norm = float(np.linalg.norm(recent))
+            way = recent / norm if norm > 0.005 else self._first_way
+            return self._felt(PartMotion("translation", way))
+        axis = begun.axis if begun.type == "rotation" else np.array([0.0, 0.0, 1.0])
+        fitted = round_centre(path, axis)
+        if fitted is None or not FELT_RADIUS[0] < fitted[1] < FELT_RADIUS[1]:
+            return self._felt(PartMotion("translation", chord / np.linalg.norm(chord)))
+        centre = fitted[0]
+        turning = np.cross(path[0] - centre, path[-1] - centre) @ axis
+        return self._felt(PartMotion("rotation", axis if turning >= 0 else -axis, centre))
+
+    def _felt(self, motion: PartMotion) -> PartMotion:
+        if self.motion is None or motion.type != self.motion.type:  # progress anew along it
+            self.best, self.since = -np.inf, 0
+        self.motion = motion
+        return motion
+
+
+def _radius(point: np.ndarray, motion: PartMotion) -> float:
+    """How far `point` lies from a rotation's axis line."""
+    assert motion.origin is not None
+    arm = point - motion.origin
+    return float(np.linalg.norm(arm - (arm @ motion.axis) * motion.axis))
+
+
+def _first_way(point: np.ndarray, motion: PartMotion | None) -> np.ndarray:
+    """The way the part's point at `point` starts to move along `motion` (unit): along a
+    slide, or along the tangent of a hinge's circle."""
+    if motion is None:
+        return np.zeros(3)
+    if motion.origin is None:
+        return motion.axis
+    way = np.cross(motion.axis, point - motion.origin)
+    norm = float(np.linalg.norm(way))
+    return motion.axis if norm < 1e-9 else way / norm
+
+
+def _on_path(tip: np.ndarray, start: np.ndarray, motion: PartMotion) -> np.ndarray:
+    """Where the part's point held at `start` is, moved as far as the hand at `tip` has
+    taken it along `motion`: on the line of a slide, or on the circle a hinge turns it
+    along (as far along the axis and off it as it was grasped). The hand drifts from it as
+    the fingers slip; steering the part's point, not the hand, keeps the pull on its path."""
+    if motion.origin is None:
+        return start + motion.axis * float((tip - start) @ motion.axis)
+    axis = motion.axis
+    grasped, now = start - motion.origin, tip - motion.origin
+    across = grasped - (grasped @ axis) * axis
+    radial = now - (now @ axis) * axis
+    length = float(np.linalg.norm(radial))
+    if length < 1e-9:
+        return start
+    return motion.origin + (grasped @ axis) * axis + radial * (np.linalg.norm(across) / length)
 
 
 def true_skill(env: KitchenActEnv) -> Skill:
@@ -333,6 +547,7 @@ def grasp_skill(
     family: str,
     round_piece: bool = False,
     axis: np.ndarray | None = None,
+    sensing: Sensing | None = None,
 ) -> Skill:
     """The grasp of the piece that `held` (a mask) picks out of a part's surface `points`
     (world; the rest is what lies behind and beside it): across its long axis, at its
@@ -341,7 +556,7 @@ def grasp_skill(
     them). The middle is half the piece's width behind its front; or, for a `round_piece`
     (a bar or a ball seen from one side, the near side only), the centre of the circle
     (across a bar) or sphere that fits its points best (`round_centre`). The long axis is
-    the cap's (`long_axis`) unless `axis` is given."""
+    the cap's (`long_axis`) unless `axis` is given; `sensing` is the skill's."""
     out = -env.fingers
     depth = points @ out
     front = depth[held].max()
@@ -366,7 +581,14 @@ def grasp_skill(
     room = 0.012
     if under.any():
         room = min(room, float(-(rest[under] @ out).max()) - 0.003)
-    return Skill(env, grasp, roll, depth=max(room, 0.0), stop_on_touch=family == "stove_knob")
+    return Skill(
+        env,
+        grasp,
+        roll,
+        depth=max(room, 0.0),
+        stop_on_touch=family == "stove_knob",
+        sensing=sensing,
+    )
 
 
 def _lever_skill(env: KitchenActEnv, points: np.ndarray, then: Skill) -> Skill:
@@ -380,10 +602,14 @@ def _lever_skill(env: KitchenActEnv, points: np.ndarray, then: Skill) -> Skill:
     grasp = points.mean(axis=0)  # across the lever; along it, the middle of its length
     grasp += out * ((depth.min() + depth.max()) / 2 - grasp @ out)
     grasp[2] = points[:, 2].max() + LEVER_CLEAR
-    return Skill(env, grasp, 0.0, press=1, push=np.array([0.0, 0.0, -1.0]), then=then)
+    down = np.array([0.0, 0.0, -1.0])
+    sensing = None if then.sensing is None else Sensing()
+    return Skill(env, grasp, 0.0, press=1, push=down, then=then, sensing=sensing)
 
 
-def _press_skill(env: KitchenActEnv, point: np.ndarray, points: np.ndarray) -> Skill | None:
+def _press_skill(
+    env: KitchenActEnv, point: np.ndarray, points: np.ndarray, sensing: Sensing | None
+) -> Skill | None:
     """The press of a switch seen as `points` about its plate's lifted `point`: its rocker
     is what stands out of the plate; the half of it that stands further out is pressed, the
     upper one where it is flush (a rocker at the end of its travel that pressing its lower
@@ -408,11 +634,14 @@ def _press_skill(env: KitchenActEnv, point: np.ndarray, points: np.ndarray) -> S
     grasp = points.mean(axis=0)
     grasp[2] = middle + press * 0.3 * (z.max() - z.min())  # as `true_skill` presses
     grasp = grasp + out * (depth.max() - grasp @ out)
-    further = Skill(env, grasp + np.array([0.0, 0.0, press * PRESS_RETRY]), 0.0, press)
-    return Skill(env, grasp, 0.0, press, then=further)
+    higher = grasp + np.array([0.0, 0.0, press * PRESS_RETRY])
+    further = Skill(env, higher, 0.0, press, sensing=sensing)
+    return Skill(env, grasp, 0.0, press, then=further, sensing=sensing)
 
 
-def seen_skill(env: KitchenActEnv, point: np.ndarray, box: np.ndarray) -> Skill | None:
+def seen_skill(
+    env: KitchenActEnv, point: np.ndarray, box: np.ndarray, motion: str = "privileged"
+) -> Skill | None:
     """The skill for a detection of the episode's category from what the head camera's depth
     shows inside its `box` about its lifted `point` (`KitchenReachEnv.detection_targets`),
     as the true geometry's (`true_skill`) but from seen surface points: the piece held is
@@ -420,8 +649,14 @@ def seen_skill(env: KitchenActEnv, point: np.ndarray, box: np.ndarray) -> Skill 
     spout; a faucet handle's: all of its post above the counter), a switch is pressed on
     the half of its rocker that stands out. None where the points show nothing to act on:
     too few, a plate without a rocker (an outlet), or a faucet's box with nothing standing
-    above the counter."""
+    above the counter. `motion` (`MOTION_MODES`) is how the skill learns how the part
+    moves once held: from the simulator's joint, or from the detection's motion (with
+    `env` a `RobotView`, as it must be then), corrected as the hand moves where "felt"."""
     family = FAMILY_OF.get(category(env.target_category).name, "door")
+    sensing = None
+    if motion != "privileged":
+        out = -np.asarray(env.fingers)
+        sensing = Sensing(PartMotion.seen(env, box, out), felt=motion == "felt")
     pose, k = env.seen_pose, env.seen_intrinsics
     mixer = (
         family == "faucet"
@@ -435,19 +670,26 @@ def seen_skill(env: KitchenActEnv, point: np.ndarray, box: np.ndarray) -> Skill 
     if len(points) < SEEN_POINTS:
         return None
     if family == "switch":
-        return _press_skill(env, point, points)
+        return _press_skill(env, point, points, None if sensing is None else Sensing())
     if mixer:  # the lever alone, as the true geometry holds it (not the body beneath)
         points = points[points[:, 2] >= points[:, 2].max() - LEVER_TOP]
-        grasp = grasp_skill(env, points, np.ones(len(points), bool), family)
+        grasp = grasp_skill(env, points, np.ones(len(points), bool), family, sensing=sensing)
         return _lever_skill(env, points, then=grasp)
     if family == "faucet":  # a handle: all of it, its post and cross-bar, not the counter
         rim = np.cross([0.0, 0.0, 1.0], out)  # its post's front rim, level across the hand
         held = points[:, 2] > points[:, 2].min() + ON_COUNTER
         if not held.any():  # all of it flat on the counter: no handle there
             return None
-        return grasp_skill(env, points, held, family, axis=rim / np.linalg.norm(rim))
+        rim /= np.linalg.norm(rim)
+        return grasp_skill(env, points, held, family, axis=rim, sensing=sensing)
     held = depth >= depth.max() - PIECE_DEPTH
-    return grasp_skill(env, points, held, family, round_piece=family in ("drawer", "door"))
+    round_piece = family in ("drawer", "door")
+    skill = grasp_skill(env, points, held, family, round_piece=round_piece, sensing=sensing)
+    if family == "stove_knob" and skill.motion is not None and skill.motion.origin is not None:
+        # a knob turns about its own shaft: in place, about the predicted axis through the
+        # grasp, wherever the predicted origin lies (2 cm off, and the twist is a pull)
+        skill.motion = PartMotion("rotation", skill.motion.axis, skill.grasp)
+    return skill
 
 
 def round_centre(points: np.ndarray, axis: np.ndarray | None) -> tuple[np.ndarray, float] | None:
@@ -489,15 +731,33 @@ class DetectionSkillPolicy:
     (`KitchenReachEnv.detection_targets`); the category chooses the skill, the seen points
     where and how to grasp or press. Where a try misses and nothing has moved (a false
     detection, the wrong part of a faucet), the next detection is tried. With no such
-    detection the arm holds still."""
+    detection the arm holds still.
+
+    `motion` (`MOTION_MODES`) is how the part moves once held: "privileged" reads its joint
+    from the simulator; "predicted" and "felt" take the detection's motion (felt: corrected
+    from the hand's path) and see the environment only through a `RobotView`, whatever
+    they are handed."""
+
+    def __init__(self, motion: str = "privileged") -> None:
+        if motion not in MOTION_MODES:
+            raise ValueError(f"unknown motion {motion!r}; expected one of {MOTION_MODES}")
+        self.motion = motion
+
+    @property
+    def privileged(self) -> bool:
+        return self.motion == "privileged"
 
     def reset(self, env: KitchenActEnv, obs: dict[str, Any]) -> None:
+        if not self.privileged:
+            env = RobotView(env)  # type: ignore[assignment]
         self.env = env
         seen = Detections.from_array(obs["detections"]) if "detections" in obs else None
+        if not self.privileged:
+            seen = env.detections  # with their motion
         skills: dict[tuple[float, ...], Skill] = {}
 
         def accept(point: np.ndarray, box: np.ndarray) -> bool:
-            skill = seen_skill(env, point, box)
+            skill = seen_skill(env, point, box, self.motion)
             if skill is not None:
                 skills[tuple(box)] = skill
             return skill is not None
@@ -509,7 +769,8 @@ class DetectionSkillPolicy:
     def act(self, obs: dict[str, Any]) -> np.ndarray:
         if self.skill is None:
             return np.zeros(self.env.action_space.shape or (), np.float32)
-        if self.skill.failed and self.skills and self.env.progress < PRESS_GAIN:
+        unmoved = self.env.progress < PRESS_GAIN if self.privileged else not self.skill.moved
+        if self.skill.failed and self.skills and unmoved:
             self.skill = self.skills.pop(0)
         return self.skill.action()
 

@@ -12,11 +12,10 @@ from typing import Any
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
-from kitchen_sim.camera import backproject, project
+from kitchen_sim.camera import CameraPose, Intrinsics, backproject, project
 from kitchen_sim.dataset import write_bytes
-from kitchen_sim.labels import AreaLabel
+from kitchen_sim.motion import MOTION_TYPES, BoxMotions
 from kitchen_sim.ontology import CATEGORIES, category
-from kitchen_sim.render import Frame
 
 BoxLike = Sequence[float]
 
@@ -87,39 +86,48 @@ def draw_boxes(
 
 MOTION_COLOURS = {"rotation": (255, 230, 0), "translation": (0, 230, 255)}
 MOTION_LENGTH = 0.15  # metres of axis drawn
+NOMINAL_DEPTH = 1.5  # metres: where a translation is drawn from without a depth image
 
 
-def draw_motion(image: Image.Image, labels: Sequence[AreaLabel], frame: Frame) -> Image.Image:
-    """Draw each moving area's motion label onto `image` (`draw_boxes`' picture of `frame`):
-    a rotation's axis through its hinge's origin (yellow, a dot on the origin), a
-    translation from the part's visible centre, lifted by the frame's depth (cyan), each
-    arrow pointing the way that opens it (for a rotation, right-handed about it)."""
-    k, pose = frame.intrinsics, frame.pose
+def draw_motion(
+    image: Image.Image,
+    boxes: np.ndarray,
+    motion: BoxMotions,
+    intrinsics: Intrinsics,
+    depth: np.ndarray | None = None,
+) -> Image.Image:
+    """Draw the motion of each box that moves (`BoxMotions`, in the camera's frame: labels'
+    or a detector's) onto `image` (`draw_boxes`' picture): a rotation's axis through its
+    origin (yellow, a dot on the origin), a translation from the box's centre (cyan),
+    lifted by `depth` where given (else `NOMINAL_DEPTH` metres), each arrow pointing the
+    way that opens it (for a rotation, right-handed about it)."""
+    k = intrinsics
+    camera = CameraPose(np.zeros(3), np.eye(3))  # the motions' own frame
     draw = ImageDraw.Draw(image)
-    width = max(2, round(frame.rgb.shape[0] / 160))
-    for lb in labels:
-        m = lb.motion
-        if m is None:
+    width = max(2, round(k.height / 160))
+    for box, kind, axis, origin in zip(
+        np.asarray(boxes).reshape(-1, 4), motion.types, motion.axes, motion.origins, strict=True
+    ):
+        if kind < 0:
             continue
-        axis = pose.rotation @ np.asarray(m.axis)  # the label's camera frame -> the world's
-        if m.origin is not None:
-            origin = pose.camera_to_world(np.array([m.origin]))[0]
-            start = origin - MOTION_LENGTH / 2 * axis
+        axis = axis.astype(float)
+        rotation = not np.isnan(origin).any()
+        if rotation:
+            start = origin.astype(float) - MOTION_LENGTH / 2 * axis
         else:
-            x0, y0, x1, y1 = lb.bbox
-            u, v = int((x0 + x1) / 2), int((y0 + y1) / 2)
-            z = float(frame.depth[min(v, k.height - 1), min(u, k.width - 1)])
+            x0, y0, x1, y1 = box
+            u, v = (x0 + x1) / 2, (y0 + y1) / 2
+            row, col = min(int(v), k.height - 1), min(int(u), k.width - 1)
+            z = NOMINAL_DEPTH if depth is None else float(depth[row, col])
             if not np.isfinite(z):
                 continue
-            start = backproject(np.array([[u + 0.5, v + 0.5]]), np.array([z]), pose, k)[0]
-        ends = [start, start + MOTION_LENGTH * axis]
-        if m.origin is not None:
-            ends.append(origin)
-        uv, depth = project(np.array(ends), pose, k)
-        if (depth <= 1e-3).any():
+            start = backproject(np.array([[u, v]]), np.array([z]), camera, k)[0]
+        ends = [start, start + MOTION_LENGTH * axis] + ([origin.astype(float)] if rotation else [])
+        uv, z_ends = project(np.array(ends), camera, k)
+        if (z_ends <= 1e-3).any():
             continue
         a, b = (tuple(p) for p in uv[:2])
-        colour = MOTION_COLOURS[m.type]
+        colour = MOTION_COLOURS[MOTION_TYPES[int(kind)]]
         draw.line((a, b), fill=(0, 0, 0), width=width + 2)
         draw.line((a, b), fill=colour, width=width)
         d = np.subtract(b, a)
@@ -131,7 +139,7 @@ def draw_motion(image: Image.Image, labels: Sequence[AreaLabel], frame: Frame) -
             tip = np.asarray(b)
             wing = [tuple(tip - head * d + s * head * 0.6 * side) for s in (-1, 1)]
             draw.polygon([tuple(tip), *wing], fill=colour, outline=(0, 0, 0))
-        if m.origin is not None:
+        if rotation:
             (ox, oy), r = uv[2], width + 1
             draw.ellipse((ox - r, oy - r, ox + r, oy + r), fill=colour)
     return image

@@ -1,5 +1,7 @@
 """KitchenAct-v0 and KitchenActGoal-v0: real grasps move the kitchens' real joints."""
 
+import dataclasses
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -10,6 +12,8 @@ from kitchen_sim import skills
 from kitchen_sim.envs import FAMILIES, KitchenActEnv, act
 from kitchen_sim.envs.act import OPEN_SLIDE, SLIDE
 from kitchen_sim.envs.base import REACH
+from kitchen_sim.envs.view import SENSORS, RobotView
+from kitchen_sim.motion import BoxMotions
 from kitchen_sim.policies import RandomPolicy, run_episode
 from kitchen_sim.skills import (
     DetectionSkillPolicy,
@@ -297,3 +301,76 @@ def test_where_a_try_moves_nothing_the_next_detection_is_tried():
     assert first.failed and policy.skill is not first
     assert info["is_success"]
     env.close()
+
+
+# -- acting on seen motion: predicted, felt, through Baxter's own sensors -------------------
+def test_the_robots_view_passes_baxters_own_sensors_and_refuses_the_rest(drawer_env):
+    env = drawer_env
+    env.reset(seed=SKILL_SEEDS["drawer"])
+    view = RobotView(env)
+    for name in sorted(SENSORS):
+        getattr(view, name)  # each is there
+    np.testing.assert_array_equal(view.tip_position, env.tip_position)
+    for name in ("model", "data", "scene", "progress", "affordance", "targets", "joint_affordance",
+                 "_frame_labels", "_head", "step", "reset", "unwrapped"):  # fmt: skip
+        with pytest.raises(AttributeError, match="not one of Baxter's own sensors"):
+            getattr(view, name)
+    with pytest.raises(AttributeError, match="read-only"):
+        view.fingers = np.zeros(3)
+    assert RobotView(view)._env is env  # a view of a view is the same view
+
+
+def _mirrored_hinges(env):
+    """The episode's detections with every hinge put on the part's other side (mirrored
+    across the point of its axis line nearest the box's centre ray), turning the other way,
+    so that the part still opens outwards at the grasp: a wrong guess of a door's side."""
+    det = env.detections
+    m, k = det.motion, env.seen_intrinsics
+    axes, origins = m.axes.copy(), m.origins.copy()
+    for i in np.nonzero(m.types == 0)[0]:
+        o, a = origins[i].astype(float), axes[i].astype(float)
+        cx, cy = (det.boxes[i, :2] + det.boxes[i, 2:]) / 2
+        centre = np.array([(cx - k.cx) / k.fx, (cy - k.cy) / k.fy, 1.0]) * o[2]
+        off = o - centre
+        off -= (off @ a) * a
+        origins[i], axes[i] = o - 2 * off, -a
+    return dataclasses.replace(det, motion=BoxMotions(m.types, axes, origins, m.diagonals))
+
+
+def _run_from(env, policy, obs):
+    policy.reset(env, obs)
+    info = {}
+    while True:
+        obs, _, terminated, truncated, info = env.step(policy.act(obs))
+        if terminated or truncated:
+            return info
+
+
+def test_a_door_opens_on_felt_motion_from_a_wrong_hinge_side():
+    """The true boxes with their motion, the hinge put on the wrong side: pulled along that
+    arc ("predicted") the door does not open; "felt", the hand follows the way the door
+    gives and fits its hinge from its own path, and opens it. Both see only Baxter's own
+    sensors (`RobotView`)."""
+    env = KitchenActEnv(family="door", image=False, image_size=(320, 240))
+    outcomes = {}
+    for motion in ("predicted", "felt"):
+        obs, info = env.reset(seed=3006)
+        assert info["target_part"] == "bar_handle"
+        env.detections = _mirrored_hinges(env)
+        policy = DetectionSkillPolicy(motion)
+        outcomes[motion] = _run_from(env, policy, obs)["is_success"]
+        assert isinstance(policy.env, RobotView)
+    env.close()
+    assert outcomes == {"predicted": False, "felt": True}
+
+
+@pytest.mark.parametrize("family", ["door", "stove_knob"])
+def test_the_detections_motion_opens_a_part_as_its_joint_does(family):
+    """With the true boxes' motion, a policy that reads nothing of the simulator opens the
+    part that the privileged one opens (its hinge, held and turned from the hand alone)."""
+    env = KitchenActEnv(family=family, image=False, image_size=(320, 240))
+    obs, _ = env.reset(seed=3002 if family == "stove_knob" else 3000)
+    assert _run_from(env, DetectionSkillPolicy("predicted"), obs)["is_success"]
+    env.close()
+    with pytest.raises(ValueError, match="unknown motion"):
+        DetectionSkillPolicy("guessed")

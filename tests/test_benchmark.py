@@ -270,6 +270,21 @@ def test_the_scripted_baseline_is_privileged_and_handed_the_environment(tmp_path
     assert result["episodes"][0]["success_once"] is True  # drawers: 100% from true positions
 
 
+def test_acting_on_the_detections_motion_is_no_privilege(tmp_path):
+    """`detection_policy` with `motion=predicted` is handed a `RobotView`, not the
+    environment: its acting result is not privileged (the true boxes' motion feeds it)."""
+    result = _first_episode(
+        tmp_path / "seen.json",
+        "detection_policy",
+        "act-drawer",
+        policy_args={"motion": "predicted"},
+    )
+    assert result["privileged"] is False and result["policy_args"] == {"motion": "predicted"}
+    assert result["episodes"][0]["success_once"] is True
+    with pytest.raises(ValueError, match="motion 'guessed'"):
+        benchmark.detection_policy(None, None, "act-drawer", motion="guessed")
+
+
 class _Blind:
     """A detector that sees nothing, and keeps what it was shown."""
 

@@ -4,15 +4,18 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from dfsu.core.evaluate import (
+    MOTION_LEVELS,
     ImageResult,
     coco_ap50,
     confusion_matrix,
+    motion_ap,
     precision_recall_f1,
     pycocotools_ap,
     score_curves,
     steady_threshold,
 )
 from kitchen_sim.detections import Detections
+from kitchen_sim.motion import BoxMotions
 
 
 def _det(boxes, labels, scores):
@@ -127,3 +130,52 @@ def test_a_finished_stage_closes_its_progress_bar_and_the_next_job_starts_afresh
     assert "2/2" in err and err.endswith("\n")
     update("detecting", 1, 3)  # the next dataset's detection: a bar of its own
     assert "0/3" in capsys.readouterr().err
+
+
+# -- motion, as OPD scores it -------------------------------------------------------------
+DOOR = BoxMotions.from_dicts(
+    [{"type": "rotation", "axis": [0, -1, 0], "origin": [0.5, 0, 2.0], "diagonal": 0.8}]
+)
+
+
+def _moving(det_motion, gt_motion=DOOR, label=2):
+    """One image, one door handle's label and one detection on its box."""
+    det = Detections(np.array([A], np.float32), np.array([label]), np.array([0.9]), det_motion)
+    return ImageResult(1, np.array([A], np.float32), np.array([2]), det, gt_motion)
+
+
+def _levels(*results):
+    scores = motion_ap(results)
+    return [scores[level] for level in MOTION_LEVELS]
+
+
+def _motion(axis, origin, kind="rotation"):
+    return BoxMotions.from_dicts([{"type": kind, "axis": axis, "origin": origin}])
+
+
+def test_motion_levels_by_hand():
+    assert _levels(_moving(_motion([0, -1, 0], [0.5, 0.7, 2.0]))) == [1.0] * 5  # along the axis
+    # 9 degrees off, origin 0.19 m from the axis line (0.25 x 0.8 = 0.2): right at every level
+    tilted = [np.sin(np.radians(9)), -np.cos(np.radians(9)), 0]
+    assert _levels(_moving(_motion(tilted, [0.69, 0.0, 2.0]))) == [1.0] * 5
+    # the axis flipped: the same line (+MA, +MAO), the door pushed the wrong way (+MAOD)
+    assert _levels(_moving(_motion([0, 1, 0], [0.5, 0, 2.0]))) == [1, 1, 1, 1, 0]
+    # an origin 0.21 m off the axis line fails +MAO, and +MAOD with it
+    assert _levels(_moving(_motion([0, -1, 0], [0.71, 0, 2.0]))) == [1, 1, 1, 0, 0]
+    assert _levels(_moving(_motion([0, -1, 0], [0.5, 0, 2.0], "translation"))) == [1, 0, 0, 0, 0]
+    assert _levels(_moving(_motion([1, 0, 0], [0.5, 0, 2.0]))) == [1, 1, 0, 0, 0]  # 90 degrees
+    assert _levels(_moving(None)) == [1, 0, 0, 0, 0]  # a detector without motion: PDet alone
+    assert _levels(_moving(_motion([0, -1, 0], [0.5, 0, 2.0]), label=1)) == [0] * 5  # wrong class
+
+
+def test_a_translation_needs_no_origin_and_still_area_labels_are_ignored():
+    drawer = BoxMotions.from_dicts([{"type": "translation", "axis": [0, 0, -1], "diagonal": 0.9}])
+    right = BoxMotions.from_dicts([{"type": "translation", "axis": [0, 0.1, -1]}])
+    assert _levels(_moving(right, drawer)) == [1.0] * 5
+    # an outlet among switches: a label of a moving category whose part moves nothing; a
+    # detection on it is neither right nor wrong, at every level
+    outlet = _moving(_motion([0, -1, 0], [0.5, 0, 2.0]), BoxMotions.none(1))
+    assert _levels(_moving(_motion([0, -1, 0], [0.5, 0, 2.0])), outlet) == [1.0] * 5
+    scores = motion_ap([_moving(right, drawer)])
+    assert scores["categories"] == ["wrap_grasp_open"] and scores["labels"] == 1
+    assert motion_ap([_img(1, [A], [2], [A], [2], [0.9])]) is None  # no motion labels

@@ -1,14 +1,18 @@
 """Motion labels (kitchen_sim.motion): how each moving fixture moves, from the scene's own
 joints, in the camera's optical frame."""
 
+import json
+
 import mujoco
 import numpy as np
 import pytest
 
 from kitchen_sim import dataset
+from kitchen_sim.detections import Detections
 from kitchen_sim.envs import KitchenActEnv
 from kitchen_sim.envs.base import VIEW_LABELS
 from kitchen_sim.labels import render_labelled
+from kitchen_sim.motion import BoxMotions
 from kitchen_sim.stats import dataset_stats
 
 
@@ -110,9 +114,70 @@ def test_the_overlay_draws_each_motion_the_way_it_opens(episode):
 
     frame, target = episode._head, episode.targets[0]
     plain = draw_boxes(frame.rgb, [target.bbox], [target.category_id], legend=False)
-    drawn = np.asarray(draw_motion(plain.copy(), [target], frame)).astype(int)
+    motion = Detections.from_labels([target]).motion
+    box = np.array([target.bbox])
+    drawn = draw_motion(plain.copy(), box, motion, frame.intrinsics, frame.depth)
+    drawn = np.asarray(drawn).astype(int)
     changed = np.any(drawn != np.asarray(plain), axis=-1)
     assert changed.sum() > 20
     colour = np.array(MOTION_COLOURS[target.motion.type])
     assert (np.abs(drawn[changed] - colour).sum(axis=1) < 30).any()
-    assert not np.any(np.asarray(draw_motion(plain.copy(), [], frame)) != np.asarray(plain))
+    still = draw_motion(plain.copy(), box, BoxMotions.none(1), frame.intrinsics, frame.depth)
+    assert not np.any(np.asarray(still) != np.asarray(plain))
+
+
+def _rotate(points, axis, origin, angle):
+    """Rodrigues: `points` turned by `angle` (right-handed) about the line (axis, origin)."""
+    a = np.asarray(axis, float) / np.linalg.norm(axis)
+    v = np.asarray(points, float) - origin
+    turned = (
+        v * np.cos(angle)
+        + np.cross(a, v) * np.sin(angle)
+        + np.outer(v @ a, a) * (1 - np.cos(angle))
+    )
+    return turned + origin
+
+
+def test_mirrored_motions_move_the_mirrored_part_the_mirrored_way():
+    """Mirroring the image (x -> -x in the camera frame) must mirror what each motion does to
+    the part: a door's opening turn, a drawer's pull; the round trip through COCO keeps it."""
+    rng = np.random.default_rng(0)
+    door = {
+        "type": "rotation",
+        "axis": [0.3, -0.9, 0.3],
+        "origin": [0.4, 0.1, 2.0],
+        "diagonal": 0.8,
+    }
+    drawer = {"type": "translation", "axis": [0.2, 0.1, -0.97], "diagonal": 0.9}
+    motions = BoxMotions.from_dicts([door, drawer, None])
+    mirror = np.array([-1.0, 1.0, 1.0])
+    flipped = motions.mirrored()
+    part = rng.normal([0, 0, 2], 0.3, size=(5, 3))
+    opened = _rotate(part, motions.axes[0], motions.origins[0], 0.4)
+    np.testing.assert_allclose(
+        _rotate(part * mirror, flipped.axes[0], flipped.origins[0], 0.4), opened * mirror, atol=1e-5
+    )
+    pulled = part + 0.2 * motions.axes[1]
+    np.testing.assert_allclose(part * mirror + 0.2 * flipped.axes[1], pulled * mirror, atol=1e-6)
+    assert flipped.types.tolist() == [0, 1, -1] and np.isnan(flipped.origins[1:]).all()
+    again = BoxMotions.from_dicts([motions.to_dict(k) for k in range(3)])
+    np.testing.assert_allclose(again.axes, motions.axes, atol=1e-6)
+    assert motions.to_dict(2) is None and "origin" not in motions.to_dict(1)
+    with pytest.raises(ValueError, match="a motion must be"):
+        BoxMotions.from_dicts([{"type": "twist", "axis": [0, 0, 1]}])
+
+
+def test_detections_carry_motion_through_coco_results_and_subsets(views):
+    labels = views[7].labels
+    assert any(lb.motion is not None for lb in labels) and any(lb.motion is None for lb in labels)
+    det = Detections.from_labels(labels)
+    assert det.motion is not None and (det.motion.types >= 0).sum() == sum(
+        lb.motion is not None for lb in labels
+    )
+    rows = det.coco_results(3)
+    assert sum("motion" in r for r in rows) == sum(lb.motion is not None for lb in labels)
+    back = Detections.from_coco(json.loads(json.dumps(rows)))
+    np.testing.assert_array_equal(back.motion.types, det.motion.types)
+    np.testing.assert_allclose(back.motion.axes, det.motion.axes, atol=1e-6)
+    moving = det.motion.types >= 0
+    assert (det[moving].motion.types >= 0).all() and det.sorted().motion is not None

@@ -25,11 +25,14 @@ from dfsu.core.evaluate import (
 from dfsu.core.runs import RunMismatch
 from dfsu.learned.rcnn import (
     RCNN_PRESETS,
+    MotionHead,
     RcnnParams,
     RcnnTrainConfig,
     _augmented,
     _epoch_order,
     build_rcnn,
+    lift_origins,
+    origin_targets,
     repeat_factors,
     train_rcnn,
 )
@@ -79,7 +82,11 @@ def test_a_tiny_training_run_learns_the_parts_of_its_images(trained, tiny_datase
     with the kernels by more than any margin a test could keep: printed, not asserted."""
     run, checkpoint = trained
     log = _rows(run / "log.csv")
-    assert len(log) == TINY.epochs and log[-1]["train_loss"] < 0.25 * log[0]["train_loss"]
+
+    def detector_loss(row):  # the motion heads' own losses are asserted apart
+        return sum(v for k, v in row.items() if k.startswith("loss_") and "motion" not in k)
+
+    assert len(log) == TINY.epochs and detector_loss(log[-1]) < 0.25 * detector_loss(log[0])
     assert (run / "training_curves.png").is_file() and not (run / "state.pt").exists()
     detector = Detector.from_checkpoint(checkpoint, score_threshold=0.01)
     with torch.random.fork_rng():
@@ -89,8 +96,8 @@ def test_a_tiny_training_run_learns_the_parts_of_its_images(trained, tiny_datase
     seen = load_detection_data(tiny_dataset)
     learned, floor = _ap50(detector, seen), _ap50(chance, seen)
     print(
-        f"[{torch.backends.cpu.get_cpu_capability()}] loss {log[0]['train_loss']:.3f} -> "
-        f"{log[-1]['train_loss']:.3f}; AP@0.5 on its images: learned {learned:.3f}, "
+        f"[{torch.backends.cpu.get_cpu_capability()}] loss {detector_loss(log[0]):.3f} -> "
+        f"{detector_loss(log[-1]):.3f}; AP@0.5 on its images: learned {learned:.3f}, "
         f"untrained {floor:.3f}; held out: learned {_ap50(detector, held_out):.3f}, "
         f"untrained {_ap50(chance, held_out):.3f}"
     )
@@ -451,6 +458,8 @@ def test_an_exported_graph_detects_as_the_checkpoint_does(trained, held_out, tmp
         assert len(a) == len(b) and np.array_equal(a.labels, b.labels)
         np.testing.assert_allclose(b.boxes, a.boxes, atol=0.05)
         np.testing.assert_allclose(b.scores, a.scores, atol=1e-4)
+        np.testing.assert_array_equal(b.motion.types, a.motion.types)
+        np.testing.assert_allclose(b.motion.axes, a.motion.axes, atol=1e-3)
         compared += len(a)
     assert compared > 0
     again = pickle.loads(pickle.dumps(onnx_detector))  # as a vector env's worker gets it
@@ -493,3 +502,70 @@ def test_evaluate_and_detect_run_the_exported_graph(trained, held_out_folder, tm
         assert main([*command, *(["--runtime", "onnx"] if command[0] == "detect" else [])]) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and "only the learned detector" in err[0], err
+
+
+def test_a_rotations_origin_is_learned_as_a_point_of_its_axis_line_and_lifted_back():
+    """`origin_targets` places the origin at the axis line's point nearest the box's ray;
+    `lift_origins` must give back a point of that line under the same intrinsics."""
+    from kitchen_sim.camera import Intrinsics
+
+    rng = np.random.default_rng(0)
+    k = Intrinsics(220.0, 220.0, 160.0, 120.0, 320, 240)
+    n = 64
+    corner = rng.uniform([0, 0], [280, 200], size=(n, 2))
+    boxes = np.concatenate([corner, corner + rng.uniform(4, 40, size=(n, 2))], 1)
+    axes = rng.normal(size=(n, 3))
+    axes /= np.linalg.norm(axes, axis=1, keepdims=True)
+    origins = rng.uniform([-1, -1, 1], [1, 1, 3], size=(n, 3))
+    intrinsics = torch.tensor([[k.fx, k.fy, k.cx, k.cy]] * n)
+    targets = origin_targets(
+        torch.from_numpy(boxes).float(),
+        torch.from_numpy(axes).float(),
+        torch.from_numpy(origins).float(),
+        intrinsics,
+    )
+    raw = np.zeros((n, MotionHead.OUTPUTS), np.float32)
+    raw[:, 6:9] = targets.numpy()
+    lifted = lift_origins(boxes, raw, k)
+    offset = lifted - origins
+    off_line = offset - (offset * axes).sum(1, keepdims=True) * axes
+    np.testing.assert_allclose(np.linalg.norm(off_line, axis=1), 0.0, atol=2e-4)
+    assert (lifted[:, 2] > 0).all()
+
+
+def test_the_motion_heads_train_and_their_detections_carry_motion(trained, tiny_dataset):
+    run, checkpoint = trained
+    log = _rows(run / "log.csv")
+    for loss in ("loss_motion_type", "loss_motion_axis", "loss_motion_origin"):
+        first, last = (np.mean([row[loss] for row in rows]) for rows in (log[:5], log[-5:]))
+        assert last < 0.7 * first, loss  # on 8 images the epochs' losses jump: five at a time
+    detector = Detector.from_checkpoint(checkpoint, score_threshold=0.01)
+    assert detector.predicts_motion
+    seen = load_detection_data(tiny_dataset)
+    det = detector(seen.rgb(0), intrinsics=seen.intrinsics[0])
+    assert det.motion is not None and len(det.motion) == len(det) > 0
+    rotations = det.motion.types == 0
+    assert np.isnan(det.motion.origins[~rotations]).all()
+    assert not np.isnan(det.motion.origins[rotations]).any()
+    results = detect_dataset(detector, seen)
+    scores = evaluate_results(results, 0.3, 160, 120)["motion"]
+    assert scores is not None and 0 <= scores["maod"] <= scores["mao"] <= scores["ma"]
+    assert scores["ma"] <= scores["m"] <= scores["pdet"]
+
+
+def test_the_motion_heads_leave_the_detectors_own_training_as_it_was(tiny_dataset, tmp_path):
+    """The motion heads learn from the features with their gradient stopped and their own
+    gradient clipped apart: the detector's weights come out as a run without them gives."""
+    from safetensors.torch import load_file
+
+    data = load_detection_data(tiny_dataset)
+    weights = {}
+    for motion in (True, False):
+        config = dataclasses.replace(
+            TINY, epochs=2, params=dataclasses.replace(TINY.params, motion=motion)
+        )
+        weights[motion] = load_file(str(train_rcnn(data, tmp_path / str(motion), config)))
+    heads = {k for k in weights[True] if k.startswith("roi_heads.motion_head.")}
+    assert heads and set(weights[True]) - heads == set(weights[False])
+    for key, value in weights[False].items():
+        torch.testing.assert_close(weights[True][key], value, rtol=0, atol=0, msg=key)

@@ -50,6 +50,7 @@ def test_a_tiny_reproduction_writes_the_table_and_figures(tmp_path, monkeypatch,
     assert "Small CNN round 2" in table and "VGG-S Three rounds" in table
     assert "Learned proposals" in table and "s / image" in table
     assert "Lite0 (ImageNet) over selective search" in table
+    assert "How the parts move" in table and "+MAOD indoor" in table  # the learned row's
     assert "(kitchen-train: 3 kitchens)" in (out / "report.md").read_text()
     seeds = [r["seed"] for r in dataset.read_manifest(out / "data" / "kitchen-train")]
     assert len(seeds) == 6 and len(set(seeds)) == 3

@@ -11,7 +11,9 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from kitchen_sim.camera import Intrinsics
 from kitchen_sim.dataset import read_annotations, xywh_to_xyxy
+from kitchen_sim.motion import BoxMotions
 from kitchen_sim.ontology import CATEGORIES, NUM_CLASSES
 
 
@@ -26,6 +28,9 @@ class DetectionData:
     A label is an ontology category id (1..11), or `NUM_CLASSES + k` for a box that is
     "any of the categories `label_sets[k]`" (a foreign dataset's class mapped onto a node
     of the hierarchy, such as a photo's handle: a knob or a bar handle).
+
+    A dataset that labels how parts move (`kitchen_sim` datasets of format 2) adds each
+    box's `gt_motion` and each image's camera `intrinsics`; both are None otherwise.
     """
 
     images: list[torch.Tensor]
@@ -34,6 +39,8 @@ class DetectionData:
     image_ids: list[int]
     file_names: list[str]
     label_sets: tuple[tuple[int, ...], ...] = ()
+    gt_motion: list[BoxMotions] | None = None
+    intrinsics: list[Intrinsics] | None = None
 
     def __len__(self) -> int:
         return len(self.images)
@@ -51,6 +58,8 @@ class DetectionData:
             [self.image_ids[i] for i in pick],
             [self.file_names[i] for i in pick],
             self.label_sets,
+            None if self.gt_motion is None else [self.gt_motion[i] for i in pick],
+            None if self.intrinsics is None else [self.intrinsics[i] for i in pick],
         )
 
     def label_of_category(self) -> np.ndarray:
@@ -95,14 +104,24 @@ def coco_detection_data(
 ) -> DetectionData:
     """The images of a COCO document (file names relative to `folder`, or to its `images/`)
     with their boxes; `labels` maps category ids to the labels kept (boxes of other
-    categories and crowd boxes are dropped); without it every box keeps its category id."""
+    categories and crowd boxes are dropped); without it every box keeps its category id.
+    Where the images record their `camera`, the boxes' motion and the intrinsics come too."""
     from PIL import Image
 
     by_image: dict[int, list[dict]] = {}
     for ann in coco["annotations"]:
         if labels is None or (ann["category_id"] in labels and not ann.get("iscrowd", 0)):
             by_image.setdefault(ann["image_id"], []).append(ann)
-    out = DetectionData([], [], [], [], [])
+    with_motion = labels is None and all("camera" in image for image in coco["images"][:limit])
+    out = DetectionData(
+        [],
+        [],
+        [],
+        [],
+        [],
+        gt_motion=[] if with_motion else None,
+        intrinsics=[] if with_motion else None,
+    )
     for image in coco["images"][:limit]:
         path = folder / image["file_name"]
         if not path.is_file() and (folder / "images" / image["file_name"]).is_file():
@@ -123,6 +142,19 @@ def coco_detection_data(
         out.gt_labels.append(
             np.array(ids if labels is None else [labels[i] for i in ids], np.int64)
         )
+        if out.gt_motion is not None and out.intrinsics is not None:
+            out.gt_motion.append(BoxMotions.from_dicts([a.get("motion") for a in anns]))
+            camera = image["camera"]
+            out.intrinsics.append(
+                Intrinsics(
+                    camera["fx"],
+                    camera["fy"],
+                    camera["cx"],
+                    camera["cy"],
+                    image["width"],
+                    image["height"],
+                )
+            )
         out.image_ids.append(image["id"])
         out.file_names.append(image["file_name"])
     return out

@@ -24,6 +24,7 @@ import torch
 
 from dfsu.core.checkpoint import CheckpointError, CheckpointMeta, DetectorConfig, read_meta
 from dfsu.core.proposals import ProposalParams
+from kitchen_sim.camera import Intrinsics
 from kitchen_sim.detections import Detections
 
 # The package that builds and runs each mode's model (a `Pipeline`).
@@ -46,9 +47,14 @@ class Pipeline(Protocol):
         """Apply the detector's operating point to its model."""
 
     def detect(
-        self, detector: Detector, rgb: np.ndarray, proposals: np.ndarray | None
+        self,
+        detector: Detector,
+        rgb: np.ndarray,
+        proposals: np.ndarray | None,
+        intrinsics: Intrinsics | None = None,
     ) -> Detections:
-        """One image's detections."""
+        """One image's detections (their motion placed with `intrinsics`, where the model
+        predicts motion)."""
 
 
 def pipeline(mode: str) -> Pipeline:
@@ -175,11 +181,26 @@ class Detector:
             model, meta.mode, proposals or meta.proposals, config, proposal_cache, extra_proposals
         )
 
+    @property
+    def predicts_motion(self) -> bool:
+        """Whether its detections carry each box's motion (a learned detector with motion
+        heads)."""
+        if isinstance(self.model, torch.nn.Module):
+            return getattr(getattr(self.model, "roi_heads", None), "motion_head", None) is not None
+        return "motion" in getattr(self.model, "outputs", ())
+
     @torch.no_grad()
-    def __call__(self, rgb: np.ndarray, proposals: np.ndarray | None = None) -> Detections:
+    def __call__(
+        self,
+        rgb: np.ndarray,
+        proposals: np.ndarray | None = None,
+        intrinsics: Intrinsics | None = None,
+    ) -> Detections:
         """The detections of one `[H, W, 3]` uint8 image; the paper's pipeline classifies
-        `proposals` (`[N, 4]` xyxy) instead of its own where they are given."""
-        return self.pipeline.detect(self, rgb, proposals)
+        `proposals` (`[N, 4]` xyxy) instead of its own where they are given. A detector
+        that predicts motion places each moving part's origin with the camera's
+        `intrinsics` (Baxter's head camera's at its default field of view where None)."""
+        return self.pipeline.detect(self, rgb, proposals, intrinsics)
 
 
 def curve_detector(

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import io
 import json
-from collections.abc import Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -30,6 +30,7 @@ import torch
 from dfsu.core import figures
 from dfsu.core.sampling import iou, match
 from kitchen_sim.detections import Detections
+from kitchen_sim.motion import MOTION_TYPES, BoxMotions
 from kitchen_sim.ontology import CATEGORIES
 
 # The classes evaluated, id = position + 1: by default the ontology's end categories; a
@@ -45,6 +46,7 @@ class ImageResult:
     gt_boxes: np.ndarray
     gt_labels: np.ndarray
     det: Detections
+    gt_motion: BoxMotions | None = None
 
 
 def _tp_flags(r: ImageResult) -> np.ndarray:
@@ -167,30 +169,50 @@ def coco_ap50(
 ) -> float:
     """AP at IoU 0.5 under COCO's rules (area range "all", `max_dets` per image and class,
     101-point interpolated precision, mean over categories that have labels)."""
+    return average_precision(results, range(1, classes + 1), max_dets)
+
+
+def average_precision(
+    results: Sequence[ImageResult],
+    categories: Iterable[int],
+    max_dets: int = 100,
+    allowed: Callable[[ImageResult], np.ndarray] | None = None,
+    ignored: Callable[[ImageResult], np.ndarray] | None = None,
+) -> float:
+    """AP@0.5 by COCO's rules over `categories`, where `allowed(r)` (`[D, G]` bool over the
+    image's detections and labels) may forbid a detection to match a label whatever their
+    overlap (OPD's motion levels: a wrong motion matches nothing), and `ignored(r)` (`[G]`
+    bool) marks labels that count for nothing: a detection that overlaps one, unmatched,
+    is left out rather than counted false (COCO's rule for ignored areas)."""
     rec_thrs = np.linspace(0.0, 1.0, 101)
     aps = []
-    for c in range(1, classes + 1):
+    for c in categories:
         scores, tps = [], []
         n_gt = 0
         for r in results:
-            gt = r.gt_boxes[r.gt_labels == c]
-            n_gt += len(gt)
+            gi = np.nonzero(r.gt_labels == c)[0]
+            ignore = np.zeros(len(gi), bool) if ignored is None else ignored(r)[gi]
+            n_gt += int((~ignore).sum())
             sel = np.nonzero(r.det.labels == c)[0]
             sel = sel[np.argsort(-r.det.scores[sel], kind="mergesort")][:max_dets]
             if not len(sel):
                 continue
-            overlaps = _coco_iou(r.det.boxes[sel], gt)
-            matched = np.zeros(len(gt), bool)
-            for d in range(len(sel)):
-                best, j = 0.5 - 1e-10, -1  # COCO: min(t, 1 - 1e-10), then ">=" comparisons
-                for g in range(len(gt)):
-                    if matched[g] or overlaps[d, g] < best:
+            overlaps = _coco_iou(r.det.boxes[sel], r.gt_boxes[gi])
+            can = overlaps.copy()
+            if allowed is not None:
+                can[~allowed(r)[np.ix_(sel, gi)]] = 0.0
+            matched = np.zeros(len(gi), bool)
+            for d, score in enumerate(r.det.scores[sel]):
+                j = _best_unmatched(can[d], matched | ignore)
+                if j < 0:
+                    j = _best_unmatched(overlaps[d], matched | ~ignore)
+                    if j >= 0:  # an ignored label it overlaps: left out, not false
+                        matched[j] = True
                         continue
-                    best, j = overlaps[d, g], g
-                tps.append(j >= 0)
-                if j >= 0:
+                else:
                     matched[j] = True
-            scores += r.det.scores[sel].tolist()
+                tps.append(j >= 0)
+                scores.append(float(score))
         if n_gt == 0:
             continue
         order = np.argsort(-np.array(scores), kind="mergesort")
@@ -203,6 +225,91 @@ def coco_ap50(
         q = np.array([precision[i] if i < len(precision) else 0.0 for i in idx])
         aps.append(q.mean())
     return float(np.mean(aps)) if aps else float("nan")
+
+
+def _best_unmatched(overlaps: np.ndarray, unavailable: np.ndarray) -> int:
+    """COCO's greedy match of one detection: the label of highest overlap (at least 0.5)
+    among those still available, or -1."""
+    best, j = 0.5 - 1e-10, -1  # COCO: min(t, 1 - 1e-10), then ">=" comparisons
+    for g in range(len(overlaps)):
+        if unavailable[g] or overlaps[g] < best:
+            continue
+        best, j = overlaps[g], g
+    return j
+
+
+# -- motion, as OPD scores it -------------------------------------------------------------
+# OPD (Jiang et al., ECCV 2022): the axis within 10 degrees (sign ignored), a rotation's
+# origin within 0.25 of the part's diagonal from the true axis line; +MAOD, ours, the
+# oriented axis (the way it opens) within the same 10 degrees too.
+AXIS_DEGREES, ORIGIN_DIAGONALS = 10.0, 0.25
+MOTION_LEVELS = ("pdet", "m", "ma", "mao", "maod")
+
+
+def motion_agreement(det: BoxMotions, gt: BoxMotions) -> dict[str, np.ndarray]:
+    """Per level of `MOTION_LEVELS` past "pdet", `[D, G]` bool: whether detection d's
+    motion is right for label g at that level and every level before it (a detection
+    without motion is right at none; a label without motion is matched by none)."""
+    axes = det.axes / np.maximum(np.linalg.norm(det.axes, axis=1, keepdims=True), 1e-12)
+    cos = axes @ gt.axes.T
+    near = np.cos(np.radians(AXIS_DEGREES))
+    m = (det.types[:, None] == gt.types[None, :]) & (gt.types[None, :] >= 0)
+    ma = m & (np.abs(cos) >= near)
+    offset = det.origins[:, None, :] - gt.origins[None, :, :]  # NaN where either has none
+    along = (offset * gt.axes[None]).sum(-1, keepdims=True)
+    distance = np.linalg.norm(offset - along * gt.axes[None], axis=-1)
+    rotation = gt.types == MOTION_TYPES.index("rotation")
+    with np.errstate(invalid="ignore"):
+        origin_ok = distance <= ORIGIN_DIAGONALS * gt.diagonals[None, :]
+    mao = ma & (~rotation[None, :] | origin_ok)
+    return {"m": m, "ma": ma, "mao": mao, "maod": mao & (cos >= near)}
+
+
+def motion_ap(results: Sequence[ImageResult]) -> dict[str, Any] | None:
+    """OPD's AP@0.5 levels (`MOTION_LEVELS`: PDet, +M, +MA, +MAO, and +MAOD) over the
+    categories of the labels that move, or None where no label has motion; `predicted`
+    says whether the detections carry motion at all (without, every level past PDet is 0).
+    Labels of those categories whose part moves nothing (an outlet among switches) are
+    ignored areas, so that PDet is the detection AP of the parts that move."""
+    moving = sorted(
+        {
+            int(c)
+            for r in results
+            if r.gt_motion is not None
+            for c in r.gt_labels[r.gt_motion.types >= 0]
+        }
+    )
+    if not moving:
+        return None
+    agreement = {  # by the result itself: ids may repeat across results
+        id(r): motion_agreement(
+            BoxMotions.none(len(r.det)) if r.det.motion is None else r.det.motion, r.gt_motion
+        )
+        for r in results
+        if r.gt_motion is not None
+    }
+
+    def ignored(r: ImageResult) -> np.ndarray:
+        return np.ones(len(r.gt_labels), bool) if r.gt_motion is None else r.gt_motion.types < 0
+
+    def allowed_at(level: str) -> Callable[[ImageResult], np.ndarray]:
+        def allowed(r: ImageResult) -> np.ndarray:
+            if level == "pdet":
+                return np.ones((len(r.det), len(r.gt_labels)), bool)
+            return agreement.get(id(r), {}).get(
+                level, np.zeros((len(r.det), len(r.gt_labels)), bool)
+            )
+
+        return allowed
+
+    out: dict[str, Any] = {"categories": [ONTOLOGY[c - 1] for c in moving]}
+    for level in MOTION_LEVELS:
+        out[level] = average_precision(results, moving, allowed=allowed_at(level), ignored=ignored)
+    out["labels"] = sum(
+        int((r.gt_motion.types >= 0).sum()) for r in results if r.gt_motion is not None
+    )
+    out["predicted"] = any(r.det.motion is not None for r in results)  # by the detector
+    return out
 
 
 def _coco_iou(det: np.ndarray, gt: np.ndarray) -> np.ndarray:
@@ -266,11 +373,16 @@ def pycocotools_ap(
 
 # -- running a detector over a dataset ----------------------------------------------------
 def detect_dataset(detector: Any, data: Any, progress: Any = None) -> list[ImageResult]:
-    """Run `detector` (image -> Detections) over every image of a `DetectionData`."""
+    """Run `detector` (image -> Detections) over every image of a `DetectionData`; one that
+    predicts motion (`predicts_motion`) is told each image's camera intrinsics, where the
+    data has them, to place the origins it finds."""
     out = []
+    lift = getattr(detector, "predicts_motion", False) and data.intrinsics is not None
     for i in range(len(data)):
-        det = detector(data.rgb(i)).sorted()
-        out.append(ImageResult(data.image_ids[i], data.gt_boxes[i], data.gt_labels[i], det))
+        det = (
+            detector(data.rgb(i), intrinsics=data.intrinsics[i]) if lift else detector(data.rgb(i))
+        ).sorted()
+        out.append(_result(data, i, det))
         if progress is not None:
             progress("detecting", i + 1, len(data))
     return out
@@ -301,8 +413,13 @@ def results_from_coco(data: Any, detections: list[dict]) -> list[ImageResult]:
     out = []
     for i in range(len(data)):
         det = Detections.from_coco(by_image.get(data.image_ids[i], [])).sorted()
-        out.append(ImageResult(data.image_ids[i], data.gt_boxes[i], data.gt_labels[i], det))
+        out.append(_result(data, i, det))
     return out
+
+
+def _result(data: Any, i: int, det: Detections) -> ImageResult:
+    motion = None if data.gt_motion is None else data.gt_motion[i]
+    return ImageResult(data.image_ids[i], data.gt_boxes[i], data.gt_labels[i], det, motion)
 
 
 def evaluate_results(
@@ -323,9 +440,22 @@ def evaluate_results(
             **pycocotools_ap(results, width, height, names),
             "ours_ap50": coco_ap50(results, classes=len(names)),
         },
+        "motion": motion_ap(results),
         "confusion": confusion_matrix(results, threshold, len(names)).tolist(),
         "curves": curves,
     }
+
+
+def motion_lines(motion: dict[str, Any] | None) -> list[str]:
+    """The report's paragraph on motion (`motion_ap`'s levels), nothing without it."""
+    if motion is None:
+        return []
+    levels = " / ".join(f"{motion[level]:.3f}" for level in MOTION_LEVELS)
+    return [
+        f"Motion (OPD's AP@0.5 over the {motion['labels']} labels of parts that move, in "
+        f"{', '.join(motion['categories'])}): PDet / +M / +MA / +MAO / +MAOD {levels}.",
+        "",
+    ]
 
 
 def write_report(
@@ -384,6 +514,9 @@ def write_report(
         f"COCO AP@[.5:.95] {coco['ap']:.3f}, AP@0.5 {coco['ap50']:.3f} "
         f"(pycocotools); ours AP@0.5 {coco['ours_ap50']:.3f}.",
         "",
+    ]
+    lines += motion_lines(metrics.get("motion"))
+    lines += [
         "Raw detections (COCO results, image ids of the dataset): "
         "[detections.json](detections.json).",
         "",

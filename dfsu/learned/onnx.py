@@ -4,11 +4,13 @@ The graph is the whole detector: an RGB image in (uint8 `[H, W, 3]`, any size), 
 pre-processing (to [0, 1], the transform's normalisation and resize), the backbone, the
 proposal network and its NMS, the RoI heads and the boxes mapped back to the image's
 pixels; out come `boxes` (`[N, 4]` xyxy, float32), `labels` (`[N]`, int64, ontology ids)
-and `scores` (`[N]`), best first. It keeps every detection above `CURVE_SCORE` (at most
-`CURVE_DETECTIONS`, as curves and AP need them); the detector's own operating threshold and
-detection count are applied after (`rcnn.detect`), which gives exactly the detections the
-graph would give with them inside (a weaker box never suppresses a stronger one in NMS).
-The NMS overlap is the checkpoint's, inside the graph.
+and `scores` (`[N]`), best first, and for a model with motion heads `motion` (`[N, 9]`,
+the heads' raw outputs, which `rcnn.box_motions` reads with the caller's intrinsics). It
+keeps every detection above `CURVE_SCORE` (at most `CURVE_DETECTIONS`, as curves and AP
+need them); the detector's own operating threshold and detection count are applied after
+(`rcnn.detect`), which gives exactly the detections the graph would give with them inside
+(a weaker box never suppresses a stronger one in NMS). The NMS overlap is the checkpoint's,
+inside the graph.
 
     dfsu export --checkpoint RUN/model.safetensors          # writes RUN/model.onnx
     Detector.from_checkpoint("RUN/model.safetensors", runtime="onnx")
@@ -38,19 +40,21 @@ from dfsu.learned.rcnn import configure_inference
 
 OPSET = 17
 SUFFIX = ".onnx"
+OUTPUTS = ("boxes", "labels", "scores", "motion")
 
 
 class _Graph(nn.Module):
-    """What the graph computes: a uint8 image in, boxes, labels and scores out."""
+    """What the graph computes: a uint8 image in, boxes, labels and scores out (and the
+    motion heads' outputs, where the model has them)."""
 
     def __init__(self, model: nn.Module) -> None:
         super().__init__()
         self.model = model
 
-    def forward(self, rgb: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    def forward(self, rgb: torch.Tensor) -> tuple[torch.Tensor, ...]:
         image = rgb.permute(2, 0, 1).float() / 255.0
         out = self.model([image])[0]
-        return out["boxes"], out["labels"], out["scores"]
+        return tuple(out[name] for name in OUTPUTS if name in out)
 
 
 def _need(package: str) -> Any:
@@ -110,7 +114,9 @@ def export_onnx(checkpoint: Path, out: Path | None = None, scale: float = 1.0) -
                 dynamo=False,
                 opset_version=OPSET,
                 input_names=["rgb"],
-                output_names=["boxes", "labels", "scores"],
+                output_names=list(
+                    OUTPUTS[: 4 if getattr(model.roi_heads, "motion_head", None) else 3]
+                ),
                 dynamic_axes={"rgb": {0: "height", 1: "width"}},
             )
         graph = onnx.load(tmp)
@@ -147,6 +153,7 @@ class OnnxRcnn:
             str(self.path), options, providers=["CPUExecutionProvider"]
         )
         self.metadata = self._session.get_modelmeta().custom_metadata_map
+        self.outputs = tuple(o.name for o in self._session.get_outputs())
 
     def __getstate__(self) -> dict[str, Any]:
         return {"path": self.path, "threads": self.threads}
@@ -163,12 +170,13 @@ class OnnxRcnn:
         """The lowest score the graph keeps."""
         return float(self.metadata["dfsu_min_score"])
 
-    def __call__(self, rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def __call__(self, rgb: np.ndarray) -> dict[str, np.ndarray]:
+        """The graph's outputs (`OUTPUTS`: boxes, labels, scores, and motion where it has
+        heads for it) by name."""
         image = np.ascontiguousarray(rgb, dtype=np.uint8)
         if image.ndim != 3 or image.shape[2] != 3:
             raise ValueError(f"expected an RGB image [H, W, 3], got shape {image.shape}")
-        boxes, labels, scores = self._session.run(None, {"rgb": image})
-        return boxes, labels, scores
+        return dict(zip(self.outputs, self._session.run(None, {"rgb": image}), strict=True))
 
 
 def exported(checkpoint: Path) -> OnnxRcnn:

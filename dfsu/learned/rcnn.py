@@ -47,7 +47,9 @@ from dfsu.core.data import DetectionData
 from dfsu.core.detector import Detector, image_tensor
 from dfsu.core.evaluate import ImageResult, score_curves, steady_threshold
 from kitchen_sim.detections import Detections
+from kitchen_sim.motion import MOTION_TYPES, BoxMotions
 from kitchen_sim.ontology import NUM_CLASSES
+from kitchen_sim.robot.baxter import HeadCamera
 
 
 @dataclass(frozen=True)
@@ -67,6 +69,8 @@ class RcnnParams:
         roi_sampling: RoIAlign's sampling points per bin side (torchvision's default is 2).
             1 suffices for the small parts, whose RoIs span a few stride-4 cells, and makes
             RoIAlign 4x cheaper: at 2 its backward pass was a quarter of a training step.
+        motion: per-box motion heads (`MotionHead`: how the part in the box moves); a run
+            on data without motion labels trains none (`train_rcnn`).
         pretrained: start from the ImageNet weights (training only; a checkpoint holds all).
     """
 
@@ -82,6 +86,7 @@ class RcnnParams:
     rpn_train_proposals: int = 500
     rpn_proposals: int = 200
     roi_sampling: int = 1
+    motion: bool = True
     pretrained: bool = True
 
     @classmethod
@@ -108,6 +113,7 @@ ARCHITECTURE = (
     "aspect_ratios",
     "box_head",
     "roi_sampling",
+    "motion",
 )
 
 
@@ -118,6 +124,7 @@ _FIRST_PARAMS: dict[str, Any] = {
     "roi_samples": 256,
     "rpn_train_proposals": 2000,
     "roi_sampling": 2,
+    "motion": False,
 }
 
 
@@ -184,6 +191,150 @@ def set_label_loss(
     return loss_classifier, loss_box / labels.numel()
 
 
+class MotionHead(nn.Module):
+    """How the part in each box moves, from its RoI features and where the box lies in the
+    image (its centre and size, over the image's: the head camera looks down, so a part's
+    row and size tell its depth): per box 9 numbers, the logits of no motion and of
+    `MOTION_TYPES` (3: an outlet among switches moves nothing), the oriented axis in the
+    camera frame (3, normalised where used) and the origin (3: `origin_targets`' offset
+    from the box centre's ray and the log of its depth). A two-layer head of its own, fed
+    the features with their gradient stopped: training it leaves the detector's boxes as
+    they would be without it. Mask R-CNN's pattern: trained on the positive proposals, run
+    on the final detections."""
+
+    OUTPUTS = 9
+    GEOMETRY = 4
+    CONTEXT, MIN_CONTEXT = 4.0, 48.0  # the surround: the box this many times, at least px
+
+    def __init__(self, pool: nn.Module, channels: int, hidden: int) -> None:
+        super().__init__()
+        self.pool = pool
+        self.fc6 = nn.Linear(2 * channels * 7 * 7 + self.GEOMETRY, hidden)
+        self.fc7 = nn.Linear(hidden, hidden)
+        self.out = nn.Linear(hidden, self.OUTPUTS)
+
+    def forward(
+        self,
+        features: dict[str, torch.Tensor],
+        boxes: list[torch.Tensor],
+        image_shapes: list[tuple[int, int]],
+    ) -> torch.Tensor:
+        """The raw outputs `[N, 9]` of the `boxes` (the network's pixels) of each image: the
+        box's own RoI features beside its surround's (a handle shows little of the door
+        whose hinge turns it: the surround shows the door's edges), and its geometry."""
+        around = [
+            context_boxes(b, shape, self.CONTEXT, self.MIN_CONTEXT)
+            for b, shape in zip(boxes, image_shapes, strict=True)
+        ]
+        own = self.pool(features, boxes, image_shapes).flatten(1)
+        wide = self.pool(features, around, image_shapes).flatten(1)
+        geometry = torch.cat(
+            [box_geometry(b, shape) for b, shape in zip(boxes, image_shapes, strict=True)]
+        )
+        x = torch.cat([own, wide, geometry], 1)
+        return self.out(F.relu(self.fc7(F.relu(self.fc6(x)))))
+
+
+def context_boxes(
+    boxes: torch.Tensor, shape: tuple[int, int], scale: float, least: float
+) -> torch.Tensor:
+    """`boxes` grown about their centres `scale` times (at least `least` px a side), within
+    the image of `shape` (h, w)."""
+    h, w = shape
+    centre = (boxes[:, :2] + boxes[:, 2:]) / 2
+    half = ((boxes[:, 2:] - boxes[:, :2]) * scale).clamp(min=least) / 2
+    grown = torch.cat([centre - half, centre + half], 1)
+    limit = torch.tensor([w, h, w, h], dtype=boxes.dtype)
+    return torch.minimum(grown.clamp(min=0), limit)
+
+
+def box_geometry(boxes: torch.Tensor, shape: tuple[int, int]) -> torch.Tensor:
+    """`[N, 4]`: where boxes lie in an image of `shape` (h, w): the centre's offset from the
+    image's over its size, and the log of the box's width and height over the image's."""
+    h, w = shape
+    size = torch.tensor([w, h], dtype=boxes.dtype)
+    centre = (boxes[:, :2] + boxes[:, 2:]) / 2 / size - 0.5
+    extent = ((boxes[:, 2:] - boxes[:, :2]).clamp(min=1.0) / size).log()
+    return torch.cat([centre, extent], 1)
+
+
+def origin_targets(
+    boxes: torch.Tensor, axes: torch.Tensor, origins: torch.Tensor, k: torch.Tensor
+) -> torch.Tensor:
+    """What `MotionHead` learns of a rotation's origin, for boxes `[N, 4]` (pixels) of parts
+    turning about `axes` `[N, 3]` through `origins` `[N, 3]` (camera frame) under intrinsics
+    `k` `[N, 4]` (fx, fy, cx, cy): the point of the axis line nearest the ray through the
+    box's centre (any point of the line is as right, this one is seen from the box), as
+    `[N, 3]`: its x and y offsets (metres) from the point of that ray at its depth, and its
+    log depth. Metres, not box sizes: a handle's box is small and its door's hinge far
+    from it. Where the ray runs along the axis (or the point is not in front), the
+    labelled origin itself."""
+    centre = (boxes[:, :2] + boxes[:, 2:]) / 2
+    ray = torch.cat([(centre - k[:, 2:]) / k[:, :2], torch.ones_like(centre[:, :1])], 1)
+    b, c = (axes * ray).sum(1), (ray * ray).sum(1)
+    d, e = (axes * origins).sum(1), (ray * origins).sum(1)
+    denominator = c - b * b  # |axis| = 1
+    s = (e - d * b) / denominator.clamp(min=1e-6)
+    point = origins + (s * b - d)[:, None] * axes
+    fallback = (denominator < 1e-3 * c) | (point[:, 2] < 0.05)
+    point = torch.where(fallback[:, None], origins, point)
+    z = point[:, 2].clamp(min=0.05)
+    return torch.cat([point[:, :2] - ray[:, :2] * z[:, None], z.log()[:, None]], 1)
+
+
+def lift_origins(boxes: np.ndarray, raw: np.ndarray, k: Any) -> np.ndarray:
+    """The camera-frame origins `[N, 3]` of `MotionHead` outputs `raw[:, 6:9]` for `boxes`
+    `[N, 4]` (the image's pixels) under intrinsics `k` (`kitchen_sim.camera.Intrinsics`):
+    `origin_targets` inverted."""
+    centre = (boxes[:, :2] + boxes[:, 2:]) / 2
+    ray = (centre - np.array([k.cx, k.cy])) / np.array([k.fx, k.fy])
+    z = np.exp(np.clip(raw[:, 8], -5.0, 5.0))
+    xy = ray * z[:, None] + raw[:, 6:8]
+    return np.concatenate([xy, z[:, None]], 1).astype(np.float32)
+
+
+def box_motions(boxes: np.ndarray, raw: np.ndarray, k: Any) -> BoxMotions:
+    """`MotionHead` outputs `raw` `[N, 9]` for `boxes` as `BoxMotions` (the likeliest type,
+    -1 for none; an origin for rotations only) under intrinsics `k`."""
+    types = raw[:, :3].argmax(1) - 1
+    axes = raw[:, 3:6] / np.maximum(np.linalg.norm(raw[:, 3:6], axis=1, keepdims=True), 1e-12)
+    axes[types < 0] = 0.0
+    origins = lift_origins(boxes, raw, k)
+    origins[types != MOTION_TYPES.index("rotation")] = np.nan
+    return BoxMotions(types, axes, origins, np.full(len(raw), np.nan))
+
+
+def motion_losses(raw: torch.Tensor, target: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+    """The motion heads' losses over positive proposals: `raw` `[N, 9]` against `target`'s
+    `types` `[N]` (-1: the box's part moves nothing; -2: unknown, an image without motion
+    labels, no loss), `axes` and `origins` (`origin_targets`, rotations): cross-entropy of
+    the type (none among them), 1 - cosine of the oriented axis (of the axis line, 1 - its
+    absolute value, where `signed` is False: mirrored, a knob turns on the other way, which
+    nothing in the image shows), smooth L1 of the origin. Each is a mean over the boxes it
+    applies to (0 with none, kept in the graph)."""
+    known, moving = target["types"] >= -1, target["types"] >= 0
+    rotation = target["types"] == MOTION_TYPES.index("rotation")
+    zero = raw.sum() * 0.0
+
+    def mean_or_zero(mask: torch.Tensor, loss: Callable[[], torch.Tensor]) -> torch.Tensor:
+        return loss() if bool(mask.any()) else zero
+
+    def axis_loss() -> torch.Tensor:
+        cos = (F.normalize(raw[moving, 3:6], dim=1) * target["axes"][moving]).sum(1)
+        return (1 - torch.where(target["signed"][moving], cos, cos.abs())).mean()
+
+    return {
+        "loss_motion_type": mean_or_zero(
+            known, lambda: F.cross_entropy(raw[known, :3], target["types"][known] + 1)
+        ),
+        "loss_motion_axis": mean_or_zero(moving, axis_loss),
+        "loss_motion_origin": mean_or_zero(
+            rotation,
+            lambda: F.smooth_l1_loss(raw[rotation, 6:9], target["origins"][rotation], beta=0.1),
+        ),
+    }
+
+
 class SetLabelRoIHeads(RoIHeads):
     """torchvision's RoI heads, trained with `set_label_loss`: a target label `NUM_CLASSES
     + k` means "any of `label_sets[k]`" (`set_label_sets`). The weights, inference and the
@@ -193,6 +344,7 @@ class SetLabelRoIHeads(RoIHeads):
         super().__init__(*args, **kwargs)
         self.register_buffer("members", torch.eye(NUM_CLASSES, dtype=torch.bool), persistent=False)
         self.members: torch.Tensor
+        self.motion_head: MotionHead | None = None
 
     @classmethod
     def like(cls, heads: RoIHeads) -> SetLabelRoIHeads:
@@ -225,8 +377,19 @@ class SetLabelRoIHeads(RoIHeads):
         targets: list[dict[str, torch.Tensor]] | None = None,
     ) -> tuple[list[dict[str, torch.Tensor]], dict[str, torch.Tensor]]:
         if not self.training:
-            return super().forward(features, proposals, image_shapes, targets)
-        proposals, _, labels, regression_targets = self.select_training_samples(proposals, targets)
+            result, _ = super().forward(features, proposals, image_shapes, targets)
+            if self.motion_head is not None:  # on the final boxes, in the network's pixels
+                boxes = [r["boxes"] for r in result]
+                raw = self.motion_head(features, boxes, image_shapes)
+                # one image whole (an exported graph's split sizes would be traced constants)
+                parts = [raw] if len(boxes) == 1 else raw.split([len(b) for b in boxes])
+                for r, part in zip(result, parts, strict=True):
+                    r["motion"] = part
+            return result, {}
+        assert targets is not None
+        proposals, matched, labels, regression_targets = self.select_training_samples(
+            proposals, targets
+        )
         pooled = self.box_roi_pool(features, proposals, image_shapes)
         class_logits, box_regression = self.box_predictor(self.box_head(pooled))
         loss_classifier, loss_box = set_label_loss(
@@ -236,7 +399,56 @@ class SetLabelRoIHeads(RoIHeads):
             torch.cat(regression_targets),
             self.members,
         )
-        return [], {"loss_classifier": loss_classifier, "loss_box_reg": loss_box}
+        losses = {"loss_classifier": loss_classifier, "loss_box_reg": loss_box}
+        if self.motion_head is not None:
+            positive = [torch.where(lb > 0)[0] for lb in labels]
+            boxes = [p[i] for p, i in zip(proposals, positive, strict=True)]
+            still = {k: v.detach() for k, v in features.items()}  # the detector's own
+            raw = self.motion_head(still, boxes, image_shapes)
+            target = _motion_targets(
+                boxes, [m[i] for m, i in zip(matched, positive, strict=True)], targets, image_shapes
+            )
+            losses |= motion_losses(raw, target)
+        return [], losses
+
+
+def _motion_targets(
+    boxes: list[torch.Tensor],
+    matched: list[torch.Tensor],
+    targets: list[dict[str, torch.Tensor]],
+    image_shapes: list[tuple[int, int]],
+) -> dict[str, torch.Tensor]:
+    """The motion targets (`motion_losses`') of each image's positive proposals `boxes`,
+    whose labels are the targets' boxes `matched`: the labels' motion types and axes, and
+    the origins as `origin_targets` places them (the targets' `intrinsics` are the image's
+    divided by its size; `image_shapes` the network's sizes), and whether each axis's sign
+    is taught (`motion_signed`: not in a mirrored image). An image without motion labels
+    gives type -2 (unknown) throughout."""
+    types, axes, origins, signed = [], [], [], []
+    for b, m, t, (h, w) in zip(boxes, matched, targets, image_shapes, strict=True):
+        signed.append(torch.full((len(b),), bool(t.get("motion_signed", True))))
+        if "motion_types" not in t or not len(b):
+            types.append(torch.full((len(b),), -2, dtype=torch.int64))
+            axes.append(torch.zeros(len(b), 3))
+            origins.append(torch.zeros(len(b), 3))
+            continue
+        kind, axis, origin = t["motion_types"][m], t["motion_axes"][m], t["motion_origins"][m]
+        k = (t["intrinsics"] * torch.tensor([w, h, w, h], dtype=torch.float32)).expand(len(b), 4)
+        rotation = kind == MOTION_TYPES.index("rotation")
+        place = torch.zeros(len(b), 3)
+        if rotation.any():
+            place[rotation] = origin_targets(
+                b[rotation].detach(), axis[rotation], origin[rotation], k[rotation]
+            )
+        types.append(kind)
+        axes.append(axis)
+        origins.append(place)
+    return {
+        "types": torch.cat(types),
+        "axes": torch.cat(axes),
+        "origins": torch.cat(origins),
+        "signed": torch.cat(signed),
+    }
 
 
 def build_rcnn(params: RcnnParams = RcnnParams()) -> nn.Module:
@@ -268,7 +480,10 @@ def build_rcnn(params: RcnnParams = RcnnParams()) -> nn.Module:
         rpn_post_nms_top_n_test=params.rpn_proposals,
         box_batch_size_per_image=params.roi_samples,
     )
-    model.roi_heads = SetLabelRoIHeads.like(model.roi_heads)
+    heads = SetLabelRoIHeads.like(model.roi_heads)
+    if params.motion:
+        heads.motion_head = MotionHead(pool, backbone.out_channels, 2 * params.box_head)
+    model.roi_heads = heads
     return model
 
 
@@ -289,25 +504,34 @@ def prepare(detector: Detector) -> None:
         )
 
 
-def detect(detector: Detector, rgb: np.ndarray, proposals: np.ndarray | None) -> Detections:
+def detect(
+    detector: Detector, rgb: np.ndarray, proposals: np.ndarray | None, intrinsics: Any = None
+) -> Detections:
     """The image's detections; with `detector.extra_proposals`, that many fast
     selective-search proposals are classified beside the RPN's (`proposals` is unused).
     An exported graph (`dfsu.learned.onnx`) keeps more than the operating point; its
-    threshold and detection count are applied here, as the RoI heads apply them."""
+    threshold and detection count are applied here, as the RoI heads apply them. A model
+    with motion heads gives each box's motion, its origin placed with `intrinsics`
+    (`kitchen_sim.camera.Intrinsics`; Baxter's head camera's where None)."""
     from dfsu.core.proposals import ProposalParams, cached_proposals
 
     if not isinstance(detector.model, nn.Module):
-        boxes, labels, scores = detector.model(rgb)
+        out = detector.model(rgb)
         config = detector.config
-        keep = np.nonzero(scores > config.score_threshold)[0][: config.max_detections]
-        return Detections(boxes[keep], labels[keep], scores[keep])
-
-    extra = None
-    if detector.extra_proposals:
-        params = ProposalParams(mode="fast", max_proposals=detector.extra_proposals)
-        extra = torch.from_numpy(cached_proposals(rgb, params, detector.proposal_cache))
-    out = detect_rcnn(detector.model, image_tensor(rgb), extra)
-    return Detections(out["boxes"].numpy(), out["labels"].numpy(), out["scores"].numpy())
+        keep = np.nonzero(out["scores"] > config.score_threshold)[0][: config.max_detections]
+        out = {name: value[keep] for name, value in out.items()}
+    else:
+        extra = None
+        if detector.extra_proposals:
+            params = ProposalParams(mode="fast", max_proposals=detector.extra_proposals)
+            extra = torch.from_numpy(cached_proposals(rgb, params, detector.proposal_cache))
+        found = detect_rcnn(detector.model, image_tensor(rgb), extra)
+        out = {name: value.numpy() for name, value in found.items()}
+    motion = None
+    if "motion" in out:
+        k = intrinsics or HeadCamera().intrinsics(rgb.shape[1], rgb.shape[0])
+        motion = box_motions(out["boxes"], out["motion"], k)
+    return Detections(out["boxes"], out["labels"], out["scores"], motion)
 
 
 def configure_inference(model: nn.Module, config: DetectorConfig) -> None:
@@ -466,9 +690,14 @@ def _augmented(
     boxes = torch.from_numpy(data.gt_boxes[i]).clone()
     labels = torch.from_numpy(data.gt_labels[i])
     height, width = image.shape[-2:]
-    if rng.random() < 0.5:  # mirror: x -> W - x, in the box convention's pixel edges
+    motion = None if data.gt_motion is None else data.gt_motion[i]
+    k = None if data.intrinsics is None else data.intrinsics[i]
+    mirrored = rng.random() < 0.5
+    if mirrored:  # x -> W - x, in the box convention's pixel edges
         image = image.flip(-1)
         boxes = torch.stack([width - boxes[:, 2], boxes[:, 1], width - boxes[:, 0], boxes[:, 3]], 1)
+        if motion is not None and k is not None:
+            motion, k = motion.mirrored(), replace(k, cx=width - k.cx)
     if config.zoom < 1 and rng.random() < 0.5:
         side = rng.uniform(config.zoom, 1.0)
         w, h = round(width * side), round(height * side)
@@ -481,12 +710,27 @@ def _augmented(
         inside = (boxes[:, 2] - boxes[:, 0]) * (boxes[:, 3] - boxes[:, 1])
         keep = inside >= 0.5 * area.clamp(min=1e-6)
         boxes, labels = boxes[keep], labels[keep]
+        if motion is not None and k is not None:
+            motion = motion[keep.numpy()]
+            k = replace(k, cx=k.cx - x0, cy=k.cy - y0, width=w, height=h)
     c = config.colour
     gain, shift = rng.uniform(1 - c, 1 + c), rng.uniform(-c / 3, c / 3)
     grey = image.mean(0, keepdim=True)
     saturation = rng.uniform(1 - c, 1 + c)
     image = ((grey + (image - grey) * saturation) * gain + shift).clamp(0, 1)
-    return image, {"boxes": boxes, "labels": labels}
+    target = {"boxes": boxes, "labels": labels}
+    if motion is not None and k is not None:
+        target |= {
+            "motion_types": torch.from_numpy(motion.types),
+            "motion_axes": torch.from_numpy(motion.axes),
+            "motion_origins": torch.from_numpy(np.nan_to_num(motion.origins)),
+            "motion_signed": torch.tensor(not mirrored),
+            "intrinsics": torch.tensor(
+                [k.fx / k.width, k.fy / k.height, k.cx / k.width, k.cy / k.height],
+                dtype=torch.float32,
+            ),
+        }
+    return image, target
 
 
 def repeat_factors(labels: list[np.ndarray], threshold: float) -> np.ndarray:
@@ -590,7 +834,9 @@ def train_rcnn(
 ) -> Path:
     """Train the learned detector in `run` on `data` (one dataset, or several mixed by
     weight), resuming from its last finished epoch; returns the checkpoint
-    (`RUN/model.safetensors`, written when training is done).
+    (`RUN/model.safetensors`, written when training is done). The motion heads train
+    where the data labels motion (`RcnnParams.motion`; a fresh run on data without motion
+    labels builds none).
 
     Under `torchrun` (`dfsu.core.distributed.init_from_env` called first), each process
     takes its share of every step's images (`batch_size` each: the batch grows with the
@@ -605,6 +851,12 @@ def train_rcnn(
     sets = [TrainingSet(data)] if isinstance(data, DetectionData) else list(data)
     if not sets or any(len(ts.data) == 0 or not ts.weight > 0 for ts in sets):
         raise ValueError("every training set needs images and a positive weight")
+    if (
+        config.params.motion
+        and config.init is None
+        and all(ts.data.gt_motion is None for ts in sets)
+    ):
+        config = replace(config, params=replace(config.params, motion=False))  # nothing to learn
     world, rank = distributed.world_size(), distributed.rank()
     distributed.on_rank_zero(lambda: claim_rcnn_run(run, config, sets, world))
     checkpoint = run / "model.safetensors"
@@ -642,6 +894,16 @@ def train_rcnn(
             p.requires_grad_(False)
     in_trunk = {id(p) for p in trunk}
     params = [p for p in model.parameters() if p.requires_grad]
+    motion_head = getattr(model.roi_heads, "motion_head", None)
+    in_motion = {id(p) for p in motion_head.parameters()} if motion_head is not None else set()
+    clip_groups = [
+        group
+        for group in (
+            [p for p in params if id(p) not in in_motion],
+            [p for p in params if id(p) in in_motion],
+        )
+        if group
+    ]
     groups: list[dict[str, Any]] = [
         {"params": [p for p in params if id(p) not in in_trunk], "lr": config.lr},
         {"params": [p for p in params if id(p) in in_trunk], "lr": config.lr * config.backbone_lr},
@@ -695,7 +957,8 @@ def train_rcnn(
             check_finite(loss, f"epoch {epoch + 1}", "lr")
             opt.zero_grad(set_to_none=True)
             loss.backward()
-            torch.nn.utils.clip_grad_norm_(params, config.clip)
+            for clipped in clip_groups:  # apart: the motion heads leave the rest as it was
+                torch.nn.utils.clip_grad_norm_(clipped, config.clip)
             opt.step()
             sched.step()
             for k, v in losses.items():

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import torch
@@ -60,8 +60,11 @@ def postprocess(boxes: torch.Tensor, probs: torch.Tensor, config: DetectorConfig
     return Detections(boxes[kept].numpy(), labels[kept].numpy(), scores[kept].numpy())
 
 
-def detect(detector: Detector, rgb: np.ndarray, proposals: np.ndarray | None) -> Detections:
-    """Classify the image's selective-search proposals (or `proposals`), then NMS."""
+def detect(
+    detector: Detector, rgb: np.ndarray, proposals: np.ndarray | None, intrinsics: Any = None
+) -> Detections:
+    """Classify the image's selective-search proposals (or `proposals`), then NMS (the
+    paper's pipeline predicts no motion: `intrinsics` are not needed)."""
     model = detector.model
     assert isinstance(model, RegionClassifier)
     boxes = torch.from_numpy(

@@ -414,6 +414,17 @@ class KitchenActEnv(KitchenReachEnv):
             + (self.success_bonus if success else 0.0)
         )
 
+    @property
+    def roll(self) -> float:
+        """The wrist roll the controller holds now (radians, about the fingers)."""
+        return self._roll
+
+    @property
+    def tip_goal(self) -> np.ndarray:
+        """Where the arm's servo steers the tip now (world frame, metres): the controller's
+        own goal, which the tip lags."""
+        return self._tip_goal.copy()
+
     def gripper_opening(self) -> float:
         """The fingers' opening now: 0 closed, 1 wide open."""
         q = float(self.data.qpos[self._finger.qposadr[0]])

@@ -542,11 +542,16 @@ class KitchenReachEnv(gym.Env):
 
     def _detect(self) -> None:
         """Run the detector on the head camera's view `self._head` (at reset: the scene is
-        static, so one look tells where things are)."""
+        static, so one look tells where things are); one that predicts motion
+        (`predicts_motion`) is told the camera's intrinsics, to place the origins."""
         if self.detector is None:
             self.detections = Detections.from_labels(self._frame_labels)
         else:
-            found = self.detector(self._head.rgb)
+            detector: Any = self.detector
+            if getattr(detector, "predicts_motion", False):  # its origins need the camera
+                found = detector(self._head.rgb, intrinsics=self._head.intrinsics)
+            else:
+                found = self.detector(self._head.rgb)
             if not isinstance(found, Detections):
                 raise TypeError(
                     "a detector must return kitchen_sim.detections.Detections, got "

@@ -29,6 +29,8 @@ import mujoco
 import numpy as np
 import platformdirs
 
+from kitchen_sim.camera import Intrinsics
+
 PACKAGE = "example-robot-data"
 _DESCRIPTION = "cmeel.prefix/share/example-robot-data/robots/baxter_description"
 _CACHE_FORMAT = 2  # bump when the conversion changes
@@ -82,6 +84,10 @@ class HeadCamera:
             raise ValueError(f"fovy_deg must be in (0, 170), got {self.fovy_deg}")
         if not -89.0 < self.pitch_deg < 89.0:
             raise ValueError(f"pitch_deg must be in (-89, 89), got {self.pitch_deg}")
+
+    def intrinsics(self, width: int, height: int) -> Intrinsics:
+        """Its pinhole intrinsics for images of `width` x `height`."""
+        return Intrinsics.from_fovy(self.fovy_deg, width, height)
 
 
 @dataclass(frozen=True)
