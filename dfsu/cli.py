@@ -40,9 +40,11 @@ from kitchen_sim.cli import (
     CliError,
     Parser,
     add_act_arguments,
+    add_policy_arg_argument,
     add_reach_arguments,
     benchmark_act,
     non_negative_int,
+    parse_policy_args,
     positive_int,
     probability,
     reach_eval,
@@ -289,6 +291,7 @@ def get_parser() -> argparse.ArgumentParser:
         help=f"detector score threshold (default {REACH_THRESHOLD}, as reach-eval's)",
     )
     _runtime_arg(bact)
+    add_policy_arg_argument(bact)
     add_act_arguments(bact)
 
     rep = sub.add_parser("reproduce", help="the paper's whole experiment: data, rounds, table")
@@ -652,7 +655,8 @@ def cmd_benchmark(args: argparse.Namespace) -> str:
             maker, what = detector_maker(args.checkpoint, args.runtime, args.threshold)
         except (CheckpointError, FileNotFoundError, ValueError) as exc:
             raise CliError(str(exc)) from None
-        return benchmark_act(args, args.policy, {}, detector=maker, detections=what)
+        policy_args = parse_policy_args(args.policy_arg)
+        return benchmark_act(args, args.policy, policy_args, detector=maker, detections=what)
     source = args.checkpoint or args.detections
     if not source.exists():
         raise CliError(f"{source} does not exist")

@@ -277,14 +277,7 @@ def get_parser() -> argparse.ArgumentParser:
         "reset(observation, info) and act(observation) (docs/benchmark.md), e.g. "
         "kitchen_sim.benchmark:scripted_policy",
     )
-    bact.add_argument(
-        "--policy-arg",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="a keyword argument for --policy's FACTORY, a string (repeatable), e.g. "
-        "model=agent.zip",
-    )
+    add_policy_arg_argument(bact)
     policy.add_argument(
         "--lerobot-policy",
         type=Path,
@@ -511,6 +504,29 @@ FILMSTRIP = 6  # frames in `reach-eval --video NAME.png`
 LEROBOT_POLICY = "kitchen_sim.demos:lerobot_policy"  # benchmark act --lerobot-policy DIR
 
 
+def add_policy_arg_argument(p: argparse.ArgumentParser) -> None:
+    """`--policy-arg KEY=VALUE` (repeatable): a keyword argument for the policy's factory."""
+    p.add_argument(
+        "--policy-arg",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="a keyword argument for --policy's FACTORY, a string (repeatable), e.g. "
+        "model=agent.zip",
+    )
+
+
+def parse_policy_args(items: Sequence[str]) -> dict[str, str]:
+    """`--policy-arg` items as keyword arguments (`CliError` for one of another form)."""
+    out = {}
+    for item in items:
+        key, is_set, value = item.partition("=")
+        if not key.isidentifier() or not is_set:
+            raise CliError(f"--policy-arg {item!r}: expected KEY=VALUE, KEY a Python name")
+        out[key] = value
+    return out
+
+
 def add_act_arguments(p: argparse.ArgumentParser) -> None:
     """The arguments of a run over the acting track's episodes, beside the policy's
     (`kitchen-sim benchmark act`, `dfsu benchmark act`)."""
@@ -719,12 +735,7 @@ def cmd_benchmark(args: argparse.Namespace) -> str:
     if args.track == "protocol":
         return json.dumps(benchmark.protocol(), indent=1)
     if args.track == "act":
-        spec, policy_args = args.policy, {}
-        for item in args.policy_arg:
-            key, is_set, value = item.partition("=")
-            if not key.isidentifier() or not is_set:
-                raise CliError(f"--policy-arg {item!r}: expected KEY=VALUE, KEY a Python name")
-            policy_args[key] = value
+        spec, policy_args = args.policy, parse_policy_args(args.policy_arg)
         if args.lerobot_policy is not None:  # each task's policy there, or refused now
             from kitchen_sim.demos import pretrained_folder
 
