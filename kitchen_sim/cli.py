@@ -660,8 +660,10 @@ def reach_eval(args: argparse.Namespace, detector: Any = None, source: str = "tr
             else ACT_POLICIES[args.policy]()
         )
     else:
-        if args.family is not None or args.motion != "privileged":
-            raise CliError("--family and --motion are about acting: they go with --task act")
+        if args.family is not None:
+            raise CliError("--family names an action: it goes with --task act")
+        if args.motion != "privileged":
+            raise CliError("--motion is how a held part moves: it goes with --task act")
         env_class = KitchenFindEnv if args.policy == "find" else KitchenReachEnv
         env = env_class(image_size=size, image=False, detector=detector, target=args.target)
         policy = POLICIES[args.policy]()
@@ -673,7 +675,7 @@ def reach_eval(args: argparse.Namespace, detector: Any = None, source: str = "tr
         env.close()
     if args.out:
         record = {"task": args.task, "policy": args.policy, "detections": source}
-        if args.task == "act":
+        if args.task == "act" and args.policy == "detector":
             record["motion"] = args.motion
         record |= result
         dataset.write_json(args.out, record)
@@ -693,7 +695,7 @@ def reach_eval(args: argparse.Namespace, detector: Any = None, source: str = "tr
     return (
         summary_table(result["summary"])
         + f"\n{args.policy} policy ({source}"
-        + (f", motion {args.motion}" if args.task == "act" else "")
+        + (f", motion {args.motion}" if args.task == "act" and args.policy == "detector" else "")
         + f"), {args.episodes} episodes from seed {args.seed} "
         f"({time.perf_counter() - start:.0f} s)"
     )

@@ -384,7 +384,7 @@ class Skill:
             held = self._world(self.held)
             slide = int(m.jnt_type[self.joint]) == SLIDE
         else:
-            sign, held = 1.0, tip
+            sign = 1.0  # the motion's axis is oriented to open
             motion = self._sensed_motion(tip)
             axis, slide = motion.axis, motion.type == "translation"
             anchor = tip if motion.origin is None else motion.origin

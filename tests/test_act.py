@@ -369,7 +369,7 @@ def test_the_detections_motion_opens_a_part_as_its_joint_does(family):
     """With the true boxes' motion, a policy that reads nothing of the simulator opens the
     part that the privileged one opens (its hinge, held and turned from the hand alone)."""
     env = KitchenActEnv(family=family, image=False, image_size=(320, 240))
-    obs, _ = env.reset(seed=3002 if family == "stove_knob" else 3000)
+    obs, _ = env.reset(seed=3000)
     assert _run_from(env, DetectionSkillPolicy("predicted"), obs)["is_success"]
     env.close()
     with pytest.raises(ValueError, match="unknown motion"):

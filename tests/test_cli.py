@@ -129,6 +129,11 @@ def test_reach_eval_act_reports_success_per_family(tmp_path, capsys):
         (["--task", "act", "--policy", "find"], "no 'find' policy"),
         (["--task", "act", "--policy", "oracle", "--target", "turn_water"], "not --target"),
         (["--policy", "oracle", "--family", "door"], "--family names an action"),
+        (["--policy", "oracle", "--motion", "felt"], "--motion is how a held part moves"),
+        (
+            ["--task", "act", "--policy", "oracle", "--motion", "felt"],
+            "goes with --policy detector",
+        ),
         (["--task", "act", "--policy", "oracle", "--family", "window"], "invalid choice"),
         (["--policy", "oracle", "--episodes", "0"], "expected a positive integer"),
         (["--policy", "oracle", "--target", "sink"], "invalid choice: 'sink'"),
