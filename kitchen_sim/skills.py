@@ -429,7 +429,7 @@ class Skill:
         if motion.origin is None:
             return float((tip - self.start) @ motion.axis)
         a, b = self.start - motion.origin, tip - motion.origin
-        a, b = a - (a @ motion.axis) * motion.axis, b - (b @ motion.axis) * motion.axis
+        a, b = _across(a, motion.axis), _across(b, motion.axis)
         return float(np.arctan2(np.cross(a, b) @ motion.axis, a @ b))
 
     def _sensed_motion(self, tip: np.ndarray) -> PartMotion:
@@ -479,8 +479,12 @@ class Skill:
 def _radius(point: np.ndarray, motion: PartMotion) -> float:
     """How far `point` lies from a rotation's axis line."""
     assert motion.origin is not None
-    arm = point - motion.origin
-    return float(np.linalg.norm(arm - (arm @ motion.axis) * motion.axis))
+    return float(np.linalg.norm(_across(point - motion.origin, motion.axis)))
+
+
+def _across(vector: np.ndarray, axis: np.ndarray) -> np.ndarray:
+    """`vector`'s part across the unit `axis`."""
+    return vector - (vector @ axis) * axis
 
 
 def _first_way(point: np.ndarray, motion: PartMotion | None) -> np.ndarray:
@@ -504,8 +508,7 @@ def _on_path(tip: np.ndarray, start: np.ndarray, motion: PartMotion) -> np.ndarr
         return start + motion.axis * float((tip - start) @ motion.axis)
     axis = motion.axis
     grasped, now = start - motion.origin, tip - motion.origin
-    across = grasped - (grasped @ axis) * axis
-    radial = now - (now @ axis) * axis
+    across, radial = _across(grasped, axis), _across(now, axis)
     length = float(np.linalg.norm(radial))
     if length < 1e-9:
         return start
