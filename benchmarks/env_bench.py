@@ -1,15 +1,15 @@
-"""Environment benchmark: KitchenReach-v0 steps per second state-only, with 128x128 images,
+"""Environment benchmark: KitchenReach-v1 steps per second state-only, with 128x128 images,
 and with a detector in the loop (detections are refreshed on every reset, so the detector
 costs once per episode); state-only steps per second of `gym.make_vec(...,
 vectorization_mode="async")` with 1 and with 2 worker processes (resets included, as a
 training loop sees them); resident memory after 10 and after 200 resets; then success rates
-of the scripted policies over seeded episodes, on KitchenReach-v0 and (pan, then reach) on
-KitchenFind-v0. KitchenAct-v0's state-only steps per second are measured beside
-KitchenReach-v0's, in the same process (`--steps-only` measures just these two).
-Targets: 500 state-only steps/s on one core, 30 steps/s with 128x128 images; KitchenAct-v0
-at least 70% of KitchenReach-v0's state-only rate; 2 async workers >= 1.7x one; resident
+of the scripted policies over seeded episodes, on KitchenReach-v1 and (pan, then reach) on
+KitchenFind-v1. KitchenAct-v1's state-only steps per second are measured beside
+KitchenReach-v1's, in the same process (`--steps-only` measures just these two).
+Targets: 500 state-only steps/s on one core, 30 steps/s with 128x128 images; KitchenAct-v1
+at least 70% of KitchenReach-v1's state-only rate; 2 async workers >= 1.7x one; resident
 memory after 200 resets within 10% of that after 10; oracle success >= 95%,
-detection-guided >= 80% with the quick-preset checkpoint; KitchenFind-v0's
+detection-guided >= 80% with the quick-preset checkpoint; KitchenFind-v1's
 search-then-reach >= 85% with ground-truth detections.
 
     python benchmarks/env_bench.py [--episodes 200] [--checkpoint CKPT] [--steps-only]
@@ -56,7 +56,7 @@ def vector_steps_per_second(workers: int, steps: int = 4000) -> float:
     """State-only environment steps per second of `workers` async worker processes, random
     actions, over `steps` environment steps in all; automatic resets included."""
     envs = gym.make_vec(
-        "KitchenReach-v0",
+        "KitchenReach-v1",
         num_envs=workers,
         vectorization_mode="async",
         vector_kwargs={"context": "spawn"},
@@ -105,7 +105,7 @@ def main() -> None:
     parser.add_argument(
         "--steps-only",
         action="store_true",
-        help="only the state-only steps per second of KitchenReach-v0 and KitchenAct-v0",
+        help="only the state-only steps per second of KitchenReach-v1 and KitchenAct-v1",
     )
     args = parser.parse_args()
     results: dict = {"machine": {"platform": platform.platform(), "cpus": os.cpu_count()}}
@@ -147,7 +147,7 @@ def main() -> None:
     if detector is not None:  # the same policy on true boxes: what detection errors cost
         runs_of.append(("detector_true_labels", reach, "detector", None))
     runs_of.append(("random", reach, "random", None))
-    runs_of.append(("find", find, "find", None))  # KitchenFind-v0: look, then reach
+    runs_of.append(("find", find, "find", None))  # KitchenFind-v1: look, then reach
     if detector is not None:
         runs_of.append(("find_checkpoint", find, "find", detector))
     for name, env_class, policy, det in runs_of:

@@ -1,11 +1,11 @@
 """Reinforcement-learning baseline: SAC with hindsight relabelling (Stable-Baselines3's
 `HerReplayBuffer`, "future" goals) on a goal-conditioned kitchen environment with the
-ground-truth detector: `KitchenReachGoal-v0` (the default) or `KitchenActGoal-v0` (one
+ground-truth detector: `KitchenReachGoal-v1` (the default) or `KitchenActGoal-v1` (one
 action family with `--family`). Success rate of the deterministic policy on held-out seeded
 episodes against environment steps, as JSON and as a learning-curve figure. Needs
 `pip install -e '.[rl]'`.
 
-    python benchmarks/rl_bench.py [--env KitchenReachGoal-v0|KitchenActGoal-v0]
+    python benchmarks/rl_bench.py [--env KitchenReachGoal-v1|KitchenActGoal-v1]
         [--benchmark] [--family drawer] [--steps 50000] [--eval-every 5000] [--eval-episodes 50]
         [--gamma 0.95] [--reward-type sparse|dense] [--net 64] [--gradient-steps 1]
         [--model AGENT.zip]
@@ -51,19 +51,19 @@ from kitchen_sim.policies import evaluate_policy
 from kitchen_sim.visualize import pyplot, save_figure
 
 HELD_OUT = 1_000_000  # first held-out episode seed
-# `--benchmark`: KitchenReachGoal-v0 stepped as the benchmark's reach task, observing of it
+# `--benchmark`: KitchenReachGoal-v1 stepped as the benchmark's reach task, observing of it
 # what that task observes (its image aside)
 _REACH = benchmark.TASKS["reach"].kwargs
 BENCHMARK_REACH = {
-    "max_step": 0.02,  # KitchenReach-v0's, which the task keeps
+    "max_step": 0.02,  # KitchenReach-v1's, which the task keeps
     "frame_skip": 10,
     "max_steps": _REACH["max_steps"],
     "frame": _REACH["frame"],
-    "image_size": tuple(_REACH["image_size"]),  # the labels' size: the same episodes
+    "view_size": tuple(_REACH["view_size"]),  # the labels' size: the same episodes
     "layout": "sensors",
     "goal": "seen",
 }
-ENVS = ("KitchenReachGoal-v0", "KitchenActGoal-v0")
+ENVS = ("KitchenReachGoal-v1", "KitchenActGoal-v1")
 
 
 class Agent:
@@ -150,9 +150,9 @@ def main() -> None:
     parser.add_argument(
         "--benchmark",
         action="store_true",
-        help="KitchenReachGoal-v0 as the benchmark's reach task steps and observes it",
+        help="KitchenReachGoal-v1 as the benchmark's reach task steps and observes it",
     )
-    parser.add_argument("--family", choices=FAMILIES, default=None, help="KitchenActGoal-v0's")
+    parser.add_argument("--family", choices=FAMILIES, default=None, help="KitchenActGoal-v1's")
     parser.add_argument("--steps", type=int, default=50_000)
     parser.add_argument("--eval-every", type=int, default=5_000)
     parser.add_argument("--eval-episodes", type=int, default=50)
@@ -165,10 +165,10 @@ def main() -> None:
     parser.add_argument("--figure", type=Path, default=Path("benchmarks/results/rl_curve.png"))
     parser.add_argument("--model", type=Path, default=None, help="save the trained agent (.zip)")
     args = parser.parse_args()
-    if args.family is not None and args.env != "KitchenActGoal-v0":
-        parser.error("--family is KitchenActGoal-v0's: add --env KitchenActGoal-v0")
+    if args.family is not None and args.env != "KitchenActGoal-v1":
+        parser.error("--family is KitchenActGoal-v1's: add --env KitchenActGoal-v1")
     if args.benchmark and args.env != ENVS[0]:
-        parser.error("--benchmark trains for the benchmark's reach task: KitchenReachGoal-v0")
+        parser.error("--benchmark trains for the benchmark's reach task: KitchenReachGoal-v1")
     try:
         from stable_baselines3 import SAC, HerReplayBuffer
         from stable_baselines3.common.callbacks import BaseCallback

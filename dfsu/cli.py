@@ -311,8 +311,8 @@ def get_parser() -> argparse.ArgumentParser:
 
     reach = sub.add_parser(
         "reach-eval",
-        help="detection-guided reaching in KitchenReach-v0 (or KitchenFind-v0), or acting in "
-        "KitchenAct-v0 (--task act), with a checkpoint",
+        help="detection-guided reaching in KitchenReach-v1 (or KitchenFind-v1), or acting in "
+        "KitchenAct-v1 (--task act), with a checkpoint",
     )
     reach.add_argument("--checkpoint", type=Path, required=True, help="a dfsu checkpoint")
     _runtime_arg(reach)

@@ -40,16 +40,16 @@ def __getattr__(name: str) -> Any:  # lazily: `import kitchen_sim` builds no env
 def _register() -> None:
     from gymnasium.envs.registration import register, registry
 
-    if "KitchenReach-v0" not in registry:
-        register(id="KitchenReach-v0", entry_point="kitchen_sim.envs:KitchenReachEnv")
-    if "KitchenReachGoal-v0" not in registry:  # for hindsight relabelling (HER)
-        register(id="KitchenReachGoal-v0", entry_point="kitchen_sim.envs:KitchenReachGoalEnv")
-    if "KitchenFind-v0" not in registry:  # look around, then reach
-        register(id="KitchenFind-v0", entry_point="kitchen_sim.envs:KitchenFindEnv")
-    if "KitchenAct-v0" not in registry:  # reach, then open, turn or switch
-        register(id="KitchenAct-v0", entry_point="kitchen_sim.envs:KitchenActEnv")
-    if "KitchenActGoal-v0" not in registry:  # the same, for hindsight relabelling (HER)
-        register(id="KitchenActGoal-v0", entry_point="kitchen_sim.envs:KitchenActGoalEnv")
+    if "KitchenReach-v1" not in registry:
+        register(id="KitchenReach-v1", entry_point="kitchen_sim.envs:KitchenReachEnv")
+    if "KitchenReachGoal-v1" not in registry:  # for hindsight relabelling (HER)
+        register(id="KitchenReachGoal-v1", entry_point="kitchen_sim.envs:KitchenReachGoalEnv")
+    if "KitchenFind-v1" not in registry:  # look around, then reach
+        register(id="KitchenFind-v1", entry_point="kitchen_sim.envs:KitchenFindEnv")
+    if "KitchenAct-v1" not in registry:  # reach, then open, turn or switch
+        register(id="KitchenAct-v1", entry_point="kitchen_sim.envs:KitchenActEnv")
+    if "KitchenActGoal-v1" not in registry:  # the same, for hindsight relabelling (HER)
+        register(id="KitchenActGoal-v1", entry_point="kitchen_sim.envs:KitchenActGoalEnv")
 
 
 _register()

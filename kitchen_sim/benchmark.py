@@ -1,8 +1,8 @@
-"""DFSU-Kitchen's benchmark protocol, version 1.2: what a reported figure was measured on.
+"""DFSU-Kitchen's benchmark protocol, version 1.3: what a reported figure was measured on.
 
 The detection track's splits (`DETECTION_SPLITS`) are `GenerateConfig`s: a fresh clone
 generates them (`kitchen-sim benchmark generate`), and `kitchen-sim verify` compares what it
-made with the digests recorded in `benchmark-1.2.json` beside this module, per image
+made with the digests recorded in `benchmark-1.3.json` beside this module, per image
 (decoded pixels; the image's COCO record and annotations), naming the images that differ.
 The digests were recorded with the MuJoCo version and OpenGL renderer the file names: other
 versions may draw other pixels. The acting track's tasks (`TASKS`) fix each task's
@@ -30,7 +30,7 @@ from kitchen_sim import dataset
 from kitchen_sim.envs.act import FAMILIES
 from kitchen_sim.generate import GenerateConfig
 
-VERSIONS = ("1.0", "1.1", "1.2")
+VERSIONS = ("1.0", "1.1", "1.2", "1.3")
 VERSION = VERSIONS[-1]
 # the first version whose results of each track compare with this one's: since then the
 # track's splits or episodes, what it observes and how it is scored have not changed
@@ -82,8 +82,12 @@ class Task:
 # base frame (so that what is learnt carries from one kitchen's layout to the next) and the
 # target as Baxter sees it (the best reachable box of its category, lifted by the head's
 # depth); the acting tasks leave out the target joint's `progress`, the simulator's state.
+# The head's view (labels, boxes, lifting) is drawn at the image's 128x128 and the image as
+# exactly as that view: the -v0 environments' episodes and pixels, which 1.1 and 1.2 had.
 OBSERVATION: dict[str, Any] = {
     "image_size": [128, 128],
+    "view_size": [128, 128],
+    "observation_render": "exact",
     "image": True,
     "depth": False,
     "frame": "base",
@@ -93,10 +97,10 @@ ACT_OBSERVATION: dict[str, Any] = {**OBSERVATION, "observe_progress": False}
 TASKS: dict[str, Task] = {
     t.name: t
     for t in (
-        Task("reach", "KitchenReach-v0", {**OBSERVATION, "max_steps": 150}, 0),
-        Task("find", "KitchenFind-v0", {**OBSERVATION}, 1),
+        Task("reach", "KitchenReach-v1", {**OBSERVATION, "max_steps": 150}, 0),
+        Task("find", "KitchenFind-v1", {**OBSERVATION}, 1),
         *(
-            Task(f"act-{family}", "KitchenAct-v0", {**ACT_OBSERVATION, "family": family}, 2 + i)
+            Task(f"act-{family}", "KitchenAct-v1", {**ACT_OBSERVATION, "family": family}, 2 + i)
             for i, family in enumerate(FAMILIES)
         ),
     )

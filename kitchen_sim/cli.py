@@ -224,13 +224,13 @@ def get_parser() -> argparse.ArgumentParser:
 
     reach = sub.add_parser(
         "reach-eval",
-        help="success of a policy in KitchenReach-v0 or KitchenAct-v0 (true labels; a trained "
+        help="success of a policy in KitchenReach-v1 or KitchenAct-v1 (true labels; a trained "
         "detector's: dfsu reach-eval)",
     )
     add_reach_arguments(reach, ("oracle", "detector", "find", "random"))
     demos = sub.add_parser(
         "demos",
-        help="the scripted skills' successful KitchenAct-v0 episodes as a LeRobot dataset "
+        help="the scripted skills' successful KitchenAct-v1 episodes as a LeRobot dataset "
         "(needs LeRobot: pip install -e '.[lerobot]' in its own environment); resumes",
     )
     demos.add_argument("--task", choices=("act",), default="act")
@@ -590,13 +590,13 @@ def add_reach_arguments(
         choices=policies,
         required=default is None,
         default=default,
-        help="'find' runs KitchenFind-v0: pan the head to find the target, then reach it",
+        help="'find' runs KitchenFind-v1: pan the head to find the target, then reach it",
     )
     p.add_argument(
         "--task",
         choices=("reach", "act"),
         default="reach",
-        help="'act' runs KitchenAct-v0: reach the area, then open, turn or switch it "
+        help="'act' runs KitchenAct-v1: reach the area, then open, turn or switch it "
         "(success per action family)",
     )
     p.add_argument(
@@ -643,13 +643,13 @@ def reach_eval(args: argparse.Namespace, detector: Any = None, source: str = "tr
     if args.task == "act":
         if args.policy not in ACT_POLICIES:
             raise CliError(
-                f"--task act has no {args.policy!r} policy (KitchenAct-v0 starts with its "
+                f"--task act has no {args.policy!r} policy (KitchenAct-v1 starts with its "
                 "target in view): use --policy detector (kitchen-sim also: oracle, random)"
             )
         if args.target is not None:
             raise CliError("--task act takes --family (an action), not --target")
         env: KitchenReachEnv = KitchenActEnv(
-            image_size=size, image=False, detector=detector, family=args.family
+            view_size=size, image=False, detector=detector, family=args.family
         )
         if args.motion != "privileged" and args.policy != "detector":
             raise CliError(f"--motion {args.motion} goes with --policy detector")
@@ -665,7 +665,7 @@ def reach_eval(args: argparse.Namespace, detector: Any = None, source: str = "tr
         if args.motion != "privileged":
             raise CliError("--motion is how a held part moves: it goes with --task act")
         env_class = KitchenFindEnv if args.policy == "find" else KitchenReachEnv
-        env = env_class(image_size=size, image=False, detector=detector, target=args.target)
+        env = env_class(view_size=size, image=False, detector=detector, target=args.target)
         policy = POLICIES[args.policy]()
     frames: list[np.ndarray] | None = [] if args.video else None
     start = time.perf_counter()

@@ -1,4 +1,4 @@
-"""Demonstrations for learning from them: the scripted skills' successful `KitchenAct-v0`
+"""Demonstrations for learning from them: the scripted skills' successful `KitchenAct-v1`
 episodes as a LeRobot dataset, observed as the benchmark's acting tasks observe them, with
 what a robot has: Baxter's own state, the seen target's point and box, and (unless
 `images=False`) the head camera's frames; never the simulator's state. A policy that LeRobot's
@@ -164,7 +164,7 @@ def _episode(
 
 
 def record_demos(out: Path, config: DemoConfig, progress: bool = True) -> dict[str, Any]:
-    """Record `config.episodes` successful scripted-skill episodes of `KitchenAct-v0` (seeds
+    """Record `config.episodes` successful scripted-skill episodes of `KitchenAct-v1` (seeds
     from `config.seed` up; failed episodes are passed over) into the LeRobot dataset `out`,
     resuming a run that stopped. Returns `demos.json`'s record."""
     from tqdm import tqdm

@@ -158,7 +158,7 @@ def run_episode(
         "target": info["target"],
         "part": info["target_part"],
     }
-    if "family" in info:  # KitchenAct-v0: the action, and how far it got
+    if "family" in info:  # KitchenAct-v1: the action, and how far it got
         result["family"] = info["family"]
         result["progress"] = info["progress"]
     if "detector_calls" in info:
@@ -184,7 +184,7 @@ def evaluate_policy(
 
 
 def summarize(results: Sequence[dict[str, Any]]) -> dict[str, dict[str, Any]]:
-    """Per target category (per action family, for `KitchenAct-v0`'s episodes) and for
+    """Per target category (per action family, for `KitchenAct-v1`'s episodes) and for
     `"all"`: episodes, success rate, mean final distance, mean steps of the successful
     episodes (None without any)."""
     by_target: dict[str, list[dict[str, Any]]] = defaultdict(list)

@@ -11,7 +11,8 @@ import functools
 import importlib
 import importlib.util
 import os
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass, replace
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -24,25 +25,75 @@ _ISOLATED = 5  # a geom group nothing else uses
 
 @dataclass(frozen=True)
 class RenderSettings:
-    """Quality knobs; the cost of CPU (llvmpipe) rendering is dominated by shadows.
+    """Quality knobs. On the CPU (llvmpipe) a kitchen frame's cost is its geometry, not its
+    pixels: shadows and reflections draw the scene again, and MuJoCo's primitives are
+    tessellated finely (benchmarks/env_bench.py measures each knob).
 
     Attributes:
         shadow_size: shadow-map size in texels (0 disables shadows).
         multisamples: MSAA samples per pixel (0 or 1 disables it).
+        reflection: draw reflective materials' reflections (each reflective geom in the
+            scene draws the scene again, whether or not it is in view).
+        skybox: draw the skybox (a kitchen's walls hide it).
+        slices, stacks, quads: MuJoCo's tessellation (its defaults 28, 16 and 4): slices
+            around and stacks along spheres, cylinders and capsules, quads along each side
+            of a box or cylinder (for its lighting); fewer draw faster (a kitchen's frame
+            is its cylinders and boxes, not its pixels) and change the pixels slightly.
+
+    Without shadows and reflections nothing outside the camera's view can show in it, and
+    the renderer leaves the geoms outside its view out of the draw (the same pixels, less
+    geometry).
     """
 
     shadow_size: int = 1024
     multisamples: int = 4
+    reflection: bool = True
+    skybox: bool = True
+    slices: int = 28
+    stacks: int = 16
+    quads: int = 4
 
     def __post_init__(self) -> None:
         if self.shadow_size < 0 or self.multisamples < 0:
             raise ValueError("shadow_size and multisamples must be >= 0")
+        if self.slices < 3 or self.stacks < 2 or self.quads < 1:
+            raise ValueError(
+                "slices must be >= 3, stacks >= 2 and quads >= 1, got "
+                f"{self.slices}, {self.stacks}, {self.quads}"
+            )
+
+    @property
+    def culls(self) -> bool:
+        """Whether geoms outside the view are left out of the draw (nothing outside the
+        view can show in it: no shadows, no reflections)."""
+        return self.shadow_size == 0 and not self.reflection
+
+    def to_dict(self) -> dict[str, Any]:
+        """As a dataset's manifest and config record it: the shadows and multisampling, and
+        any other knob only where it is not its default (so records written before those
+        knobs existed read the same)."""
+        out = asdict(self)
+        defaults = RenderSettings()
+        return {
+            k: v
+            for k, v in out.items()
+            if k in ("shadow_size", "multisamples") or v != getattr(defaults, k)
+        }
 
 
 # The project's render settings, one definition each:
 PICTURE_RENDER = RenderSettings(shadow_size=1024, multisamples=4)  # `kitchen-sim render`
 DATASET_RENDER = RenderSettings(shadow_size=1024, multisamples=0)  # dataset frames
-FAST_RENDER = RenderSettings(shadow_size=0, multisamples=0)  # env observations, tests
+FAST_RENDER = RenderSettings(shadow_size=0, multisamples=0)  # the environments' views, tests
+# the environments' head-camera views: FAST_RENDER's pixels exactly, less the reflections and
+# skybox that no head-camera view shows, and so with geoms outside the view left out
+VIEW_RENDER = RenderSettings(shadow_size=0, multisamples=0, reflection=False, skybox=False)
+# the environments' image observations, by name (`observation_render=`): "exact" draws the
+# view's pixels, "coarse" tessellates for small frames (benchmarks/env_bench.py measures each)
+OBSERVATION_RENDERS = {
+    "exact": VIEW_RENDER,
+    "coarse": replace(VIEW_RENDER, slices=12, stacks=6, quads=1),
+}
 
 
 @dataclass(frozen=True)
@@ -139,7 +190,11 @@ class Renderer:
         model.vis.global_.offheight = max(model.vis.global_.offheight, height)
         model.vis.quality.shadowsize = settings.shadow_size
         model.vis.quality.offsamples = settings.multisamples
+        model.vis.quality.numslices = settings.slices  # read when the context is made
+        model.vis.quality.numstacks = settings.stacks
+        model.vis.quality.numquads = settings.quads
         self.model = model
+        self.settings = settings
         self.width, self.height = width, height
         self._gl = _gl_context()
         self._gl.make_current()
@@ -181,19 +236,48 @@ class Renderer:
         cam_id = camera if isinstance(camera, int) else self.model.camera(camera).id
         self._camera.type = mujoco.mjtCamera.mjCAMERA_FIXED
         self._camera.fixedcamid = cam_id
-        mujoco.mjv_updateScene(
-            self.model,
-            data,
-            option or self._option,
-            None,
-            self._camera,
-            mujoco.mjtCatBit.mjCAT_ALL,
-            self._scene,
-        )
-        self._scene.flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = segment
-        self._scene.flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = segment
+        option = option or self._option
+        groups = self.model.geom_group
+        saved = groups.copy()
+        if self.settings.culls:
+            hidden = np.flatnonzero(np.asarray(option.geomgroup) == 0)
+            if len(hidden):  # a group this draw does not show
+                groups[self._outside_view(data, cam_id)] = hidden[0]
+        try:
+            mujoco.mjv_updateScene(
+                self.model,
+                data,
+                option,
+                None,
+                self._camera,
+                mujoco.mjtCatBit.mjCAT_ALL,
+                self._scene,
+            )
+        finally:
+            groups[:] = saved
+        flags = self._scene.flags
+        flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = segment
+        flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = segment
+        flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = self.settings.reflection
+        flags[mujoco.mjtRndFlag.mjRND_SKYBOX] = self.settings.skybox
         self._gl.make_current()
         mujoco.mjr_render(self._rect, self._scene, self._context)
+
+    def _outside_view(self, data: mujoco.MjData, cam_id: int) -> np.ndarray:
+        """Whether each geom's bounding sphere lies wholly outside the camera's view
+        (nearer than the near plane, or past a side of the frustum); planes, whose bound is
+        infinite, never do."""
+        m = self.model
+        # camera frame: x right, y up, looking along -z
+        rel = (data.geom_xpos - data.cam_xpos[cam_id]) @ data.cam_xmat[cam_id].reshape(3, 3)
+        ahead = -rel[:, 2]
+        radius = m.geom_rbound * 1.01 + 1e-3
+        ty = np.tan(np.deg2rad(m.cam_fovy[cam_id]) / 2)
+        tx = ty * self.width / self.height
+        outside = ahead + radius < self._near
+        for t, across in ((tx, rel[:, 0]), (ty, rel[:, 1])):
+            outside |= (np.abs(across) - t * ahead) / np.hypot(1.0, t) > radius
+        return outside & (m.geom_rbound > 0)
 
     def _read(self, rgb: np.ndarray | None, depth: np.ndarray | None) -> None:
         mujoco.mjr_readPixels(rgb, depth, self._rect, self._context)
@@ -211,6 +295,15 @@ class Renderer:
         rgb = np.empty((self.height, self.width, 3), dtype=np.uint8)
         self._read(rgb, None)
         return np.flipud(rgb).copy()  # OpenGL's rows start at the bottom
+
+    def rgbd(self, data: mujoco.MjData, camera: str | int) -> tuple[np.ndarray, np.ndarray]:
+        """RGB and metric depth from one shaded draw. Where the renderer multisamples, the
+        depth blends foreground and background at silhouettes (`depth` is exact there)."""
+        self._draw(data, camera)
+        rgb = np.empty((self.height, self.width, 3), dtype=np.uint8)
+        raw = np.empty((self.height, self.width), dtype=np.float32)
+        self._read(rgb, raw)
+        return np.flipud(rgb).copy(), self._linear_depth(raw)
 
     def depth(self, data: mujoco.MjData, camera: str | int) -> np.ndarray:
         """Metric depth `[H, W]` float32 along the optical axis, `inf` where nothing is."""

@@ -1,4 +1,4 @@
-"""KitchenAct-v0 and KitchenActGoal-v0: real grasps move the kitchens' real joints."""
+"""KitchenAct-v1 and KitchenActGoal-v1: real grasps move the kitchens' real joints."""
 
 import dataclasses
 
@@ -31,7 +31,7 @@ SKILL_SEEDS = {"drawer": 101, "door": 101, "stove_knob": 101, "faucet": 101, "sw
 
 @pytest.fixture(scope="module")
 def drawer_env():
-    e = KitchenActEnv(family="drawer", image=False, image_size=(160, 120))
+    e = KitchenActEnv(family="drawer", image=False, view_size=(160, 120))
     yield e
     e.close()
 
@@ -50,7 +50,7 @@ def _joint_value(env: KitchenActEnv) -> float:
     return float(env.data.qpos[env.model.jnt_qposadr[env.affordance.joint]])
 
 
-@pytest.mark.parametrize("env_id", ["KitchenAct-v0", "KitchenActGoal-v0"])
+@pytest.mark.parametrize("env_id", ["KitchenAct-v1", "KitchenActGoal-v1"])
 def test_gymnasium_checker_passes(env_id):
     env = gym.make(env_id, family="drawer", image=False, max_steps=5)
     check_env(env.unwrapped, skip_render_check=True)
@@ -88,7 +88,7 @@ def test_a_random_policy_opens_nothing(drawer_env):
 
 @pytest.mark.parametrize("family", FAMILIES)
 def test_each_familys_skill_succeeds_on_its_seed(family):
-    env = KitchenActEnv(family=family, image=False, image_size=(160, 120))
+    env = KitchenActEnv(family=family, image=False, view_size=(160, 120))
     result = run_episode(env, SkillPolicy(), seed=SKILL_SEEDS[family])
     warnings = sum(int(w.number) for w in env.data.warning)
     env.close()
@@ -130,7 +130,7 @@ def test_grasp_roll_closes_the_fingers_across_a_bar():
 
 
 def test_the_goal_is_the_joints_state_and_the_skill_reaches_it():
-    env = gym.make("KitchenActGoal-v0", family="drawer").unwrapped
+    env = gym.make("KitchenActGoal-v1", family="drawer").unwrapped
     obs, info = env.reset(seed=SKILL_SEEDS["drawer"])
     assert obs["observation"].shape == (29,) and obs["desired_goal"].tolist() == [1.0]
     assert obs["achieved_goal"].tolist() == [0.0]
@@ -177,7 +177,7 @@ def test_what_the_depth_shows_grasps_where_the_true_geometry_does(family, seed, 
     """From the true labels' boxes and the head camera's depth, the grasp lands within a
     centimetre or so of the simulator's own (a bar, a knob, a mixer's lever over its spout,
     a two-handle faucet's handle: the seen rim of its post lies lower than the true one)."""
-    env = KitchenActEnv(family=family, image=False, image_size=(320, 240))
+    env = KitchenActEnv(family=family, image=False, view_size=(320, 240))
     obs, _ = env.reset(seed=seed)
     policy = DetectionSkillPolicy()
     policy.reset(env, obs)
@@ -191,7 +191,7 @@ def test_what_the_depth_shows_grasps_where_the_true_geometry_does(family, seed, 
 
 
 def test_a_switch_is_pressed_on_its_raised_half_and_an_outlet_not_at_all():
-    env = KitchenActEnv(family="switch", image=False, image_size=(320, 240))
+    env = KitchenActEnv(family="switch", image=False, view_size=(320, 240))
     obs, _ = env.reset(seed=2010)  # a rocker tilted on: its lower half stands out
     policy = DetectionSkillPolicy()
     policy.reset(env, obs)
@@ -212,7 +212,7 @@ def test_a_switch_is_pressed_on_its_raised_half_and_an_outlet_not_at_all():
 
 
 def test_a_switch_over_a_counter_is_pressed_from_above_it(monkeypatch):
-    env = KitchenActEnv(family="switch", image=False, image_size=(160, 120))
+    env = KitchenActEnv(family="switch", image=False, view_size=(160, 120))
 
     def pitch() -> float:  # of the fingers, down from the rocker's own normal
         return float(np.degrees(np.arccos(-env.fingers @ env.affordance.normal)))
@@ -230,7 +230,7 @@ def test_a_switch_over_a_counter_is_pressed_from_above_it(monkeypatch):
 
 
 def test_a_mixers_lever_is_pushed_down_from_above():
-    env = KitchenActEnv(family="faucet", image=False, image_size=(160, 120))
+    env = KitchenActEnv(family="faucet", image=False, view_size=(160, 120))
     obs, info = env.reset(seed=1003)
     assert info["target_part"] == "faucet"  # a mixer: its lever hinged across the hand
     skill = true_skill(env)
@@ -247,7 +247,7 @@ def test_a_mixers_lever_is_pushed_down_from_above():
 
 
 def test_a_switch_whose_rockers_top_is_hidden_is_pressed_again_further_up():
-    env = KitchenActEnv(image=False, image_size=(320, 240))
+    env = KitchenActEnv(image=False, view_size=(320, 240))
     obs, info = env.reset(seed=2056)  # a wall cabinet hides the rocker's upper half
     assert info["family"] == "switch"
     policy = DetectionSkillPolicy()
@@ -262,7 +262,7 @@ def test_a_switch_whose_rockers_top_is_hidden_is_pressed_again_further_up():
 def test_a_knob_just_past_reach_from_the_start_pose_is_still_acted_on():
     """The start pose turns the shoulder away from the target drawn within its reach: the
     nearest detection at most `PAST_REACH` beyond it is taken where none is within it."""
-    env = KitchenActEnv(image=False, image_size=(320, 240))
+    env = KitchenActEnv(image=False, view_size=(320, 240))
     obs, info = env.reset(seed=2012)
     assert info["family"] == "door" and info["target_part"] == "knob"
     seen = env.detections
@@ -277,7 +277,7 @@ def test_a_knob_just_past_reach_from_the_start_pose_is_still_acted_on():
 
 
 def test_a_faucet_handle_turns_along_its_short_arc():
-    env = KitchenActEnv(family="faucet", image=False, image_size=(160, 120))
+    env = KitchenActEnv(family="faucet", image=False, view_size=(160, 120))
     obs, info = env.reset(seed=1010)
     assert info["target_part"] == "faucet_handle"  # hinged about its post, held 2-3 cm off it
     start = _joint_value(env)
@@ -288,7 +288,7 @@ def test_a_faucet_handle_turns_along_its_short_arc():
 
 
 def test_where_a_try_moves_nothing_the_next_detection_is_tried():
-    env = KitchenActEnv(image=False, image_size=(320, 240))
+    env = KitchenActEnv(image=False, view_size=(320, 240))
     obs, info = env.reset(seed=2088)  # the best-placed knob's grasp holds nothing
     assert info["family"] == "door"
     policy = DetectionSkillPolicy()
@@ -351,7 +351,7 @@ def test_a_door_opens_on_felt_motion_from_a_wrong_hinge_side():
     arc ("predicted") the door does not open; "felt", the hand follows the way the door
     gives and fits its hinge from its own path, and opens it. Both see only Baxter's own
     sensors (`RobotView`)."""
-    env = KitchenActEnv(family="door", image=False, image_size=(320, 240))
+    env = KitchenActEnv(family="door", image=False, view_size=(320, 240))
     outcomes = {}
     for motion in ("predicted", "felt"):
         obs, info = env.reset(seed=3006)
@@ -368,7 +368,7 @@ def test_a_door_opens_on_felt_motion_from_a_wrong_hinge_side():
 def test_the_detections_motion_opens_a_part_as_its_joint_does(family):
     """With the true boxes' motion, a policy that reads nothing of the simulator opens the
     part that the privileged one opens (its hinge, held and turned from the hand alone)."""
-    env = KitchenActEnv(family=family, image=False, image_size=(320, 240))
+    env = KitchenActEnv(family=family, image=False, view_size=(320, 240))
     obs, _ = env.reset(seed=3000)
     assert _run_from(env, DetectionSkillPolicy("predicted"), obs)["is_success"]
     env.close()

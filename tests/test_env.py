@@ -21,14 +21,14 @@ from kitchen_sim.policies import (
 
 @pytest.fixture(scope="module")
 def env():
-    e = KitchenReachEnv(image_size=(64, 48), image=False, max_steps=120)
+    e = KitchenReachEnv(view_size=(64, 48), image=False, max_steps=120)
     yield e
     e.close()
 
 
 def test_check_env_passes_with_images_and_render():
     env = gym.make(
-        "KitchenReach-v0", render_mode="rgb_array", image_size=(32, 24), depth=True, max_steps=5
+        "KitchenReach-v1", render_mode="rgb_array", image_size=(32, 24), depth=True, max_steps=5
     )
     check_env(env.unwrapped, skip_render_check=False)
     env.reset(seed=0)
@@ -38,7 +38,7 @@ def test_check_env_passes_with_images_and_render():
 
 
 def test_depth_render_mode():
-    env = gym.make("KitchenReach-v0", render_mode="depth_array", image_size=(32, 24), image=False)
+    env = gym.make("KitchenReach-v1", render_mode="depth_array", image_size=(32, 24), image=False)
     env.reset(seed=3)
     depth = env.render()
     assert depth.shape == (24, 32) and (depth > 0).all()
@@ -148,7 +148,7 @@ def test_backprojection_through_the_head_camera_is_exact(env):
 
 
 def test_a_named_target_category_comes_up_in_every_episode():
-    env = KitchenReachEnv(image_size=(64, 48), image=False, target="turn_water")
+    env = KitchenReachEnv(view_size=(64, 48), image=False, target="turn_water")
     for seed in (0, 1):
         obs, info = env.reset(seed=seed)
         assert info["target"] == "turn_water" and obs["target_category"] == 4
@@ -187,7 +187,7 @@ def test_any_callable_returning_detections_is_a_detector():
         seen.append(rgb.shape)
         return Detections(np.array([[1.0, 2.0, 9.0, 8.0]]), np.array([3]), np.array([0.7]))
 
-    env = KitchenReachEnv(image_size=(64, 48), image=False, detector=one_box)
+    env = KitchenReachEnv(view_size=(64, 48), image=False, detector=one_box)
     obs, _ = env.reset(seed=0)
     assert seen == [(48, 64, 3)]
     assert obs["detections"].shape == (64 * 6,)  # flat: what SB3's checker asks for
@@ -205,12 +205,12 @@ def test_any_callable_returning_detections_is_a_detector():
 # -- the goal-conditioned variant --------------------------------------------------------
 @pytest.fixture(scope="module")
 def goal_env():
-    e = gym.make("KitchenReachGoal-v0").unwrapped
+    e = gym.make("KitchenReachGoal-v1").unwrapped
     yield e
     e.close()
 
 
-@pytest.mark.parametrize("env_id", ["KitchenReach-v0", "KitchenReachGoal-v0", "KitchenFind-v0"])
+@pytest.mark.parametrize("env_id", ["KitchenReach-v1", "KitchenReachGoal-v1", "KitchenFind-v1"])
 def test_gymnasium_and_sb3_checkers_pass(env_id):
     from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
@@ -251,7 +251,13 @@ def test_the_sensors_layout_and_seen_goal_are_what_the_benchmark_reach_observes(
 
     reach = TASKS["reach"]
     bench = gym.make(reach.env_id, **reach.kwargs)
-    goal = gym.make("KitchenReachGoal-v0", layout="sensors", goal="seen", max_step=0.02)
+    goal = gym.make(
+        "KitchenReachGoal-v1",
+        layout="sensors",
+        goal="seen",
+        max_step=0.02,
+        view_size=tuple(reach.kwargs["view_size"]),  # the benchmark's episodes
+    )
     seen, _ = bench.reset(seed=reach.seeds[0])
     obs, _ = goal.reset(seed=reach.seeds[0])
     sensors = np.concatenate([seen[k] for k in ("gripper_pos", "joint_pos", "joint_vel")])
@@ -263,7 +269,7 @@ def test_the_sensors_layout_and_seen_goal_are_what_the_benchmark_reach_observes(
     for env in (bench, goal):
         env.close()
     with pytest.raises(ValueError, match="layout must be one of"):
-        gym.make("KitchenReachGoal-v0", layout="everything")
+        gym.make("KitchenReachGoal-v1", layout="everything")
 
 
 def test_compute_reward_is_vectorised_and_agrees_with_step(goal_env):
@@ -276,7 +282,7 @@ def test_compute_reward_is_vectorised_and_agrees_with_step(goal_env):
     assert rewards.shape == (4,) and list(rewards) == [0, 0, -1, -1]
     batch = goal_env.compute_reward(achieved.reshape(2, 2, 3), desired.reshape(2, 2, 3), None)
     assert batch.shape == (2, 2)
-    dense = gym.make("KitchenReachGoal-v0", reward_type="dense").unwrapped
+    dense = gym.make("KitchenReachGoal-v1", reward_type="dense").unwrapped
     assert np.allclose(dense.compute_reward(achieved, desired, None), [10, 9.98, -0.05, -1.0])
 
 
@@ -295,7 +301,7 @@ def test_going_straight_to_the_desired_goal_reaches_the_target(goal_env):
 
 
 def test_the_desired_goal_comes_from_the_detector():
-    env = KitchenReachEnv(image_size=(64, 48), image=False)
+    env = KitchenReachEnv(view_size=(64, 48), image=False)
     env.reset(seed=4)
     box = np.array([env.targets[0].bbox])  # a true target of the active arm
     env.close()
@@ -304,7 +310,7 @@ def test_the_desired_goal_comes_from_the_detector():
         return Detections(box, np.array([env.target_category]), np.array([0.9]))
 
     goal_env = gym.make(
-        "KitchenReachGoal-v0", image_size=(64, 48), frame="world", detector=the_true_box
+        "KitchenReachGoal-v1", view_size=(64, 48), frame="world", detector=the_true_box
     ).unwrapped
     obs, info = goal_env.reset(seed=4)
     assert info["has_goal"]
@@ -323,7 +329,7 @@ def test_the_desired_goal_comes_from_the_detector():
 
 def test_async_vector_envs_in_spawned_workers():
     envs = gym.make_vec(
-        "KitchenReachGoal-v0",
+        "KitchenReachGoal-v1",
         num_envs=2,
         vectorization_mode="async",
         vector_kwargs={"context": "spawn"},
@@ -344,7 +350,7 @@ def _render_once(_):
     from kitchen_sim.render import ForkedAfterGL
 
     try:
-        KitchenReachEnv(image_size=(16, 12), image=False).reset(seed=0)
+        KitchenReachEnv(view_size=(16, 12), image=False).reset(seed=0)
     except ForkedAfterGL as exc:
         return str(exc)
     return "rendered"
@@ -362,7 +368,7 @@ def test_a_process_forked_after_rendering_refuses_gl_instead_of_hanging(env):
 # -- look, then reach --------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def find_env():
-    e = gym.make("KitchenFind-v0", image_size=(160, 120), image=False).unwrapped
+    e = gym.make("KitchenFind-v1", view_size=(160, 120), image=False).unwrapped
     yield e
     e.close()
 
@@ -397,7 +403,7 @@ def test_the_detector_budget_is_counted_and_kept():
         calls.append(1)
         return Detections.empty()
 
-    env = KitchenFindEnv(image_size=(64, 48), image=False, detector=counting, detector_budget=3)
+    env = KitchenFindEnv(view_size=(64, 48), image=False, detector=counting, detector_budget=3)
     obs, info = env.reset(seed=0)
     assert len(calls) == info["detector_calls"] == 1 and info["detector_budget_left"] == 2
     for _ in range(3):  # the head has not turned: no new look

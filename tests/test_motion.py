@@ -18,7 +18,7 @@ from kitchen_sim.stats import dataset_stats
 
 @pytest.fixture(scope="module", params=["drawer", "door"])
 def episode(request):
-    env = KitchenActEnv(family=request.param, image=False, image_size=(160, 120))
+    env = KitchenActEnv(family=request.param, image=False, view_size=(160, 120))
     env.reset(seed=101)
     yield env
     env.close()

@@ -183,7 +183,7 @@ def test_repeat_factor_sampling_draws_images_of_rare_categories_more_often():
 
 def test_it_drives_the_reaching_environment(trained):
     detector = Detector.from_checkpoint(trained[1], score_threshold=0.0)
-    env = KitchenReachEnv(image_size=(160, 120), image=False, detector=detector, max_steps=2)
+    env = KitchenReachEnv(view_size=(160, 120), image=False, detector=detector, max_steps=2)
     obs, _ = env.reset(seed=0)
     assert isinstance(env.detections, Detections) and len(env.detections) > 0
     assert (np.diff(env.detections.scores) <= 0).all()

@@ -69,7 +69,7 @@ def test_success_terminates_with_discount_zero():
 def test_the_drawer_skill_opens_a_drawer_and_terminates_with_discount_zero():
     from kitchen_sim.skills import SkillPolicy
 
-    env = _env(max_steps=250, task="act", family="drawer", image=False, image_size=(160, 120))
+    env = _env(max_steps=250, task="act", family="drawer", image=False, view_size=(160, 120))
     timestep = env.reset()
     policy = SkillPolicy()
     policy.reset(env.task.env, timestep.observation)

@@ -217,7 +217,7 @@ def test_a_checkpoint_detector_goes_straight_into_the_env(one_round, tmp_path, c
     checkpoint = one_round[1][0].checkpoint
     detector = Detector.from_checkpoint(checkpoint, score_threshold=0.0, max_detections=20)
     assert detector.proposals == TINY.proposals and detector.config.max_detections == 20
-    env = KitchenReachEnv(image_size=(96, 72), image=False, detector=detector, max_steps=3)
+    env = KitchenReachEnv(view_size=(96, 72), image=False, detector=detector, max_steps=3)
     obs, _ = env.reset(seed=0)
     assert isinstance(env.detections, Detections) and 0 < len(env.detections) <= 20
     assert np.allclose(Detections.from_array(obs["detections"]).scores, env.detections.scores)

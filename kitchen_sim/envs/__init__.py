@@ -1,6 +1,6 @@
 """Gymnasium environments in the kitchens, one module each, registered when `kitchen_sim` is
-imported: `KitchenReach-v0` and `KitchenReachGoal-v0` (reach what detections point to),
-`KitchenFind-v0` (look around, then reach), `KitchenAct-v0` and `KitchenActGoal-v0` (reach
+imported: `KitchenReach-v1` and `KitchenReachGoal-v1` (reach what detections point to),
+`KitchenFind-v1` (look around, then reach), `KitchenAct-v1` and `KitchenActGoal-v1` (reach
 and do what the area affords: open, turn, switch). `base` holds what they share."""
 
 from kitchen_sim.envs.act import ACT_GOAL_OBSERVATION, FAMILIES, KitchenActEnv, KitchenActGoalEnv

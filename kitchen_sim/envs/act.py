@@ -1,4 +1,4 @@
-"""`KitchenAct-v0` and `KitchenActGoal-v0`: Baxter reaches a functional area and does what it
+"""`KitchenAct-v1` and `KitchenActGoal-v1`: Baxter reaches a functional area and does what it
 affords, opening, turning or switching the fixture's own joint by contact and friction."""
 
 from __future__ import annotations
@@ -12,14 +12,14 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 
-from kitchen_sim.envs.base import REACH_RANDOMIZATION, ArmIK
+from kitchen_sim.envs.base import REACH, REACH_RANDOMIZATION, ArmIK
 from kitchen_sim.envs.goal import GOAL_OBSERVATION, KitchenReachGoalEnv
 from kitchen_sim.envs.reach import KitchenReachEnv
 from kitchen_sim.labels import AreaLabel, geom_surface_points
 from kitchen_sim.motion import SLIDE, joint_body
 from kitchen_sim.ontology import category
 from kitchen_sim.robot.baxter import SIDES
-from kitchen_sim.scene.spec import Randomization
+from kitchen_sim.scene.spec import Randomization, SceneSpec
 
 # the action families, with what success asks of the fixture's joint (radians or metres)
 FREE = int(mujoco.mjtJoint.mjJNT_FREE)
@@ -57,6 +57,9 @@ PENETRATION = 0.002  # metres: an arm's link deeper than this in something passe
 UNDER = 0.86  # metres: parts below a counter slab's underside
 START = (0.55, -0.3)  # the hand starts this far ahead of (along the fingers) and above the shoulder
 ORIENTATION_COST = 0.1  # the hand square to the front, as a grasp needs (reach: 0.03)
+# metres: a bound on how far across the floor a shoulder (s1) of Baxter's stands from its
+# base's centre (0.33 in the ready pose), a switch's area from its plate's centre included
+SHOULDER_SPAN = 0.5
 
 
 @dataclass(frozen=True)
@@ -129,7 +132,7 @@ def area_points(model: mujoco.MjModel, data: mujoco.MjData, geoms: Sequence[int]
 
 
 class KitchenActEnv(KitchenReachEnv):
-    """Reach a functional area and do what it affords (`KitchenAct-v0`): open a door or a
+    """Reach a functional area and do what it affords (`KitchenAct-v1`): open a door or a
     drawer by its knob or handle, turn a stove knob, turn a faucet on, flip a light switch.
 
     An episode is `KitchenReachEnv`'s, with targets drawn among the areas that have a joint
@@ -218,6 +221,21 @@ class KitchenActEnv(KitchenReachEnv):
             return super()._load(scene_seed)
         finally:
             self.randomization = base
+
+    def _worth_building(self, spec: SceneSpec) -> bool:
+        """Whether a kitchen may hold a switch within reach, from its spec (switches' plates
+        are placed in it), before its model is built: of the kitchens a switch episode
+        draws, 1 in 20 has a switch so near Baxter's base, and 1 in 200 has one within
+        reach; building each (60 ms) made such resets take 10 s and more. Other families
+        pass (their kitchens rarely lack one)."""
+        if self._family != "switch":
+            return True
+        base = np.array(spec.robot.pos)
+        return any(
+            device.kind == "switch"
+            and float(np.hypot(*(np.array(device.pos[:2]) - base))) < REACH + SHOULDER_SPAN
+            for device in spec.devices
+        )
 
     def _worth_looking(self) -> bool:
         """Find the kitchen's affordances (once, for `_choose_targets` too); then whether
@@ -447,7 +465,7 @@ class KitchenActEnv(KitchenReachEnv):
         return info
 
 
-# the goal-conditioned `observation` vector of `KitchenActGoal-v0`, in order
+# the goal-conditioned `observation` vector of `KitchenActGoal-v1`, in order
 ACT_GOAL_OBSERVATION = (
     *GOAL_OBSERVATION,
     ("target_pos", 3),  # where the detections say the target is, in `frame`
@@ -457,7 +475,7 @@ ACT_GOAL_OBSERVATION = (
 
 
 class KitchenActGoalEnv(KitchenActEnv, KitchenReachGoalEnv):
-    """`KitchenActEnv` as a goal-conditioned environment (`KitchenActGoal-v0`): the same
+    """`KitchenActEnv` as a goal-conditioned environment (`KitchenActGoal-v1`): the same
     episodes, actions, success and termination, observed for hindsight relabelling; the goal
     is the target joint's state.
 

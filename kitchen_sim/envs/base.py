@@ -21,6 +21,9 @@ REACH = 1.0  # metres from the shoulder (s1) that targets may lie within (faucet
 MIN_HEIGHT = 0.7  # metres above the floor; the close views rarely label anything lower
 RENDER_MODES = ("rgb_array", "depth_array")
 VIEW_LABELS = LabelParams(min_pixels=12)  # what counts as seen in the head camera's view
+# the head camera's view that labels the targets, feeds the detector and lifts its boxes
+# (whatever size the image observation is: at 64x64 a switch is a few pixels)
+VIEW_SIZE = (320, 240)
 FRAMES = ("world", "base")
 REWARD_TYPES = ("dense", "sparse")
 

@@ -1,4 +1,4 @@
-"""`KitchenFind-v0`: look around, then reach."""
+"""`KitchenFind-v1`: look around, then reach."""
 
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ from kitchen_sim.labels import AreaLabel, render_labelled
 
 
 class KitchenFindEnv(KitchenReachEnv):
-    """Look, then reach (`KitchenFind-v0`): the target category has no instance in the head
+    """Look, then reach (`KitchenFind-v1`): the target category has no instance in the head
     camera's first view, so Baxter must pan its head to find one before reaching it.
 
     An episode samples a kitchen as `KitchenReachEnv` does and names a category none of
@@ -78,7 +78,7 @@ class KitchenFindEnv(KitchenReachEnv):
     def _choose_targets(self, labels: Sequence[AreaLabel]) -> tuple[list[AreaLabel], str] | None:
         """A category absent from the first view, drawn among the reachable instances that
         the views across `pan_range` show (one every 0.3 rad)."""
-        assert self.scene is not None and self._renderer is not None
+        assert self.scene is not None and self._view is not None
         first = {lb.category_id for lb in labels}
         pan = self._pan_adr
         start = self.data.qpos[pan]
@@ -88,7 +88,7 @@ class KitchenFindEnv(KitchenReachEnv):
             self.data.qpos[pan] = angle
             mujoco.mj_kinematics(self.model, self.data)
             mujoco.mj_camlight(self.model, self.data)  # the head camera moves with the head
-            seen = render_labelled(self.scene, self.data, self._renderer, VIEW_LABELS).labels
+            seen = render_labelled(self.scene, self.data, self._view, VIEW_LABELS).labels
             for lb in seen:
                 if lb.category_id not in first:
                     around.setdefault(lb.instance_id, lb)
@@ -120,9 +120,9 @@ class KitchenFindEnv(KitchenReachEnv):
         turned = abs(self.head_pan - self._looked_at) >= self.refresh_pan
         if not turned or self.detector_calls >= self.detector_budget:
             return
-        assert self.scene is not None and self._renderer is not None
+        assert self.scene is not None and self._view is not None
         if self.detector is None:  # the true labels of the new view
-            view = render_labelled(self.scene, self.data, self._renderer, VIEW_LABELS)
+            view = render_labelled(self.scene, self.data, self._view, VIEW_LABELS)
             self._frame_labels, self._head = view.labels, view.frame
         else:
             self._head = self.head_frame()

@@ -1,4 +1,4 @@
-"""`KitchenReachGoal-v0`: the reach as a goal-conditioned environment, for hindsight
+"""`KitchenReachGoal-v1`: the reach as a goal-conditioned environment, for hindsight
 relabelling."""
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ GOALS = ("true", "seen")
 
 
 class KitchenReachGoalEnv(KitchenReachEnv):
-    """`KitchenReachEnv` as a goal-conditioned environment (`KitchenReachGoal-v0`): the
+    """`KitchenReachEnv` as a goal-conditioned environment (`KitchenReachGoal-v1`): the
     same episodes, actions, success and termination, observed for hindsight relabelling.
 
     Defaults differ from `KitchenReachEnv` where learning asks: `frame="base"`,

@@ -1,4 +1,4 @@
-"""`KitchenReach-v0`: Baxter reaches the functional areas that detections point to. Its
+"""`KitchenReach-v1`: Baxter reaches the functional areas that detections point to. Its
 environment class is the base of the others (scene, robot placement, camera, IK, detector
 calls)."""
 
@@ -28,17 +28,18 @@ from kitchen_sim.envs.base import (
     RENDER_MODES,
     REWARD_TYPES,
     VIEW_LABELS,
+    VIEW_SIZE,
     ArmIK,
     return_freed_memory,
 )
 from kitchen_sim.labels import AreaLabel, render_labelled
 from kitchen_sim.ontology import CATEGORIES, NUM_CLASSES, category
-from kitchen_sim.render import FAST_RENDER, Frame, Renderer
+from kitchen_sim.render import OBSERVATION_RENDERS, VIEW_RENDER, Frame, Renderer
 from kitchen_sim.robot.baxter import ARM_JOINTS, READY_POSE, SIDES, apply_home
 from kitchen_sim.scene.build import build
 from kitchen_sim.scene.builder import Scene
 from kitchen_sim.scene.kitchen import sample_kitchen
-from kitchen_sim.scene.spec import Randomization
+from kitchen_sim.scene.spec import Randomization, SceneSpec
 
 
 class KitchenReachEnv(gym.Env):
@@ -70,7 +71,11 @@ class KitchenReachEnv(gym.Env):
     | target_box | Box((4,)) | the seen target's box, x0, y0, x1, y1 (with `seen_target=True`) |
 
     Detections come from the head camera's view at reset (the scene is static; rows of -1
-    pad; `Detections.from_array` reads them back, and `env.detections` holds them). The
+    pad; `Detections.from_array` reads them back, and `env.detections` holds them). That
+    view is drawn at `view_size` (default 320x240, the datasets' size), whatever the image
+    observation's `image_size`: it labels which areas are seen (so an episode's targets do
+    not depend on the image an agent asks for), feeds the detector, and its depth lifts the
+    boxes; boxes are in its pixels. The
     seen target (`seen_target=True`) is what Baxter's own sensors tell of it: the best
     detection of the target category that the arm reaches, lifted by the head camera's
     depth (`detection_targets`); where none is, the tip's point and a box of -1. The
@@ -80,6 +85,14 @@ class KitchenReachEnv(gym.Env):
     `frame="base"` gives every position, velocity and "ee" action in Baxter's base frame
     (x forward, y left, z up from the floor under the base), so that what an agent learns
     carries from one kitchen's layout to the next; "world" is the scene's frame.
+
+    Image observations are drawn with `observation_render`'s settings
+    (`kitchen_sim.render.OBSERVATION_RENDERS`): "coarse" (the default) tessellates round
+    shapes and boxes coarsely, for small frames; "exact" draws the view's own pixels.
+
+    A step applies the action once (the IK solved once) and runs `frame_skip` physics steps
+    (`model.opt.timestep` each) with it: the action repeat; the image observation is drawn
+    once, after them, and only the images the observation holds (one draw for RGB-D).
 
     Actions must be finite: a NaN or infinite action raises `ValueError` and changes nothing.
 
@@ -101,6 +114,8 @@ class KitchenReachEnv(gym.Env):
         render_mode: str | None = None,
         *,
         image_size: tuple[int, int] = (128, 128),
+        view_size: tuple[int, int] = VIEW_SIZE,
+        observation_render: str = "coarse",
         image: bool = True,
         depth: bool = False,
         detector: Detector | None = None,
@@ -133,8 +148,20 @@ class KitchenReachEnv(gym.Env):
                 self._target_id = category(target).id
             except KeyError as exc:
                 raise ValueError(f"target: {exc.args[0]}") from None
+        for name, size in (("image_size", image_size), ("view_size", view_size)):
+            if len(size) != 2 or min(size) <= 0:
+                raise ValueError(f"{name} must be (width, height), both positive, got {size}")
+        if observation_render not in OBSERVATION_RENDERS:
+            raise ValueError(
+                f"observation_render must be one of {tuple(OBSERVATION_RENDERS)}, "
+                f"got {observation_render!r}"
+            )
+        if frame_skip < 1:
+            raise ValueError(f"frame_skip must be >= 1, got {frame_skip}")
         self.render_mode = render_mode
         self.width, self.height = image_size
+        self.view_size = (int(view_size[0]), int(view_size[1]))
+        self.observation_render = observation_render
         self.use_depth = depth
         self.detector = detector
         self.top_k = top_k
@@ -162,7 +189,8 @@ class KitchenReachEnv(gym.Env):
         dim = 3 if control == "ee" else 7
         self.action_space = spaces.Box(-1.0, 1.0, (dim,), np.float32)
         self.scene: Scene | None = None
-        self._renderer: Renderer | None = None
+        self._view: Renderer | None = None  # the head camera's view at `view_size`
+        self._eye: Renderer | None = None  # the image observations' (and `render`'s)
         self._iks: dict[str, ArmIK] = {}  # per side: Baxter alone, moved to each scene
         self.detections = Detections.empty()
 
@@ -200,8 +228,11 @@ class KitchenReachEnv(gym.Env):
         """What an episode fixes once its kitchen is loaded and the arm is ready."""
 
     def _load(self, scene_seed: int) -> bool:
+        spec = sample_kitchen(scene_seed, rand=self.randomization)
+        if not self._worth_building(spec):
+            return False
         self.close()  # the last kitchen's GL context, before its model goes
-        self.scene = scene = build(sample_kitchen(scene_seed, rand=self.randomization))
+        self.scene = scene = build(spec)
         return_freed_memory()
         self.model = scene.model
         # resting objects and shut doors sleep (the arm's actuated trees never do, and a
@@ -216,8 +247,8 @@ class KitchenReachEnv(gym.Env):
         mujoco.mj_forward(self.model, self.data)
         if not self._worth_looking():
             return False
-        self._renderer = Renderer(self.model, self.width, self.height, FAST_RENDER)
-        view = render_labelled(scene, self.data, self._renderer, VIEW_LABELS)
+        self._view = Renderer(self.model, *self.view_size, VIEW_RENDER)
+        view = render_labelled(scene, self.data, self._view, VIEW_LABELS)
         chosen = self._choose_targets(view.labels)
         if chosen is None:
             return False
@@ -251,6 +282,18 @@ class KitchenReachEnv(gym.Env):
         self._frame_labels = view.labels
         self._head = view.frame
         self._detect()
+        settings = OBSERVATION_RENDERS[self.observation_render]
+        if not (self.observe_image or self.use_depth or self.render_mode is not None):
+            pass  # nothing to draw a step
+        elif (self.width, self.height) == self.view_size and settings == VIEW_RENDER:
+            self._eye = self._view
+        else:
+            self._eye = Renderer(self.model, self.width, self.height, settings)
+        return True
+
+    def _worth_building(self, spec: SceneSpec) -> bool:
+        """Whether a kitchen's spec may hold a target, before its model is built (a cheap
+        test that rules kitchens out; here, none)."""
         return True
 
     def _worth_looking(self) -> bool:
@@ -296,8 +339,7 @@ class KitchenReachEnv(gym.Env):
     # -- stepping -----------------------------------------------------------------------
     def step(self, action):
         self.apply_action(action)
-        for _ in range(self.frame_skip):
-            mujoco.mj_step(self.model, self.data)
+        mujoco.mj_step(self.model, self.data, nstep=self.frame_skip)
         self._steps += 1
         self._look()
         distance = self.distance()
@@ -527,9 +569,9 @@ class KitchenReachEnv(gym.Env):
 
     def head_frame(self) -> Frame:
         """The head camera's RGB, depth, segmentation (geom id per pixel), intrinsics and
-        pose now."""
-        assert self._renderer is not None and self.scene is not None
-        return self._renderer.frame(self.data, self.scene.camera)
+        pose now, at `view_size`."""
+        assert self._view is not None and self.scene is not None
+        return self._view.frame(self.data, self.scene.camera)
 
     def robot_pixels(self, segmentation: np.ndarray) -> np.ndarray:
         """Where a segmentation (geom id per pixel, -1 for none) shows Baxter itself."""
@@ -580,11 +622,18 @@ class KitchenReachEnv(gym.Env):
         return obs
 
     def _add_images(self, obs: dict[str, Any]) -> None:
-        assert self._renderer is not None and self.scene is not None
-        if self.observe_image:
-            obs["image"] = self._renderer.rgb(self.data, self.scene.camera)
+        """The head camera's image and depth now, as the observation asks: one draw."""
+        if not (self.observe_image or self.use_depth):
+            return
+        assert self._eye is not None and self.scene is not None
+        camera = self.scene.camera
+        if self.observe_image and self.use_depth:
+            obs["image"], depth = self._eye.rgbd(self.data, camera)
+        elif self.observe_image:
+            obs["image"] = self._eye.rgb(self.data, camera)
+        else:
+            depth = self._eye.depth(self.data, camera)
         if self.use_depth:
-            depth = self._renderer.depth(self.data, self.scene.camera)
             obs["depth"] = np.minimum(depth, 1e3)[..., None].astype(np.float32)
 
     def camera(self) -> tuple[Intrinsics, CameraPose]:
@@ -595,12 +644,15 @@ class KitchenReachEnv(gym.Env):
         )
 
     def render(self):
+        """The head camera's RGB or depth now at `image_size` (by `render_mode`)."""
         if self.render_mode is None:
             return None
-        rgb, depth, _, _ = self.head_view()
-        return rgb if self.render_mode == "rgb_array" else np.minimum(depth, 1e3)
+        assert self._eye is not None and self.scene is not None
+        if self.render_mode == "rgb_array":
+            return self._eye.rgb(self.data, self.scene.camera)
+        return np.minimum(self._eye.depth(self.data, self.scene.camera), 1e3)
 
     def close(self) -> None:
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
+        for renderer in {id(r): r for r in (self._eye, self._view) if r is not None}.values():
+            renderer.close()
+        self._view = self._eye = None

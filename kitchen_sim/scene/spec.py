@@ -401,7 +401,7 @@ class Randomization:
 
 
 # Baxter at the counter, about to act: close to the fronts, head tilted down. These are the
-# views of `KitchenReach-v0`; the kitchen splits mix them in, so the detector is trained on
+# views of `KitchenReach-v1`; the kitchen splits mix them in, so the detector is trained on
 # the views it is used on.
 CLOSE_VIEW = Randomization(
     camera_pitch_deg=(40.0, 46.0), base_distance=(0.55, 0.68), head_pan=(-0.15, 0.15)
