@@ -1,15 +1,29 @@
-"""Environment benchmark: KitchenReach-v1 steps per second state-only, with 128x128 images,
-and with a detector in the loop (detections are refreshed on every reset, so the detector
-costs once per episode); state-only steps per second of `gym.make_vec(...,
-vectorization_mode="async")` with 1 and with 2 worker processes (resets included, as a
-training loop sees them); resident memory after 10 and after 200 resets; then success rates
-of the scripted policies over seeded episodes, on KitchenReach-v1 and (pan, then reach) on
-KitchenFind-v1. KitchenAct-v1's state-only steps per second are measured beside
-KitchenReach-v1's, in the same process (`--steps-only` measures just these two).
-Targets: 500 state-only steps/s on one core, 30 steps/s with 128x128 images; KitchenAct-v1
-at least 70% of KitchenReach-v1's state-only rate; 2 async workers >= 1.7x one; resident
-memory after 200 resets within 10% of that after 10; oracle success >= 95%,
-detection-guided >= 80% with the quick-preset checkpoint; KitchenFind-v1's
+"""Environment benchmark: how fast the kitchens step, with and without pixels, in one process
+and over worker processes, and where a step's time goes; then resident memory over resets
+and the success of the scripted policies (unless `--steps-only`). One run, so its ratios
+compare; absolute rates drift by a third on a shared 2-core machine.
+
+- `render_levers`: milliseconds a head-camera frame (draw and read-back) at 64x64 and
+  128x128 over the environments' first kitchens, for each render knob
+  (`kitchen_sim.render.RenderSettings`) turned from the -v0 environments' settings
+  (`FAST_RENDER`), one at a time and together, with the mean pixel difference it makes.
+- `steps_per_s`: random-action steps per second over seeded episodes (resets not counted)
+  of `KitchenReach-v1` and `KitchenAct-v1`, state-only, 64x64 RGB ("coarse" and "exact"
+  observations), 128x128 RGB and RGB-D; `before_rgb_64` steps as the -v0 environments
+  did (the head's view labelled at the image's size, each image drawn with FAST_RENDER),
+  and `speedup_rgb_64` is the ratio to it.
+- `cost_split`: a 64x64 RGB step's milliseconds by part (the profiler's own time of MuJoCo's
+  scene update, render and read-back, physics, and the IK's cumulative time).
+- `async_steps_per_s`: `gym.make_vec(..., vectorization_mode="async")` with 1, 2 and 4
+  spawned workers, state-only and with 64x64 RGB (automatic resets included, as a training
+  loop sees them), and each count's ratio to one worker.
+- `find_with_detector` (with `--checkpoint`): `KitchenFind-v1` steps per second with the
+  learned detector in the loop (it looks again as the head turns), resets included, in the
+  torch runtime and as its ONNX graph.
+Targets: 64x64 RGB at least 150 steps/s and 3x `before_rgb_64`, two async workers at least
+1.7x one, 128x128 RGB-D within 1.3x of 64x64 RGB's time a step; state-only at least 500
+steps/s; resident memory after 200 resets within 10% of that after 10; oracle success
+>= 95%, detection-guided >= 80% with the quick-preset checkpoint; KitchenFind-v1's
 search-then-reach >= 85% with ground-truth detections.
 
     python benchmarks/env_bench.py [--episodes 200] [--checkpoint CKPT] [--steps-only]
@@ -19,51 +33,161 @@ search-then-reach >= 85% with ground-truth detections.
 from __future__ import annotations
 
 import argparse
+import cProfile
+import dataclasses
 import json
 import os
 import platform
+import pstats
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
+from tqdm import tqdm
 
 import kitchen_sim  # noqa: F401  (sets MUJOCO_GL, registers the env)
 from kitchen_sim.envs import KitchenActEnv, KitchenFindEnv, KitchenReachEnv
 from kitchen_sim.policies import POLICIES, evaluate_policy
+from kitchen_sim.render import FAST_RENDER, OBSERVATION_RENDERS, Renderer, RenderSettings
+
+SMALL = (64, 64)
+# each knob turned from the -v0 environments' settings, then together as the -v1 ones draw
+LEVERS: dict[str, RenderSettings] = {
+    "before (FAST_RENDER)": FAST_RENDER,
+    "no reflections": dataclasses.replace(FAST_RENDER, reflection=False, cull=False),
+    "no skybox": dataclasses.replace(FAST_RENDER, skybox=False),
+    "no reflections, culled": dataclasses.replace(FAST_RENDER, reflection=False),
+    "slices 12, stacks 6": dataclasses.replace(FAST_RENDER, slices=12, stacks=6),
+    "quads 1": dataclasses.replace(FAST_RENDER, quads=1),
+    "exact (v1)": OBSERVATION_RENDERS["exact"],
+    "coarse (v1 default)": OBSERVATION_RENDERS["coarse"],
+    "coarse, 1024 shadows": dataclasses.replace(OBSERVATION_RENDERS["coarse"], shadow_size=1024),
+    "coarse, 4x MSAA": dataclasses.replace(OBSERVATION_RENDERS["coarse"], multisamples=4),
+}
 
 
-def steps_per_second(env: KitchenReachEnv, episodes: int = 10) -> float:
-    """Random-action steps per second over `episodes` seeded episodes (kitchens differ in
-    cost by a third), resets not counted (see `resets_per_second`)."""
+def render_levers(seeds: range = range(4), frames: int = 40) -> dict[str, Any]:
+    """Per size and knob: mean ms a frame over the kitchens of `seeds` (best of two passes
+    of `frames`, knobs interleaved) and the mean absolute RGB difference from FAST_RENDER."""
+    env = KitchenReachEnv(image=False)
+    out: dict[str, Any] = {}
+    for width, height in (SMALL, (128, 128)):
+        ms: dict[str, list[float]] = {k: [] for k in LEVERS}
+        diff: dict[str, list[float]] = {k: [] for k in LEVERS}
+        for seed in seeds:
+            env.reset(seed=seed)
+            renderers = {k: Renderer(env.model, width, height, s) for k, s in LEVERS.items()}
+            camera = env.scene.camera
+            before = renderers["before (FAST_RENDER)"].rgb(env.data, camera).astype(int)
+            best = dict.fromkeys(LEVERS, np.inf)
+            for _ in range(2):
+                for k, r in renderers.items():
+                    start = time.perf_counter()
+                    for _ in range(frames):
+                        r.rgb(env.data, camera)
+                    best[k] = min(best[k], (time.perf_counter() - start) / frames)
+            for k, r in renderers.items():
+                ms[k].append(1e3 * best[k])
+                diff[k].append(float(np.abs(r.rgb(env.data, camera).astype(int) - before).mean()))
+                r.close()
+        out[f"{width}x{height}"] = {
+            k: {"ms": float(np.mean(ms[k])), "pixel_diff": float(np.mean(diff[k]))} for k in LEVERS
+        }
+    env.close()
+    return out
+
+
+def steps_per_second(env: Any, episodes: int, each: Any = None) -> float:
+    """Random-action steps per second over `episodes` seeded episodes, resets not counted;
+    `each(env)` runs after each step, timed with it, and `each("reset")` after each reset."""
     steps, spent = 0, 0.0
     for seed in range(episodes):
         env.reset(seed=seed)
+        if each is not None:
+            each("reset")
         rng = np.random.default_rng(seed)
         done = False
         while not done:
             action = rng.uniform(-1, 1, env.action_space.shape)
             start = time.perf_counter()
             _, _, terminated, truncated, _ = env.step(action)
+            if each is not None:
+                each(env)
             spent += time.perf_counter() - start
             steps += 1
             done = terminated or truncated
     return steps / spent
 
 
-def vector_steps_per_second(workers: int, steps: int = 4000) -> float:
-    """State-only environment steps per second of `workers` async worker processes, random
-    actions, over `steps` environment steps in all; automatic resets included."""
+def before_steps_per_second(env_class: type, size: tuple[int, int], episodes: int = 6) -> float:
+    """Steps per second as the -v0 environments stepped with `size` RGB: the head's view
+    labelled at the image's size, and each step's image drawn with FAST_RENDER."""
+    env = env_class(image=False, view_size=size)
+    drawn: dict[str, Renderer] = {}
+
+    def draw(e: Any) -> None:
+        if e == "reset":
+            if "r" in drawn:
+                drawn["r"].close()
+            drawn["r"] = Renderer(env.model, *size, FAST_RENDER)
+        else:
+            drawn["r"].rgb(env.data, env.scene.camera)
+
+    rate = steps_per_second(env, episodes, draw)
+    drawn["r"].close()
+    env.close()
+    return rate
+
+
+def cost_split(steps: int = 300) -> dict[str, float]:
+    """Milliseconds a 64x64 RGB `KitchenReach-v1` step spends per part (cProfile)."""
+    env = KitchenReachEnv(image_size=SMALL, max_steps=10**6)
+    env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    profile = cProfile.Profile()
+    start = time.perf_counter()
+    profile.enable()
+    for _ in range(steps):
+        env.step(rng.uniform(-1, 1, 3))
+    profile.disable()
+    total = time.perf_counter() - start
+    env.close()
+    stats = pstats.Stats(profile).stats  # type: ignore[attr-defined]
+    own: dict[str, float] = {}
+    for (_, _, name), (_, _, tottime, cumtime, _) in stats.items():
+        own[name] = own.get(name, 0.0) + tottime
+        if name == "solve":  # ArmIK.solve: mink's QP and its Python
+            own["ik"] = own.get("ik", 0.0) + cumtime
+    parts = {
+        "scene_update": own.get("<built-in method mujoco._functions.mjv_updateScene>", 0.0),
+        "render": own.get("<built-in method mujoco._render.mjr_render>", 0.0),
+        "read_back": own.get("<built-in method mujoco._render.mjr_readPixels>", 0.0),
+        "physics": own.get("<built-in method mujoco._functions.mj_step>", 0.0),
+        "ik": own.get("ik", 0.0),
+    }
+    out = {k: 1e3 * v / steps for k, v in parts.items()}
+    out["other"] = 1e3 * total / steps - sum(out.values())
+    out["total"] = 1e3 * total / steps
+    return out
+
+
+def vector_steps_per_second(workers: int, steps: int = 2400, **kwargs: Any) -> float:
+    """Steps per second of `workers` async worker processes (spawned), random actions,
+    `steps` environment steps in all after a warm-up; automatic resets included."""
     envs = gym.make_vec(
         "KitchenReach-v1",
         num_envs=workers,
         vectorization_mode="async",
         vector_kwargs={"context": "spawn"},
-        image=False,
+        **kwargs,
     )
     envs.reset(seed=0)
     envs.action_space.seed(0)
+    for _ in range(10):
+        envs.step(envs.action_space.sample())
     start = time.perf_counter()
     for _ in range(steps // workers):
         envs.step(envs.action_space.sample())
@@ -86,8 +210,8 @@ def resident_mb() -> float:
 
 
 def memory_over_resets(marks: tuple[int, ...] = (10, 200)) -> dict[str, float]:
-    """Resident memory after each of `marks` resets of one environment (320x240)."""
-    env = KitchenReachEnv(image_size=(320, 240), image=False)
+    """Resident memory after each of `marks` resets of one environment (320x240 view)."""
+    env = KitchenReachEnv(image=False)
     out = {}
     for seed in range(max(marks)):
         env.reset(seed=seed)
@@ -97,32 +221,90 @@ def memory_over_resets(marks: tuple[int, ...] = (10, 200)) -> dict[str, float]:
     return out
 
 
+def speed(results: dict[str, Any], episodes: int) -> None:
+    """The steps-per-second sections, into `results`."""
+    rates: dict[str, float] = {}
+    configs = [
+        ("state_only", KitchenReachEnv, {"image": False}),
+        ("rgb_64", KitchenReachEnv, {"image_size": SMALL}),
+        ("rgb_64_exact", KitchenReachEnv, {"image_size": SMALL, "observation_render": "exact"}),
+        ("rgb_128", KitchenReachEnv, {"image_size": (128, 128)}),
+        ("rgbd_128", KitchenReachEnv, {"image_size": (128, 128), "depth": True}),
+        ("act_state_only", KitchenActEnv, {"image": False}),
+        ("act_rgb_64", KitchenActEnv, {"image_size": SMALL}),
+    ]
+    for name, env_class, kwargs in tqdm(configs, desc="steps/s", unit="config"):
+        env = env_class(**kwargs)
+        rates[name] = steps_per_second(env, episodes)
+        env.close()
+    rates["before_rgb_64"] = before_steps_per_second(KitchenReachEnv, SMALL, episodes)
+    rates["act_before_rgb_64"] = before_steps_per_second(KitchenActEnv, SMALL, episodes)
+    rates["speedup_rgb_64"] = rates["rgb_64"] / rates["before_rgb_64"]
+    rates["act_speedup_rgb_64"] = rates["act_rgb_64"] / rates["act_before_rgb_64"]
+    rates["rgbd_128_time_over_rgb_64"] = rates["rgb_64"] / rates["rgbd_128"]
+    rates["act_over_reach"] = rates["act_state_only"] / rates["state_only"]
+    results["steps_per_s"] = rates
+    results["cost_split_ms"] = cost_split()
+    vector: dict[str, Any] = {}
+    for label, kwargs in (("state_only", {"image": False}), ("rgb_64", {"image_size": SMALL})):
+        one = vector_steps_per_second(1, **kwargs)
+        vector[label] = {"workers_1": one}
+        for w in (2, 4):
+            vector[label][f"workers_{w}"] = vector_steps_per_second(w, **kwargs)
+            vector[label][f"ratio_{w}"] = vector[label][f"workers_{w}"] / one
+    results["async_steps_per_s"] = vector
+
+
+def find_with_detector(checkpoint: Path, episodes: int = 4) -> dict[str, float]:
+    """KitchenFind-v1's steps per second with the learned detector in the loop, resets
+    included (its first look is at reset), per runtime."""
+    from dfsu.cli import REACH_THRESHOLD
+    from dfsu.core.detector import Detector
+
+    out = {}
+    for runtime in ("torch", "onnx"):
+        detector = Detector.from_checkpoint(
+            checkpoint, score_threshold=REACH_THRESHOLD, runtime=runtime
+        )
+        env = KitchenFindEnv(image=False, detector=detector)
+        steps, start = 0, time.perf_counter()
+        for seed in range(episodes):
+            env.reset(seed=seed)
+            rng = np.random.default_rng(seed)
+            done = False
+            while not done:
+                _, _, terminated, truncated, _ = env.step(rng.uniform(-1, 1, 4))
+                steps += 1
+                done = terminated or truncated
+        out[runtime] = steps / (time.perf_counter() - start)
+        env.close()
+    out["onnx_over_torch"] = out["onnx"] / out["torch"]
+    return out
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--episodes", type=int, default=200)
+    parser.add_argument("--speed-episodes", type=int, default=6, help="episodes per steps/s")
     parser.add_argument("--checkpoint", type=Path, default=None)
     parser.add_argument("--out", type=Path, default=Path("benchmarks/results/env.json"))
     parser.add_argument(
         "--steps-only",
         action="store_true",
-        help="only the state-only steps per second of KitchenReach-v1 and KitchenAct-v1",
+        help="only the speed sections (render knobs, steps/s, cost split, async workers)",
     )
     args = parser.parse_args()
-    results: dict = {"machine": {"platform": platform.platform(), "cpus": os.cpu_count()}}
-    state = KitchenReachEnv(image=False)
-    reach_rate = steps_per_second(state)
-    act_rate = steps_per_second(KitchenActEnv(image=False, image_size=(160, 120)))
-    results["steps_per_s"] = {
-        "state_only": reach_rate,
-        "act_state_only": act_rate,
-        "act_over_reach": act_rate / reach_rate,
+    results: dict = {
+        "machine": {"platform": platform.platform(), "cpus": os.cpu_count()},
+        "render_levers": render_levers(),
     }
+    speed(results, args.speed_episodes)
+    if args.checkpoint is not None:
+        results["find_with_detector_steps_per_s"] = find_with_detector(args.checkpoint)
     if args.steps_only:
         _write(results, args.out)
         return
-    one, two = vector_steps_per_second(1), vector_steps_per_second(2)
-    results["async_steps_per_s"] = {"workers_1": one, "workers_2": two, "ratio": two / one}
-    results["steps_per_s"]["image_128"] = steps_per_second(KitchenReachEnv(image_size=(128, 128)))
+    state = KitchenReachEnv(image=False)
     results["resets_per_s"] = resets_per_second(state)
     rss = memory_over_resets()
     results["rss_mb"] = {**rss, "ratio": rss["after_200_resets"] / rss["after_10_resets"]}
@@ -137,7 +319,7 @@ def main() -> None:
         detector = Detector.from_checkpoint(
             args.checkpoint, proposal_cache=cache, score_threshold=REACH_THRESHOLD
         )
-        with_det = KitchenReachEnv(image_size=(320, 240), image=False, detector=detector)
+        with_det = KitchenReachEnv(image=False, detector=detector)
         results["resets_per_s_with_detector"] = resets_per_second(with_det, 3)
     print(json.dumps(results, indent=1))
     results["checkpoint"] = str(args.checkpoint) if args.checkpoint else None
@@ -151,7 +333,7 @@ def main() -> None:
     if detector is not None:
         runs_of.append(("find_checkpoint", find, "find", detector))
     for name, env_class, policy, det in runs_of:
-        env = env_class(image_size=(320, 240), image=False, detector=det)
+        env = env_class(image=False, detector=det)
         run = evaluate_policy(env, POLICIES[policy](), args.episodes)
         env.close()
         summary = run["summary"]["all"]

@@ -115,7 +115,7 @@ class GenerateConfig:
 
     def to_dict(self) -> dict[str, Any]:
         """As JSON holds it (tuples as lists), so a stored config compares equal."""
-        return json.loads(json.dumps(asdict(self)))
+        return json.loads(json.dumps({**asdict(self), "render": self.render.to_dict()}))
 
 
 # GenerateConfig fields added after datasets were written, with the value those datasets had
@@ -169,7 +169,7 @@ def row_config(row: dict[str, Any]) -> GenerateConfig:
         num_images=row["index"] + 1,
         width=r["width"],
         height=r["height"],
-        render=RenderSettings(r["shadow_size"], r["multisamples"]),
+        render=RenderSettings(**{k: r[k] for k in RenderSettings.__dataclass_fields__ if k in r}),
         labels=LabelParams(**row["label_params"]),
     )
 
@@ -239,7 +239,7 @@ def _label(
         "renderer": {
             "width": config.width,
             "height": config.height,
-            **asdict(config.render),
+            **config.render.to_dict(),
             "mujoco_gl": os.environ.get("MUJOCO_GL", ""),
         },
         "label_params": config.labels.to_dict(),

@@ -35,20 +35,20 @@ class RenderSettings:
         reflection: draw reflective materials' reflections (each reflective geom in the
             scene draws the scene again, whether or not it is in view).
         skybox: draw the skybox (a kitchen's walls hide it).
+        cull: leave the geoms outside the camera's view out of the draw where nothing
+            outside it can show in it (no shadows, no reflections): the same pixels, less
+            geometry.
         slices, stacks, quads: MuJoCo's tessellation (its defaults 28, 16 and 4): slices
             around and stacks along spheres, cylinders and capsules, quads along each side
             of a box or cylinder (for its lighting); fewer draw faster (a kitchen's frame
             is its cylinders and boxes, not its pixels) and change the pixels slightly.
-
-    Without shadows and reflections nothing outside the camera's view can show in it, and
-    the renderer leaves the geoms outside its view out of the draw (the same pixels, less
-    geometry).
     """
 
     shadow_size: int = 1024
     multisamples: int = 4
     reflection: bool = True
     skybox: bool = True
+    cull: bool = True
     slices: int = 28
     stacks: int = 16
     quads: int = 4
@@ -66,7 +66,7 @@ class RenderSettings:
     def culls(self) -> bool:
         """Whether geoms outside the view are left out of the draw (nothing outside the
         view can show in it: no shadows, no reflections)."""
-        return self.shadow_size == 0 and not self.reflection
+        return self.cull and self.shadow_size == 0 and not self.reflection
 
     def to_dict(self) -> dict[str, Any]:
         """As a dataset's manifest and config record it: the shadows and multisampling, and
@@ -261,6 +261,9 @@ class Renderer:
         flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = self.settings.reflection
         flags[mujoco.mjtRndFlag.mjRND_SKYBOX] = self.settings.skybox
         self._gl.make_current()
+        # renderers share the GL context: draw into this one's own framebuffer, not the one
+        # the last renderer made or drew with bound
+        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._context)
         mujoco.mjr_render(self._rect, self._scene, self._context)
 
     def _outside_view(self, data: mujoco.MjData, cam_id: int) -> np.ndarray:

@@ -444,3 +444,99 @@ def test_the_summary_table_tells_zero_from_missing():
     row = {"episodes": 2, "success_rate": 0.5, "final_distance": 0.0, "steps_to_success": None}
     line = summary_table({"drawer": row}).splitlines()[1]
     assert line.split()[1:] == ["2", "50%", "0.000", "nan"]
+
+
+def test_an_image_observation_is_a_fresh_render_of_the_same_state():
+    from kitchen_sim.render import FAST_RENDER, OBSERVATION_RENDERS, Renderer
+
+    for quality, settings in (("coarse", OBSERVATION_RENDERS["coarse"]), ("exact", FAST_RENDER)):
+        env = KitchenReachEnv(
+            image_size=(48, 36), depth=True, view_size=(64, 48), observation_render=quality
+        )
+        env.reset(seed=1)
+        for a in np.linspace(-1, 1, 9).reshape(3, 3):
+            obs, *_ = env.step(a)
+        # "exact" against the -v0 settings: reflections and skybox off and the geoms outside
+        # the view culled change no pixel
+        with Renderer(env.model, 48, 36, settings) as fresh:
+            assert np.array_equal(obs["image"], fresh.rgb(env.data, env.scene.camera))
+            depth = np.minimum(fresh.depth(env.data, env.scene.camera), 1e3)
+            assert np.array_equal(obs["depth"][..., 0], depth)
+        env.close()
+
+
+def test_frame_skip_k_is_one_action_then_k_steps_of_the_physics():
+    import mujoco
+
+    skipping = KitchenReachEnv(image_size=(32, 24), view_size=(64, 48), frame_skip=3)
+    single = KitchenReachEnv(image_size=(32, 24), view_size=(64, 48), frame_skip=1)
+    skipping.reset(seed=2)
+    single.reset(seed=2)
+    for a in np.linspace(-1, 1, 6).reshape(2, 3):
+        obs, *_ = skipping.step(a)
+        single.apply_action(a)
+        for _ in range(3):
+            mujoco.mj_step(single.model, single.data)
+    assert single.data.time == skipping.data.time
+    assert np.array_equal(single.data.qpos, skipping.data.qpos)
+    seen = single.observation()
+    assert all(np.array_equal(obs[k], seen[k]) for k in obs)  # the image drawn once, after
+    with pytest.raises(ValueError, match="frame_skip"):
+        KitchenReachEnv(frame_skip=0)
+
+
+def test_a_vector_env_of_two_workers_starts_as_two_single_envs_with_those_seeds():
+    kwargs = {"image_size": (32, 24), "view_size": (64, 48), "depth": True}
+    envs = gym.make_vec(
+        "KitchenReach-v1",
+        num_envs=2,
+        vectorization_mode="async",
+        vector_kwargs={"context": "spawn"},
+        **kwargs,
+    )
+    together, _ = envs.reset(seed=[3, 4])
+    envs.close()
+    for i, seed in enumerate((3, 4)):
+        alone, _ = gym.make("KitchenReach-v1", **kwargs).reset(seed=seed)
+        assert all(np.array_equal(together[k][i], alone[k]) for k in alone), seed
+
+
+def test_the_targets_do_not_depend_on_the_image_an_agent_asks_for():
+    from kitchen_sim.envs import KitchenActEnv
+
+    def first(**kwargs):
+        env = KitchenActEnv(family="switch", **kwargs)
+        _, info = env.reset(seed=245)
+        env.close()
+        return info["scene_seed"], info["target_part"], env.detections.boxes.tolist()
+
+    # a switch is a few pixels at 64x64: labelled there, no kitchen had one in 2000 draws
+    assert first(image_size=(64, 64)) == first(image_size=(160, 120)) == first(image=False)
+
+
+def test_the_switch_kitchens_ruled_out_before_building_have_no_switch_within_reach():
+    import dataclasses
+
+    import mujoco
+
+    from kitchen_sim.envs import KitchenActEnv
+    from kitchen_sim.envs.act import BASE_DISTANCE
+    from kitchen_sim.robot.baxter import READY_POSE, apply_home
+    from kitchen_sim.scene.build import build
+    from kitchen_sim.scene.kitchen import sample_kitchen
+
+    env = KitchenActEnv(family="switch", image=False)
+    env.reset(seed=0)  # an episode of the switch family
+    rand = dataclasses.replace(env.randomization, base_distance=BASE_DISTANCE["switch"])
+    ruled_out = 0
+    for seed in range(40):
+        spec = sample_kitchen(seed, rand=rand)
+        if env._worth_building(spec):
+            continue
+        ruled_out += 1
+        env.scene = scene = build(spec)  # the test on the built kitchen, as a reset makes it
+        env.model, env.data = scene.model, scene.make_data()
+        apply_home(env.model, env.data, "baxter/", READY_POSE)
+        mujoco.mj_forward(env.model, env.data)
+        assert not env._worth_looking(), seed
+    assert ruled_out >= 30
