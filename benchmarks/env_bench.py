@@ -9,9 +9,9 @@ compare; absolute rates drift by a third on a shared 2-core machine.
   (`FAST_RENDER`), one at a time and together, with the mean pixel difference it makes.
 - `steps_per_s`: random-action steps per second over seeded episodes (resets not counted)
   of `KitchenReach-v1` and `KitchenAct-v1`, state-only, 64x64 RGB ("coarse" and "exact"
-  observations), 128x128 RGB and RGB-D; `before_rgb_64` steps as the -v0 environments
-  did (the head's view labelled at the image's size, each image drawn with FAST_RENDER),
-  and `speedup_rgb_64` is the ratio to it.
+  observations), 128x128 RGB and RGB-D; `before_rgb_64` steps the same episodes as the
+  -v0 environments stepped (each step's 64x64 image drawn with FAST_RENDER), and
+  `speedup_rgb_64` is the ratio to it.
 - `cost_split`: a 64x64 RGB step's milliseconds by part (the profiler's own time of MuJoCo's
   scene update, render and read-back, physics, and the IK's cumulative time).
 - `async_steps_per_s`: `gym.make_vec(..., vectorization_mode="async")` with 1, 2 and 4
@@ -123,9 +123,11 @@ def steps_per_second(env: Any, episodes: int, each: Any = None) -> float:
 
 
 def before_steps_per_second(env_class: type, size: tuple[int, int], episodes: int = 6) -> float:
-    """Steps per second as the -v0 environments stepped with `size` RGB: the head's view
-    labelled at the image's size, and each step's image drawn with FAST_RENDER."""
-    env = env_class(image=False, view_size=size)
+    """Steps per second of the same episodes as the -v0 environments stepped them with
+    `size` RGB: each step's image drawn with FAST_RENDER. (Their episodes differed: -v0
+    labelled the head's view at the image's size, and at 64x64 some seeds of
+    KitchenAct-v0 found no target in 2000 kitchens.)"""
+    env = env_class(image=False)
     drawn: dict[str, Renderer] = {}
 
     def draw(e: Any) -> None:

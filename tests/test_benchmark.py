@@ -140,7 +140,7 @@ def test_outside_detections_score_over_every_test_split_into_a_versioned_result(
     assert main(["benchmark", "table", str(result_path), str(old)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "a detect result of protocol '1.1'" in err[0], err
-    assert benchmark.comparable("act") == ("1.1", "1.2")  # acting has not changed since 1.1
+    assert benchmark.comparable("act") == ("1.1", "1.2", "1.3")  # acting as it was in 1.1
 
 
 def test_missing_or_malformed_detections_are_refused_in_one_line(test_splits, tmp_path, capsys):

@@ -25,7 +25,7 @@ def episode(request):
 
 
 def _label(env, instance_id):
-    labels = render_labelled(env.scene, env.data, env._renderer, VIEW_LABELS).labels
+    labels = render_labelled(env.scene, env.data, env._view, VIEW_LABELS).labels
     return next(lb for lb in labels if lb.instance_id == instance_id)
 
 
