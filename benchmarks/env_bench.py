@@ -7,9 +7,10 @@ compare; absolute rates drift by a third on a shared 2-core machine.
   128x128 over the environments' first kitchens, for each render knob
   (`kitchen_sim.render.RenderSettings`) turned from the -v0 environments' settings
   (`FAST_RENDER`), one at a time and together, with the mean pixel difference it makes.
-- `steps_per_s`: random-action steps per second over seeded episodes (resets not counted)
-  of `KitchenReach-v1` and `KitchenAct-v1`, state-only, 64x64 RGB ("coarse" and "exact"
-  observations), 128x128 RGB and RGB-D; `before_rgb_64` steps the same episodes as the
+- `steps_per_s`: random-action steps per second over seeded episodes (resets not counted;
+  the configurations take turns, an episode each) of `KitchenReach-v1` and
+  `KitchenAct-v1`, state-only, 64x64 RGB ("coarse" and "exact" observations), 128x128 RGB
+  and RGB-D; `before_rgb_64` steps the same episodes as the
   -v0 environments stepped (each step's 64x64 image drawn with FAST_RENDER), and
   `speedup_rgb_64` is the ratio to it.
 - `cost_split`: a 64x64 RGB step's milliseconds by part (the profiler's own time of MuJoCo's
@@ -17,9 +18,10 @@ compare; absolute rates drift by a third on a shared 2-core machine.
 - `async_steps_per_s`: `gym.make_vec(..., vectorization_mode="async")` with 1, 2 and 4
   spawned workers, state-only and with 64x64 RGB (automatic resets included, as a training
   loop sees them), and each count's ratio to one worker.
-- `find_with_detector` (with `--checkpoint`): `KitchenFind-v1` steps per second with the
-  learned detector in the loop (it looks again as the head turns), resets included, in the
-  torch runtime and as its ONNX graph.
+- `find_with_detector_steps_per_s` (with `--checkpoint`): `KitchenFind-v1` steps per
+  second with the learned detector in the loop (it looks again as the head turns), resets
+  included, in the torch runtime and as its ONNX graph, beside the -v0 default's (torch,
+  the view at 128x128).
 Targets: 64x64 RGB at least 150 steps/s and 3x `before_rgb_64`, two async workers at least
 1.7x one, 128x128 RGB-D within 1.3x of 64x64 RGB's time a step; state-only at least 500
 steps/s; resident memory after 200 resets within 10% of that after 10; oracle success
@@ -100,48 +102,51 @@ def render_levers(seeds: range = range(4), frames: int = 40) -> dict[str, Any]:
     return out
 
 
-def steps_per_second(env: Any, episodes: int, each: Any = None) -> float:
-    """Random-action steps per second over `episodes` seeded episodes, resets not counted;
-    `each(env)` runs after each step, timed with it, and `each("reset")` after each reset."""
-    steps, spent = 0, 0.0
-    for seed in range(episodes):
-        env.reset(seed=seed)
-        if each is not None:
-            each("reset")
-        rng = np.random.default_rng(seed)
-        done = False
-        while not done:
-            action = rng.uniform(-1, 1, env.action_space.shape)
-            start = time.perf_counter()
-            _, _, terminated, truncated, _ = env.step(action)
-            if each is not None:
-                each(env)
-            spent += time.perf_counter() - start
-            steps += 1
-            done = terminated or truncated
-    return steps / spent
+def episode_steps(env: Any, seed: int) -> tuple[int, float]:
+    """One seeded episode of random actions: its steps and the seconds they took (the reset
+    not counted)."""
+    env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    steps, spent, done = 0, 0.0, False
+    while not done:
+        action = rng.uniform(-1, 1, env.action_space.shape)
+        start = time.perf_counter()
+        _, _, terminated, truncated, _ = env.step(action)
+        spent += time.perf_counter() - start
+        steps += 1
+        done = terminated or truncated
+    return steps, spent
 
 
-def before_steps_per_second(env_class: type, size: tuple[int, int], episodes: int = 6) -> float:
-    """Steps per second of the same episodes as the -v0 environments stepped them with
-    `size` RGB: each step's image drawn with FAST_RENDER. (Their episodes differed: -v0
-    labelled the head's view at the image's size, and at 64x64 some seeds of
-    KitchenAct-v0 found no target in 2000 kitchens.)"""
-    env = env_class(image=False)
-    drawn: dict[str, Renderer] = {}
+class Before:
+    """A state-only environment whose steps each draw a `size` RGB image with FAST_RENDER,
+    as the -v0 environments' image steps did (on the same episodes: -v0 labelled the
+    head's view at the image's size, and at 64x64 some KitchenAct-v0 seeds found no
+    target in 2000 kitchens)."""
 
-    def draw(e: Any) -> None:
-        if e == "reset":
-            if "r" in drawn:
-                drawn["r"].close()
-            drawn["r"] = Renderer(env.model, *size, FAST_RENDER)
-        else:
-            drawn["r"].rgb(env.data, env.scene.camera)
+    def __init__(self, env: KitchenReachEnv, size: tuple[int, int]) -> None:
+        self.env, self.size = env, size
+        self.action_space = env.action_space
+        self._renderer: Renderer | None = None
 
-    rate = steps_per_second(env, episodes, draw)
-    drawn["r"].close()
-    env.close()
-    return rate
+    def reset(self, seed: int) -> Any:
+        if self._renderer is not None:  # before its kitchen goes
+            self._renderer.close()
+        out = self.env.reset(seed=seed)
+        self._renderer = Renderer(self.env.model, *self.size, FAST_RENDER)
+        return out
+
+    def step(self, action: np.ndarray) -> Any:
+        out = self.env.step(action)
+        assert self._renderer is not None and self.env.scene is not None
+        self._renderer.rgb(self.env.data, self.env.scene.camera)
+        return out
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+        self.env.close()
 
 
 def cost_split(steps: int = 300) -> dict[str, float]:
@@ -224,23 +229,29 @@ def memory_over_resets(marks: tuple[int, ...] = (10, 200)) -> dict[str, float]:
 
 
 def speed(results: dict[str, Any], episodes: int) -> None:
-    """The steps-per-second sections, into `results`."""
-    rates: dict[str, float] = {}
-    configs = [
-        ("state_only", KitchenReachEnv, {"image": False}),
-        ("rgb_64", KitchenReachEnv, {"image_size": SMALL}),
-        ("rgb_64_exact", KitchenReachEnv, {"image_size": SMALL, "observation_render": "exact"}),
-        ("rgb_128", KitchenReachEnv, {"image_size": (128, 128)}),
-        ("rgbd_128", KitchenReachEnv, {"image_size": (128, 128), "depth": True}),
-        ("act_state_only", KitchenActEnv, {"image": False}),
-        ("act_rgb_64", KitchenActEnv, {"image_size": SMALL}),
-    ]
-    for name, env_class, kwargs in tqdm(configs, desc="steps/s", unit="config"):
-        env = env_class(**kwargs)
-        rates[name] = steps_per_second(env, episodes)
+    """The steps-per-second sections, into `results`. The configurations take turns, an
+    episode each (seed 0, then 1, ...), so the machine's drift falls on all alike."""
+    configs: dict[str, Any] = {
+        "state_only": KitchenReachEnv(image=False),
+        "rgb_64": KitchenReachEnv(image_size=SMALL),
+        "rgb_64_exact": KitchenReachEnv(image_size=SMALL, observation_render="exact"),
+        "rgb_128": KitchenReachEnv(image_size=(128, 128)),
+        "rgbd_128": KitchenReachEnv(image_size=(128, 128), depth=True),
+        "before_rgb_64": Before(KitchenReachEnv(image=False), SMALL),
+        "act_state_only": KitchenActEnv(image=False),
+        "act_rgb_64": KitchenActEnv(image_size=SMALL),
+        "act_before_rgb_64": Before(KitchenActEnv(image=False), SMALL),
+    }
+    steps = dict.fromkeys(configs, 0)
+    spent = dict.fromkeys(configs, 0.0)
+    for seed in tqdm(range(episodes), desc="steps/s", unit="round"):
+        for name, env in configs.items():
+            n, t = episode_steps(env, seed)
+            steps[name] += n
+            spent[name] += t
+    rates = {name: steps[name] / spent[name] for name in configs}
+    for env in configs.values():
         env.close()
-    rates["before_rgb_64"] = before_steps_per_second(KitchenReachEnv, SMALL, episodes)
-    rates["act_before_rgb_64"] = before_steps_per_second(KitchenActEnv, SMALL, episodes)
     rates["speedup_rgb_64"] = rates["rgb_64"] / rates["before_rgb_64"]
     rates["act_speedup_rgb_64"] = rates["act_rgb_64"] / rates["act_before_rgb_64"]
     rates["rgbd_128_time_over_rgb_64"] = rates["rgb_64"] / rates["rgbd_128"]
@@ -259,28 +270,44 @@ def speed(results: dict[str, Any], episodes: int) -> None:
 
 def find_with_detector(checkpoint: Path, episodes: int = 4) -> dict[str, float]:
     """KitchenFind-v1's steps per second with the learned detector in the loop, resets
-    included (its first look is at reset), per runtime."""
+    included (its first look is at reset, and it looks again as the head turns): in the
+    torch runtime and as its ONNX graph, and as the -v0 default stepped (torch, the head's
+    view at the image's 128x128), the runs taking turns an episode each."""
     from dfsu.cli import REACH_THRESHOLD
     from dfsu.core.detector import Detector
 
-    out = {}
-    for runtime in ("torch", "onnx"):
-        detector = Detector.from_checkpoint(
-            checkpoint, score_threshold=REACH_THRESHOLD, runtime=runtime
+    runs = {
+        "before_torch_128": ("torch", {"view_size": (128, 128)}),
+        "torch": ("torch", {}),
+        "onnx": ("onnx", {}),
+    }
+    envs = {
+        name: KitchenFindEnv(
+            image=False,
+            detector=Detector.from_checkpoint(
+                checkpoint, score_threshold=REACH_THRESHOLD, runtime=runtime
+            ),
+            **kwargs,
         )
-        env = KitchenFindEnv(image=False, detector=detector)
-        steps, start = 0, time.perf_counter()
-        for seed in range(episodes):
+        for name, (runtime, kwargs) in runs.items()
+    }
+    steps, spent = dict.fromkeys(runs, 0), dict.fromkeys(runs, 0.0)
+    for seed in tqdm(range(episodes), desc="find with detector", unit="round"):
+        for name, env in envs.items():
+            start = time.perf_counter()
             env.reset(seed=seed)
             rng = np.random.default_rng(seed)
             done = False
             while not done:
                 _, _, terminated, truncated, _ = env.step(rng.uniform(-1, 1, 4))
-                steps += 1
+                steps[name] += 1
                 done = terminated or truncated
-        out[runtime] = steps / (time.perf_counter() - start)
+            spent[name] += time.perf_counter() - start
+    out = {name: steps[name] / spent[name] for name in runs}
+    for env in envs.values():
         env.close()
     out["onnx_over_torch"] = out["onnx"] / out["torch"]
+    out["onnx_over_before"] = out["onnx"] / out["before_torch_128"]
     return out
 
 

@@ -10,6 +10,11 @@ from typing import Any
 
 # MuJoCo picks its OpenGL backend when it is first imported; default to headless EGL.
 os.environ.setdefault("MUJOCO_GL", "egl")
+# Mesa's llvmpipe rasterises in the drawing thread rather than handing each frame to
+# threads of its own (read when Mesa starts): a 64x64 observation step runs 15-30% faster
+# so, parallel work is processes (vector-env workers, dataset workers), and the pixels are
+# the same (benchmarks/env_bench.py; the datasets' bytes are checked)
+os.environ.setdefault("LP_NUM_THREADS", "0")
 
 __version__ = "0.1.0"
 
