@@ -84,7 +84,7 @@ class RenderSettings:
 # The project's render settings, one definition each:
 PICTURE_RENDER = RenderSettings(shadow_size=1024, multisamples=4)  # `kitchen-sim render`
 DATASET_RENDER = RenderSettings(shadow_size=1024, multisamples=0)  # dataset frames
-FAST_RENDER = RenderSettings(shadow_size=0, multisamples=0)  # the environments' views, tests
+FAST_RENDER = RenderSettings(shadow_size=0, multisamples=0)  # tests; the -v0 environments
 # the environments' head-camera views: FAST_RENDER's pixels exactly, less the reflections and
 # skybox that no head-camera view shows, and so with geoms outside the view left out
 VIEW_RENDER = RenderSettings(shadow_size=0, multisamples=0, reflection=False, skybox=False)

@@ -120,6 +120,12 @@ def test_bad_family_is_refused():
         KitchenActEnv(family="window")
 
 
+def test_a_head_view_too_small_to_see_switches_is_refused_at_once():
+    with pytest.raises(ValueError, match="view_size must have at least 12288 pixels"):
+        KitchenActEnv(view_size=(64, 64))
+    KitchenActEnv(image_size=(64, 64)).close()  # the image may be any size
+
+
 def test_grasp_roll_closes_the_fingers_across_a_bar():
     fingers = np.array([0.0, 1.0, -0.5]) / np.linalg.norm([0.0, 1.0, -0.5])
     for axis in (np.array([0.0, 0.0, 1.0]), np.array([1.0, 0.0, 0.0])):

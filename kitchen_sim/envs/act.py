@@ -60,6 +60,9 @@ ORIENTATION_COST = 0.1  # the hand square to the front, as a grasp needs (reach:
 # metres: a bound on how far across the floor a shoulder (s1) of Baxter's stands from its
 # base's centre (0.33 in the ready pose), a switch's area from its plate's centre included
 SHOULDER_SPAN = 0.5
+# the fewest pixels of a head view that sees every family (the benchmark's 128x128 has
+# 16,384): in a 64x64 view a switch is a few pixels, and no kitchen of 2000 had one labelled
+MIN_VIEW_PIXELS = 128 * 96
 
 
 @dataclass(frozen=True)
@@ -192,6 +195,13 @@ class KitchenActEnv(KitchenReachEnv):
         self.progress_reward = progress_reward
         self.observe_progress = observe_progress
         super().__init__(render_mode, max_steps=max_steps, randomization=randomization, **kwargs)
+        width, height = self.view_size
+        if width * height < MIN_VIEW_PIXELS:
+            raise ValueError(
+                f"view_size must have at least {MIN_VIEW_PIXELS} pixels (128x96), got "
+                f"{width}x{height}: a smaller head view labels too few switches to draw "
+                "episodes from (image_size may be any)"
+            )
         arm = 3 if self.control == "ee" else 7
         self.action_space = spaces.Box(-1.0, 1.0, (arm + 2,), np.float32)
 
