@@ -63,9 +63,11 @@ LEVERS: dict[str, RenderSettings] = {
     "no skybox": dataclasses.replace(FAST_RENDER, skybox=False),
     "no reflections, culled": dataclasses.replace(FAST_RENDER, reflection=False),
     "slices 12, stacks 6": dataclasses.replace(FAST_RENDER, slices=12, stacks=6),
+    "quads 2": dataclasses.replace(FAST_RENDER, quads=2),
     "quads 1": dataclasses.replace(FAST_RENDER, quads=1),
     "exact (v1)": OBSERVATION_RENDERS["exact"],
     "coarse (v1 default)": OBSERVATION_RENDERS["coarse"],
+    "coarse, quads 1": dataclasses.replace(OBSERVATION_RENDERS["coarse"], quads=1),
     "coarse, 1024 shadows": dataclasses.replace(OBSERVATION_RENDERS["coarse"], shadow_size=1024),
     "coarse, 4x MSAA": dataclasses.replace(OBSERVATION_RENDERS["coarse"], multisamples=4),
 }

@@ -92,7 +92,7 @@ VIEW_RENDER = RenderSettings(shadow_size=0, multisamples=0, reflection=False, sk
 # view's pixels, "coarse" tessellates for small frames (benchmarks/env_bench.py measures each)
 OBSERVATION_RENDERS = {
     "exact": VIEW_RENDER,
-    "coarse": replace(VIEW_RENDER, slices=12, stacks=6, quads=1),
+    "coarse": replace(VIEW_RENDER, slices=12, stacks=6, quads=2),
 }
 
 
