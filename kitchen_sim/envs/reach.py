@@ -282,13 +282,11 @@ class KitchenReachEnv(gym.Env):
         self._frame_labels = view.labels
         self._head = view.frame
         self._detect()
-        settings = OBSERVATION_RENDERS[self.observation_render]
-        if not (self.observe_image or self.use_depth or self.render_mode is not None):
-            pass  # nothing to draw a step
-        elif (self.width, self.height) == self.view_size and settings == VIEW_RENDER:
-            self._eye = self._view
-        else:
-            self._eye = Renderer(self.model, self.width, self.height, settings)
+        if self.observe_image or self.use_depth or self.render_mode is not None:
+            settings = OBSERVATION_RENDERS[self.observation_render]
+            size = (self.width, self.height)
+            same = size == self.view_size and settings == VIEW_RENDER
+            self._eye = self._view if same else Renderer(self.model, *size, settings)
         return True
 
     def _worth_building(self, spec: SceneSpec) -> bool:
