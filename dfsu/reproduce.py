@@ -27,7 +27,7 @@ from dfsu.learned.rcnn import RCNN_PRESETS, RcnnTrainConfig
 from dfsu.paper.train import PRESETS as TRAIN_PRESETS
 from dfsu.paper.train import TrainConfig
 from kitchen_sim.dataset import write_bytes, write_json
-from kitchen_sim.generate import GenerateConfig, generate
+from kitchen_sim.generate import GenerateConfig, add_depth, generate
 from kitchen_sim.render import DATASET_RENDER, RenderSettings
 
 # The paper's Table (precision, recall, F1) on SUN kitchens and NYU rooms.
@@ -131,6 +131,7 @@ def generate_splits(out: Path, preset: ReproducePreset, progress: bool = True) -
             f"{preset.width}x{preset.height}"
         )
         generate(folder, config, workers=preset.workers, resume=folder.exists(), progress=progress)
+        add_depth(folder, workers=preset.workers, progress=progress)  # what the head measures
         folders[split] = folder
     return folders
 

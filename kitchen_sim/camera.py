@@ -90,3 +90,69 @@ def backproject(uv: np.ndarray, depth: np.ndarray, pose: CameraPose, k: Intrinsi
     z = np.asarray(depth, float).reshape(-1)
     pc = np.stack([(uv[:, 0] - k.cx) / k.fx * z, (uv[:, 1] - k.cy) / k.fy * z, z], axis=1)
     return pose.camera_to_world(pc)
+
+
+def front_depths(depth: np.ndarray, boxes: np.ndarray, percentile: float = 25.0) -> np.ndarray:
+    """`[N]`: how far the front of what each box (`[N, 4]` x0, y0, x1, y1, pixels) shows
+    lies along the optical axis in `depth` (`[H, W]` metres, non-finite where nothing is
+    seen): a low `percentile` of the finite depths in the box's central third (a functional
+    part stands out from the surface behind it, and a thin handle's box holds some of the
+    door behind it); NaN where that third sees nothing."""
+    out = np.full(len(boxes), np.nan)
+    height, width = depth.shape
+    for i, (x0, y0, x1, y1) in enumerate(np.asarray(boxes, float).reshape(-1, 4)):
+        cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
+        w, h = max(1.0, (x1 - x0) / 3), max(1.0, (y1 - y0) / 3)
+        rows = slice(int(max(0, cy - h / 2)), int(min(height, cy + h / 2 + 1)))
+        cols = slice(int(max(0, cx - w / 2)), int(min(width, cx + w / 2 + 1)))
+        patch = depth[rows, cols]
+        patch = patch[np.isfinite(patch)]
+        if len(patch):
+            out[i] = np.percentile(patch, percentile)
+    return out
+
+
+SURFACE_SCALE, SURFACE_LEAST = 3.0, 24.0  # the surround a box's surface is fitted in (px)
+SURFACE_POINTS, SURFACE_TRIES, SURFACE_INLIER = 1500, 64, 0.01  # RANSAC: points, planes, m
+
+
+def level_normals(
+    depth: np.ndarray, boxes: np.ndarray, k: Intrinsics, up: np.ndarray
+) -> np.ndarray:
+    """`[N, 3]`: per box (`[N, 4]` pixels), the level normal (camera frame, unit, towards
+    the camera) of the upright surface that the depth (`[H, W]` metres) shows most of
+    around it (`SURFACE_SCALE` times the box, at least `SURFACE_LEAST` px a side: the
+    cabinet front a handle is on, a stove's panel, the wall behind a switch), fitted by
+    RANSAC; NaN where too little is seen or the surface found lies level (a counter's top
+    tells no direction across it). `up` is the world's up in the camera frame."""
+    up = np.asarray(up, float) / np.linalg.norm(up)
+    out = np.full((len(boxes), 3), np.nan)
+    height, width = depth.shape
+    rng = np.random.default_rng(0)  # the same boxes give the same normals
+    for i, (x0, y0, x1, y1) in enumerate(np.asarray(boxes, float).reshape(-1, 4)):
+        cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
+        hw = max((x1 - x0) * SURFACE_SCALE, SURFACE_LEAST) / 2
+        hh = max((y1 - y0) * SURFACE_SCALE, SURFACE_LEAST) / 2
+        r0, c0 = int(max(0, cy - hh)), int(max(0, cx - hw))
+        patch = depth[r0 : int(min(height, cy + hh)), c0 : int(min(width, cx + hw))]
+        v, u = np.nonzero(np.isfinite(patch) & (patch > 0))
+        if len(v) < 3 * SURFACE_TRIES:
+            continue
+        pick = rng.choice(len(v), min(len(v), SURFACE_POINTS), replace=False)
+        z = patch[v[pick], u[pick]]
+        uv = np.stack([u[pick] + c0 + 0.5, v[pick] + r0 + 0.5], 1)
+        points = np.column_stack([(uv - [k.cx, k.cy]) / [k.fx, k.fy] * z[:, None], z])
+        three = points[rng.integers(len(points), size=(SURFACE_TRIES, 3))]
+        normals = np.cross(three[:, 1] - three[:, 0], three[:, 2] - three[:, 0])
+        size = np.linalg.norm(normals, axis=1)
+        normals, three = normals[size > 1e-12] / size[size > 1e-12, None], three[size > 1e-12]
+        if not len(normals):
+            continue
+        inliers = np.abs((points[None] - three[:, None, 0]) @ normals[..., None]) < SURFACE_INLIER
+        normal = normals[int(inliers.sum(axis=(1, 2)).argmax())]
+        if abs(normal @ up) > 0.5:  # within 60 degrees of up: a level surface
+            continue
+        level = normal - (normal @ up) * up
+        level /= np.linalg.norm(level)
+        out[i] = -level if level[2] > 0 else level  # towards the camera (optical z forward)
+    return out

@@ -8,6 +8,7 @@
     kitchen-sim gallery --out PNG [--split NAME] [--count 12] [--randomize ...]
     kitchen-sim stats DIR [--out PNG]
     kitchen-sim regenerate DIR --image-id N --out DIR
+    kitchen-sim depth DIR [--workers K]   (each image's depth, re-rendered: depth/)
     kitchen-sim benchmark generate --out DIR [--split NAME ...] [--workers K]
     kitchen-sim benchmark act --policy MODULE:FACTORY|--lerobot-policy DIR [--task NAME ...]
                           [--workers K] [--episodes N] [--out RESULT.json] [--video DIR]
@@ -253,6 +254,13 @@ def get_parser() -> argparse.ArgumentParser:
     regen.add_argument("folder", type=Path)
     regen.add_argument("--image-id", type=positive_int, required=True)
     regen.add_argument("--out", type=Path, required=True, help="output folder")
+    depth = sub.add_parser(
+        "depth",
+        help="add each image's depth (what the head camera measures) to a dataset, "
+        "re-rendered from its manifest: DIR/depth/NAME.png, 16-bit millimetres",
+    )
+    depth.add_argument("folder", type=Path)
+    depth.add_argument("--workers", type=positive_int, default=1)
 
     bench = sub.add_parser("benchmark", help=f"the benchmark's protocol, version {VERSION}")
     track = bench.add_subparsers(dest="track", required=True, parser_class=Parser)
@@ -478,6 +486,16 @@ def cmd_stats(args: argparse.Namespace) -> str:
     figure = args.out or args.folder / "stats.png"
     stats_figure(args.folder, figure)
     return stats_table(stats) + f"\n\nfigure: {figure}"
+
+
+def cmd_depth(args: argparse.Namespace) -> str:
+    from kitchen_sim.generate import GenerateError, add_depth
+
+    try:
+        written = add_depth(args.folder, workers=args.workers)
+    except GenerateError as exc:
+        raise CliError(str(exc)) from None
+    return f"{args.folder}: depth of {written} images written to {args.folder / 'depth'}"
 
 
 def cmd_regenerate(args: argparse.Namespace) -> str:
@@ -815,6 +833,7 @@ COMMANDS = {
     "gallery": cmd_gallery,
     "stats": cmd_stats,
     "regenerate": cmd_regenerate,
+    "depth": cmd_depth,
     "reach-eval": cmd_reach_eval,
     "demos": cmd_demos,
 }

@@ -8,8 +8,9 @@ visible pixel count (the segment area, as in COCO), and carries the extra fields
 and, where the area's fixture moves, `motion` (`kitchen_sim.motion`: type, axis and origin
 in the camera's optical frame, state, range and the moving part's diagonal); each image
 record carries its `camera`
-(`camera_record`: intrinsics and pose).
-Every write is atomic: a file appears complete or not at all.
+(`camera_record`: intrinsics and pose). A dataset may also hold each image's depth
+(`depth/`, `kitchen-sim depth`: what Baxter's head camera measures, re-rendered from the
+manifest). Every write is atomic: a file appears complete or not at all.
 """
 
 from __future__ import annotations
@@ -22,6 +23,8 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from kitchen_sim.camera import CameraPose, Intrinsics
 from kitchen_sim.labels import AreaLabel
@@ -130,6 +133,44 @@ def write_bytes(path: Path, data: bytes) -> None:
 def write_jsonl(path: Path, rows: Iterable[dict[str, Any]]) -> None:
     """Write JSON lines atomically."""
     _atomic(path, lambda f: f.writelines((json.dumps(r) + "\n").encode() for r in rows))
+
+
+# -- depth --------------------------------------------------------------------------------
+DEPTH_FOLDER = "depth"  # beside images/: one 16-bit PNG each, millimetres, 0 = nothing seen
+
+
+def depth_path(folder: Path, file_name: str) -> Path:
+    """Where the depth of the image `file_name` (`images/NAME.png`) lies in `folder`."""
+    return Path(folder) / DEPTH_FOLDER / Path(file_name).name
+
+
+def write_depth(folder: Path, file_name: str, depth: np.ndarray) -> None:
+    """Write an image's depth (`[H, W]` metres, non-finite where nothing is seen) as a
+    16-bit PNG of millimetres (0 where nothing is seen or beyond 65.5 m), atomically."""
+    import io
+
+    from PIL import Image
+
+    mm = np.where(np.isfinite(depth), np.rint(np.asarray(depth, np.float64) * 1000), 0)
+    mm = np.where((mm > 0) & (mm < 65536), mm, 0).astype(np.uint16)
+    buf = io.BytesIO()
+    Image.fromarray(mm).save(buf, format="PNG")
+    write_bytes(depth_path(folder, file_name), buf.getvalue())
+
+
+def read_depth(folder: Path, file_name: str) -> np.ndarray:
+    """An image's depth as `write_depth` wrote it: `[H, W]` float32 metres, inf where
+    nothing is seen."""
+    from PIL import Image
+
+    with Image.open(depth_path(folder, file_name)) as im:
+        mm = np.asarray(im).astype(np.float32)
+    return np.where(mm > 0, mm / 1000, np.inf).astype(np.float32)
+
+
+def has_depth(folder: Path, images: Sequence[dict[str, Any]]) -> bool:
+    """Whether every one of the COCO `images` has its depth in `folder`."""
+    return bool(images) and all(depth_path(folder, im["file_name"]).is_file() for im in images)
 
 
 # -- splits -------------------------------------------------------------------------------

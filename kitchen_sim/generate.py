@@ -513,3 +513,51 @@ def _bar(total: int, initial: int, name: str, show: bool) -> Any:
     from tqdm import tqdm
 
     return tqdm(total=total, initial=initial, unit="img", desc=name, dynamic_ncols=True)
+
+
+# -- depth, re-rendered -------------------------------------------------------------------
+def _row_depth(row: dict[str, Any], png: bytes) -> np.ndarray | None:
+    """The depth of a manifest row's image, re-rendered as `kitchen-sim regenerate` does;
+    None where the render does not re-create the image's recorded PNG bytes `png`."""
+    seen = View.from_dict(row["view"]) if "view" in row else None
+    spec = SceneSpec.from_dict(row["scene"])
+    item, _, labelled = item_from_spec(spec, row_config(row), row["index"], view=seen)
+    return labelled.frame.depth if item.png == png else None
+
+
+def add_depth(folder: Path, *, workers: int = 1, progress: bool = True) -> int:
+    """Give every image of the finished dataset `folder` its depth (`dataset.write_depth`:
+    `depth/NAME.png`), what Baxter's head camera measures, re-rendered from the manifest;
+    returns how many were written. Images that already have it are left (a stopped run
+    resumes). Each render must re-create its image's PNG bytes exactly, or its depth would
+    not be that image's: `GenerateError` naming the first that does not (another MuJoCo,
+    renderer or GL backend than the one that generated the dataset)."""
+    if workers < 1:
+        raise GenerateError(f"--workers must be >= 1, got {workers}")
+    folder = Path(folder)
+    try:
+        dataset.read_annotations(folder)
+        rows = dataset.read_manifest(folder)
+    except FileNotFoundError as exc:
+        raise GenerateError(str(exc)) from None
+    todo = [r for r in rows if not dataset.depth_path(folder, r["file_name"]).is_file()]
+    bar = _bar(len(rows), len(rows) - len(todo), f"{folder.name} depth", progress)
+    pool = ProcessPoolExecutor(workers, mp_context=get_context("spawn")) if workers > 1 else None
+    try:
+        pngs = [(folder / r["file_name"]).read_bytes() for r in todo]
+        depths = map(_row_depth, todo, pngs) if pool is None else pool.map(_row_depth, todo, pngs)
+        for row, depth in zip(todo, depths, strict=True):
+            if depth is None:
+                made = row["renderer"].get("mujoco_gl") or "another"
+                raise GenerateError(
+                    f"{folder}: image {row['file_name']} does not re-render as recorded, so its "
+                    f"depth would not be this image's (it was made with MUJOCO_GL={made}; "
+                    "another MuJoCo or GL backend draws other pixels)"
+                )
+            dataset.write_depth(folder, row["file_name"], depth)
+            bar.update(1)
+    finally:
+        bar.close()
+        if pool is not None:
+            pool.shutdown(cancel_futures=True)
+    return len(todo)

@@ -40,8 +40,8 @@ def views() -> dict[int, LabelledFrame]:
 
 @pytest.fixture(scope="session")
 def tiny_dataset(tmp_path_factory):
-    """A real, tiny kitchen-train dataset: 8 images at 160x120, no shadows."""
-    from kitchen_sim.generate import GenerateConfig, generate
+    """A real, tiny kitchen-train dataset: 8 images at 160x120, no shadows, with depth."""
+    from kitchen_sim.generate import GenerateConfig, add_depth, generate
 
     out = tmp_path_factory.mktemp("tiny") / "kitchen-train"
     config = GenerateConfig(
@@ -53,6 +53,7 @@ def tiny_dataset(tmp_path_factory):
         render=FAST_RENDER,
     )
     generate(out, config, progress=False)
+    add_depth(out, progress=False)
     return out
 
 

@@ -360,3 +360,33 @@ def test_a_view_redraws_doors_and_keeps_knobs():
     scene.reset(data)
     assert not np.allclose(moved, before)
     assert np.array_equal(camera_pose(scene.model, data, scene.camera).position, before)
+
+
+def test_depth_is_re_rendered_from_the_manifest_and_a_changed_image_is_refused(
+    tiny_dataset, tmp_path, capsys
+):
+    """`kitchen-sim depth` re-renders each image's depth (the tiny dataset has it: made by
+    `add_depth`), resumes where files exist, and refuses an image whose render no longer
+    re-creates its bytes, in one line, writing nothing for it."""
+    copy = tmp_path / "data"
+    shutil.copytree(tiny_dataset, copy)
+    names = sorted(p.name for p in (copy / "depth").iterdir())
+    assert names == sorted(Path(im).name for im in os.listdir(copy / "images"))
+    for name in names[:2]:
+        (copy / "depth" / name).unlink()
+    assert main(["depth", str(copy)]) == 0
+    assert "depth of 2 images written" in capsys.readouterr().out
+    for name in names:
+        ours = dataset.read_depth(copy, f"images/{name}")
+        np.testing.assert_array_equal(ours, dataset.read_depth(tiny_dataset, f"images/{name}"))
+    seen = np.isfinite(ours)
+    assert seen.mean() > 0.9 and 0.3 < ours[seen].min() < ours[seen].max() < 20.0
+    (copy / "depth" / names[0]).unlink()
+    rgb = np.asarray(Image.open(copy / "images" / names[0])).copy()
+    rgb[0, 0] ^= 1
+    Image.fromarray(rgb).save(copy / "images" / names[0])
+    assert main(["depth", str(copy)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]  # after the progress bar
+    assert err.startswith("kitchen-sim: error: ") and names[0] in err, err
+    assert "does not re-render" in err
+    assert not (copy / "depth" / names[0]).exists()

@@ -181,3 +181,60 @@ def test_detections_carry_motion_through_coco_results_and_subsets(views):
     np.testing.assert_allclose(back.motion.axes, det.motion.axes, atol=1e-6)
     moving = det.motion.types >= 0
     assert (det[moving].motion.types >= 0).all() and det.sorted().motion is not None
+
+
+def _level_labels(folder):
+    """Per image of a dataset with depth: its depth, intrinsics, up, and the boxes and
+    axes of its labels whose part moves about (or along) a level axis."""
+    from kitchen_sim.camera import Intrinsics
+
+    coco = json.loads((folder / "annotations.json").read_text())
+    for image in coco["images"]:
+        cam = image["camera"]
+        up = np.asarray(cam["rotation"])[2]
+        anns = [a for a in coco["annotations"] if a["image_id"] == image["id"] and "motion" in a]
+        axes = np.array([a["motion"]["axis"] for a in anns]).reshape(-1, 3)
+        level = np.abs(axes @ up) < 0.5
+        boxes = np.array([dataset.xywh_to_xyxy(a["bbox"]) for a in anns]).reshape(-1, 4)
+        k = Intrinsics(cam["fx"], cam["fy"], cam["cx"], cam["cy"], image["width"], image["height"])
+        yield dataset.read_depth(folder, image["file_name"]), k, up, boxes[level], axes[level]
+
+
+def test_depth_squares_level_axes_to_the_surfaces_their_parts_lie_on(tiny_dataset):
+    """The rendered depth's upright surfaces give each level axis its direction (a drawer
+    slides along its front's normal, a stove knob turns about its panel's): axes predicted
+    10 degrees off in yaw and tilt are made the labels' again, their signs kept."""
+    from kitchen_sim.camera import level_normals
+
+    found = 0
+    for depth, k, up, boxes, axes in _level_labels(tiny_dataset):
+        normals = level_normals(depth, boxes, k, up)
+        known = np.isfinite(normals).all(axis=1)
+        found += int(known.sum())
+        if not known.any():
+            continue
+        np.testing.assert_allclose(np.linalg.norm(normals[known], axis=1), 1.0, atol=1e-6)
+        assert (normals[known, 2] <= 0).all()  # towards the camera
+        turn = np.radians(10.0)  # about up, then tilted towards it
+        across = np.cross(up, axes)
+        off = np.cos(turn) * axes + np.sin(turn) * across
+        off = np.cos(turn) * off + np.sin(turn) * up
+        n = len(axes)
+        guess = BoxMotions(np.zeros(n), off, np.full((n, 3), np.nan), np.ones(n))
+        straight = guess.upright(up, normals).axes
+        np.testing.assert_allclose(straight[known], axes[known], atol=0.02)
+        np.testing.assert_allclose(straight[~known] @ up, 0.0, atol=1e-6)  # levelled only
+    assert found >= 4, found
+
+
+def test_axes_are_made_vertical_or_level_whichever_they_lie_nearer():
+    up = np.array([0.0, -0.92, -0.38])
+    up /= np.linalg.norm(up)
+    side = np.cross(up, [1.0, 0.0, 0.0])
+    side /= np.linalg.norm(side)
+    axes = np.array([-up + 0.3 * side, side + 0.4 * up, np.zeros(3)])
+    motions = BoxMotions(np.array([0, 1, -1]), axes, np.full((3, 3), np.nan), np.ones(3))
+    straight = motions.upright(up).axes
+    np.testing.assert_allclose(straight[0], -up, atol=1e-6)  # a hinge, its sign kept
+    np.testing.assert_allclose(straight[1], side, atol=1e-6)  # a slide, level
+    np.testing.assert_array_equal(straight[2], 0.0)  # moves nothing: no axis

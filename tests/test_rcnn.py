@@ -25,7 +25,6 @@ from dfsu.core.evaluate import (
 from dfsu.core.runs import RunMismatch
 from dfsu.learned.rcnn import (
     RCNN_PRESETS,
-    MotionHead,
     RcnnParams,
     RcnnTrainConfig,
     _augmented,
@@ -504,9 +503,11 @@ def test_evaluate_and_detect_run_the_exported_graph(trained, held_out_folder, tm
         assert len(err) == 1 and "only the learned detector" in err[0], err
 
 
-def test_a_rotations_origin_is_learned_as_a_point_of_its_axis_line_and_lifted_back():
-    """`origin_targets` places the origin at the axis line's point nearest the box's ray;
-    `lift_origins` must give back a point of that line under the same intrinsics."""
+@pytest.mark.parametrize("with_depth", [False, True])
+def test_a_rotations_origin_is_learned_as_a_point_of_its_axis_line_and_lifted_back(with_depth):
+    """`origin_targets` places the origin at the axis line's point nearest the box's ray
+    (relative to the box's front, with depth); `lift_origins` must give back a point of
+    that line under the same intrinsics (and fronts)."""
     from kitchen_sim.camera import Intrinsics
 
     rng = np.random.default_rng(0)
@@ -517,16 +518,24 @@ def test_a_rotations_origin_is_learned_as_a_point_of_its_axis_line_and_lifted_ba
     axes = rng.normal(size=(n, 3))
     axes /= np.linalg.norm(axes, axis=1, keepdims=True)
     origins = rng.uniform([-1, -1, 1], [1, 1, 3], size=(n, 3))
+    front = rng.uniform(0.8, 3.0, size=n) if with_depth else None
     intrinsics = torch.tensor([[k.fx, k.fy, k.cx, k.cy]] * n)
     targets = origin_targets(
         torch.from_numpy(boxes).float(),
         torch.from_numpy(axes).float(),
         torch.from_numpy(origins).float(),
         intrinsics,
+        None if front is None else torch.from_numpy(front).float(),
     )
-    raw = np.zeros((n, MotionHead.OUTPUTS), np.float32)
-    raw[:, 6:9] = targets.numpy()
-    lifted = lift_origins(boxes, raw, k)
+    if with_depth:  # the depth's own scale is gone: what is left is the image's
+        plain = origin_targets(
+            torch.from_numpy(boxes).float(),
+            torch.from_numpy(axes).float(),
+            torch.from_numpy(origins).float(),
+            intrinsics,
+        )
+        assert not torch.allclose(targets, plain)
+    lifted = lift_origins(boxes, targets.numpy(), k, front)
     offset = lifted - origins
     off_line = offset - (offset * axes).sum(1, keepdims=True) * axes
     np.testing.assert_allclose(np.linalg.norm(off_line, axis=1), 0.0, atol=2e-4)
@@ -536,17 +545,27 @@ def test_a_rotations_origin_is_learned_as_a_point_of_its_axis_line_and_lifted_ba
 def test_the_motion_heads_train_and_their_detections_carry_motion(trained, tiny_dataset):
     run, checkpoint = trained
     log = _rows(run / "log.csv")
-    for loss in ("loss_motion_type", "loss_motion_axis", "loss_motion_origin"):
+    losses = ("loss_motion_type", "loss_motion_axis", "loss_motion_origin")
+    for loss in (*losses, "loss_motion_origin_depth"):  # the tiny data has depth
         first, last = (np.mean([row[loss] for row in rows]) for rows in (log[:5], log[-5:]))
         assert last < 0.7 * first, loss  # on 8 images the epochs' losses jump: five at a time
     detector = Detector.from_checkpoint(checkpoint, score_threshold=0.01)
     assert detector.predicts_motion
     seen = load_detection_data(tiny_dataset)
+    assert seen.depth is not None and seen.poses is not None
     det = detector(seen.rgb(0), intrinsics=seen.intrinsics[0])
     assert det.motion is not None and len(det.motion) == len(det) > 0
     rotations = det.motion.types == 0
     assert np.isnan(det.motion.origins[~rotations]).all()
     assert not np.isnan(det.motion.origins[rotations]).any()
+    # told the depth and which way is up: origins placed from the depth, axes upright
+    camera = seen.camera(0)
+    sensed = detector(seen.rgb(0), **camera).motion
+    assert sensed is not None and rotations.any()
+    np.testing.assert_array_equal(sensed.types, det.motion.types)
+    assert not np.allclose(sensed.origins[rotations], det.motion.origins[rotations])
+    moving = sensed.axes[sensed.types >= 0] @ camera["up"]
+    assert np.all(np.isclose(np.abs(moving), 1.0, atol=1e-5) | np.isclose(moving, 0.0, atol=1e-5))
     results = detect_dataset(detector, seen)
     scores = evaluate_results(results, 0.3, 160, 120)["motion"]
     assert scores is not None and 0 <= scores["maod"] <= scores["mao"] <= scores["ma"]

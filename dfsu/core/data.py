@@ -7,12 +7,13 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
 
-from kitchen_sim.camera import Intrinsics
-from kitchen_sim.dataset import read_annotations, xywh_to_xyxy
+from kitchen_sim.camera import CameraPose, Intrinsics
+from kitchen_sim.dataset import has_depth, read_annotations, read_depth, xywh_to_xyxy
 from kitchen_sim.motion import BoxMotions
 from kitchen_sim.ontology import CATEGORIES, NUM_CLASSES
 
@@ -30,7 +31,9 @@ class DetectionData:
     of the hierarchy, such as a photo's handle: a knob or a bar handle).
 
     A dataset that labels how parts move (`kitchen_sim` datasets of format 2) adds each
-    box's `gt_motion` and each image's camera `intrinsics`; both are None otherwise.
+    box's `gt_motion` and each image's camera `intrinsics` and `poses`; all are None
+    otherwise. One with depth (`depth/`, `kitchen-sim depth`) adds each image's `depth`
+    (`[H, W]` float32 metres along the optical axis, inf where nothing is seen).
     """
 
     images: list[torch.Tensor]
@@ -41,6 +44,8 @@ class DetectionData:
     label_sets: tuple[tuple[int, ...], ...] = ()
     gt_motion: list[BoxMotions] | None = None
     intrinsics: list[Intrinsics] | None = None
+    poses: list[CameraPose] | None = None
+    depth: list[np.ndarray] | None = None
 
     def __len__(self) -> int:
         return len(self.images)
@@ -60,7 +65,18 @@ class DetectionData:
             self.label_sets,
             None if self.gt_motion is None else [self.gt_motion[i] for i in pick],
             None if self.intrinsics is None else [self.intrinsics[i] for i in pick],
+            None if self.poses is None else [self.poses[i] for i in pick],
+            None if self.depth is None else [self.depth[i] for i in pick],
         )
+
+    def camera(self, i: int) -> dict[str, Any]:
+        """What the data knows of image `i`'s camera, as a detector that predicts motion
+        takes it (`dfsu.core.detector.Detector`: intrinsics, depth, up), None where not."""
+        return {
+            "intrinsics": None if self.intrinsics is None else self.intrinsics[i],
+            "depth": None if self.depth is None else self.depth[i],
+            "up": None if self.poses is None else self.poses[i].rotation[2],
+        }
 
     def label_of_category(self) -> np.ndarray:
         """Per ontology category id, the label that a detection of it matches here: the
@@ -121,6 +137,8 @@ def coco_detection_data(
         [],
         gt_motion=[] if with_motion else None,
         intrinsics=[] if with_motion else None,
+        poses=[] if with_motion else None,
+        depth=[] if with_motion and has_depth(folder, coco["images"][:limit]) else None,
     )
     for image in coco["images"][:limit]:
         path = folder / image["file_name"]
@@ -142,9 +160,14 @@ def coco_detection_data(
         out.gt_labels.append(
             np.array(ids if labels is None else [labels[i] for i in ids], np.int64)
         )
-        if out.gt_motion is not None and out.intrinsics is not None:
+        if out.gt_motion is not None and out.intrinsics is not None and out.poses is not None:
             out.gt_motion.append(BoxMotions.from_dicts([a.get("motion") for a in anns]))
             camera = image["camera"]
+            out.poses.append(
+                CameraPose(np.asarray(camera["position"]), np.asarray(camera["rotation"]))
+            )
+            if out.depth is not None:
+                out.depth.append(read_depth(folder, image["file_name"]))
             out.intrinsics.append(
                 Intrinsics(
                     camera["fx"],

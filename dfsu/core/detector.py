@@ -52,9 +52,11 @@ class Pipeline(Protocol):
         rgb: np.ndarray,
         proposals: np.ndarray | None,
         intrinsics: Intrinsics | None = None,
+        depth: np.ndarray | None = None,
+        up: np.ndarray | None = None,
     ) -> Detections:
-        """One image's detections (their motion placed with `intrinsics`, where the model
-        predicts motion)."""
+        """One image's detections (their motion placed with the camera's `intrinsics`,
+        `depth` and `up`, where the model predicts motion)."""
 
 
 def pipeline(mode: str) -> Pipeline:
@@ -195,12 +197,17 @@ class Detector:
         rgb: np.ndarray,
         proposals: np.ndarray | None = None,
         intrinsics: Intrinsics | None = None,
+        depth: np.ndarray | None = None,
+        up: np.ndarray | None = None,
     ) -> Detections:
         """The detections of one `[H, W, 3]` uint8 image; the paper's pipeline classifies
         `proposals` (`[N, 4]` xyxy) instead of its own where they are given. A detector
         that predicts motion places each moving part's origin with the camera's
-        `intrinsics` (Baxter's head camera's at its default field of view where None)."""
-        return self.pipeline.detect(self, rgb, proposals, intrinsics)
+        `intrinsics` (Baxter's head camera's at its default field of view where None); its
+        origins from the image's `depth` (`[H, W]` metres along the optical axis, where the
+        model learned to use it), its axes upright where told the world's `up` in the
+        camera frame (`kitchen_sim.motion.BoxMotions.upright`)."""
+        return self.pipeline.detect(self, rgb, proposals, intrinsics, depth, up)
 
 
 def curve_detector(

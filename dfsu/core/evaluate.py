@@ -374,14 +374,13 @@ def pycocotools_ap(
 # -- running a detector over a dataset ----------------------------------------------------
 def detect_dataset(detector: Any, data: Any, progress: Any = None) -> list[ImageResult]:
     """Run `detector` (image -> Detections) over every image of a `DetectionData`; one that
-    predicts motion (`predicts_motion`) is told each image's camera intrinsics, where the
-    data has them, to place the origins it finds."""
+    predicts motion (`predicts_motion`) is told each image's camera intrinsics and which
+    way is up, where the data records its camera, and its depth where the data has it
+    (`kitchen-sim depth`), to place the origins and axes it finds."""
     out = []
     lift = getattr(detector, "predicts_motion", False) and data.intrinsics is not None
     for i in range(len(data)):
-        det = (
-            detector(data.rgb(i), intrinsics=data.intrinsics[i]) if lift else detector(data.rgb(i))
-        ).sorted()
+        det = (detector(data.rgb(i), **data.camera(i)) if lift else detector(data.rgb(i))).sorted()
         out.append(_result(data, i, det))
         if progress is not None:
             progress("detecting", i + 1, len(data))

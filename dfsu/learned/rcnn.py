@@ -46,6 +46,7 @@ from dfsu.core.checkpoint import CheckpointMeta, DetectorConfig
 from dfsu.core.data import DetectionData
 from dfsu.core.detector import Detector, image_tensor
 from dfsu.core.evaluate import ImageResult, score_curves, steady_threshold
+from kitchen_sim.camera import front_depths, level_normals
 from kitchen_sim.detections import Detections
 from kitchen_sim.motion import MOTION_TYPES, BoxMotions
 from kitchen_sim.ontology import NUM_CLASSES
@@ -71,6 +72,9 @@ class RcnnParams:
             RoIAlign 4x cheaper: at 2 its backward pass was a quarter of a training step.
         motion: per-box motion heads (`MotionHead`: how the part in the box moves); a run
             on data without motion labels trains none (`train_rcnn`).
+        motion_depth: the motion heads also place a rotation's origin from the depth of
+            the box's front where the image has depth (RGB-D: `MotionHead`); a run on data
+            without depth trains none.
         pretrained: start from the ImageNet weights (training only; a checkpoint holds all).
     """
 
@@ -87,6 +91,7 @@ class RcnnParams:
     rpn_proposals: int = 200
     roi_sampling: int = 1
     motion: bool = True
+    motion_depth: bool = True
     pretrained: bool = True
 
     @classmethod
@@ -114,6 +119,7 @@ ARCHITECTURE = (
     "box_head",
     "roi_sampling",
     "motion",
+    "motion_depth",
 )
 
 
@@ -125,6 +131,7 @@ _FIRST_PARAMS: dict[str, Any] = {
     "rpn_train_proposals": 2000,
     "roi_sampling": 2,
     "motion": False,
+    "motion_depth": False,
 }
 
 
@@ -197,21 +204,23 @@ class MotionHead(nn.Module):
     row and size tell its depth): per box 9 numbers, the logits of no motion and of
     `MOTION_TYPES` (3: an outlet among switches moves nothing), the oriented axis in the
     camera frame (3, normalised where used) and the origin (3: `origin_targets`' offset
-    from the box centre's ray and the log of its depth). A two-layer head of its own, fed
-    the features with their gradient stopped: training it leaves the detector's boxes as
-    they would be without it. Mask R-CNN's pattern: trained on the positive proposals, run
-    on the final detections."""
+    from the box centre's ray and the log of its depth); with `depth`, 3 more: the origin
+    again, relative to the depth of the box's front (`origin_targets` with `front`), which
+    an RGB-D image measures (one RGB image leaves a door's hinge 0.16-0.20 m off in depth).
+    A two-layer head of its own, fed the features with their gradient stopped: training it
+    leaves the detector's boxes as they would be without it. Mask R-CNN's pattern: trained
+    on the positive proposals, run on the final detections."""
 
-    OUTPUTS = 9
+    OUTPUTS, DEPTH_OUTPUTS = 9, 3
     GEOMETRY = 4
     CONTEXT, MIN_CONTEXT = 4.0, 48.0  # the surround: the box this many times, at least px
 
-    def __init__(self, pool: nn.Module, channels: int, hidden: int) -> None:
+    def __init__(self, pool: nn.Module, channels: int, hidden: int, depth: bool = False) -> None:
         super().__init__()
         self.pool = pool
         self.fc6 = nn.Linear(2 * channels * 7 * 7 + self.GEOMETRY, hidden)
         self.fc7 = nn.Linear(hidden, hidden)
-        self.out = nn.Linear(hidden, self.OUTPUTS)
+        self.out = nn.Linear(hidden, self.OUTPUTS + self.DEPTH_OUTPUTS * depth)
 
     def forward(
         self,
@@ -219,9 +228,10 @@ class MotionHead(nn.Module):
         boxes: list[torch.Tensor],
         image_shapes: list[tuple[int, int]],
     ) -> torch.Tensor:
-        """The raw outputs `[N, 9]` of the `boxes` (the network's pixels) of each image: the
-        box's own RoI features beside its surround's (a handle shows little of the door
-        whose hinge turns it: the surround shows the door's edges), and its geometry."""
+        """The raw outputs `[N, 9]` (`[N, 12]` with depth) of the `boxes` (the network's
+        pixels) of each image: the box's own RoI features beside its surround's (a handle
+        shows little of the door whose hinge turns it: the surround shows the door's
+        edges), and its geometry."""
         around = [
             context_boxes(b, shape, self.CONTEXT, self.MIN_CONTEXT)
             for b, shape in zip(boxes, image_shapes, strict=True)
@@ -259,7 +269,11 @@ def box_geometry(boxes: torch.Tensor, shape: tuple[int, int]) -> torch.Tensor:
 
 
 def origin_targets(
-    boxes: torch.Tensor, axes: torch.Tensor, origins: torch.Tensor, k: torch.Tensor
+    boxes: torch.Tensor,
+    axes: torch.Tensor,
+    origins: torch.Tensor,
+    k: torch.Tensor,
+    front: torch.Tensor | None = None,
 ) -> torch.Tensor:
     """What `MotionHead` learns of a rotation's origin, for boxes `[N, 4]` (pixels) of parts
     turning about `axes` `[N, 3]` through `origins` `[N, 3]` (camera frame) under intrinsics
@@ -267,8 +281,10 @@ def origin_targets(
     box's centre (any point of the line is as right, this one is seen from the box), as
     `[N, 3]`: its x and y offsets (metres) from the point of that ray at its depth, and its
     log depth. Metres, not box sizes: a handle's box is small and its door's hinge far
-    from it. Where the ray runs along the axis (or the point is not in front), the
-    labelled origin itself."""
+    from it. With the depths of the boxes' fronts `front` `[N]` (`front_depths`), the
+    offsets over that depth and the log of the depth over it: what the image shows, scaled
+    by what a depth camera measures. Where the ray runs along the axis (or the point is not
+    in front), the labelled origin itself."""
     centre = (boxes[:, :2] + boxes[:, 2:]) / 2
     ray = torch.cat([(centre - k[:, 2:]) / k[:, :2], torch.ones_like(centre[:, :1])], 1)
     b, c = (axes * ray).sum(1), (ray * ray).sum(1)
@@ -279,39 +295,71 @@ def origin_targets(
     fallback = (denominator < 1e-3 * c) | (point[:, 2] < 0.05)
     point = torch.where(fallback[:, None], origins, point)
     z = point[:, 2].clamp(min=0.05)
-    return torch.cat([point[:, :2] - ray[:, :2] * z[:, None], z.log()[:, None]], 1)
+    offset, z = point[:, :2] - ray[:, :2] * z[:, None], z.log()
+    if front is not None:
+        offset, z = offset / front[:, None], z - front.log()
+    return torch.cat([offset, z[:, None]], 1)
 
 
-def lift_origins(boxes: np.ndarray, raw: np.ndarray, k: Any) -> np.ndarray:
-    """The camera-frame origins `[N, 3]` of `MotionHead` outputs `raw[:, 6:9]` for `boxes`
-    `[N, 4]` (the image's pixels) under intrinsics `k` (`kitchen_sim.camera.Intrinsics`):
+def lift_origins(
+    boxes: np.ndarray, raw: np.ndarray, k: Any, front: np.ndarray | None = None
+) -> np.ndarray:
+    """The camera-frame origins `[N, 3]` of `origin_targets`-form outputs `raw` `[N, 3]`
+    for `boxes` `[N, 4]` (the image's pixels) under intrinsics `k`
+    (`kitchen_sim.camera.Intrinsics`), relative to the boxes' `front` depths where given:
     `origin_targets` inverted."""
     centre = (boxes[:, :2] + boxes[:, 2:]) / 2
     ray = (centre - np.array([k.cx, k.cy])) / np.array([k.fx, k.fy])
-    z = np.exp(np.clip(raw[:, 8], -5.0, 5.0))
-    xy = ray * z[:, None] + raw[:, 6:8]
+    scale = np.ones(len(raw)) if front is None else front
+    z = scale * np.exp(np.clip(raw[:, 2], -5.0, 5.0))
+    xy = ray * z[:, None] + raw[:, :2] * scale[:, None]
     return np.concatenate([xy, z[:, None]], 1).astype(np.float32)
 
 
-def box_motions(boxes: np.ndarray, raw: np.ndarray, k: Any) -> BoxMotions:
-    """`MotionHead` outputs `raw` `[N, 9]` for `boxes` as `BoxMotions` (the likeliest type,
-    -1 for none; an origin for rotations only) under intrinsics `k`."""
+def box_motions(
+    boxes: np.ndarray,
+    raw: np.ndarray,
+    k: Any,
+    depth: np.ndarray | None = None,
+    up: np.ndarray | None = None,
+) -> BoxMotions:
+    """`MotionHead` outputs `raw` `[N, 9]` (or 12) for `boxes` as `BoxMotions` (the
+    likeliest type, -1 for none; an origin for rotations only) under intrinsics `k`. With
+    the image's `depth` (`[H, W]` metres) and a head that places origins from it, each
+    origin whose box's front the depth sees is placed from it (the others from the image
+    alone); with `up` (the world's up in the camera frame), the axes made upright
+    (`BoxMotions.upright`), and with depth too, level axes turned square to the surface
+    each box lies on (`kitchen_sim.camera.level_normals`)."""
     types = raw[:, :3].argmax(1) - 1
     axes = raw[:, 3:6] / np.maximum(np.linalg.norm(raw[:, 3:6], axis=1, keepdims=True), 1e-12)
     axes[types < 0] = 0.0
-    origins = lift_origins(boxes, raw, k)
+    origins = lift_origins(boxes, raw[:, 6:9], k)
+    if depth is not None and raw.shape[1] > MotionHead.OUTPUTS:
+        front = front_depths(depth, boxes)
+        seen = np.isfinite(front) & (front > 0)
+        origins[seen] = lift_origins(boxes[seen], raw[seen, 9:12], k, front[seen])
     origins[types != MOTION_TYPES.index("rotation")] = np.nan
-    return BoxMotions(types, axes, origins, np.full(len(raw), np.nan))
+    out = BoxMotions(types, axes, origins, np.full(len(raw), np.nan))
+    if up is None:
+        return out
+    normals = None
+    if depth is not None:  # the surfaces of the boxes whose part moves about a level axis
+        normals = np.full((len(raw), 3), np.nan)
+        level = (types >= 0) & (np.abs(axes @ (up / np.linalg.norm(up))) < np.sqrt(0.5))
+        normals[level] = level_normals(depth, boxes[level], k, up)
+    return out.upright(up, normals)
 
 
 def motion_losses(raw: torch.Tensor, target: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
-    """The motion heads' losses over positive proposals: `raw` `[N, 9]` against `target`'s
-    `types` `[N]` (-1: the box's part moves nothing; -2: unknown, an image without motion
-    labels, no loss), `axes` and `origins` (`origin_targets`, rotations): cross-entropy of
-    the type (none among them), 1 - cosine of the oriented axis (of the axis line, 1 - its
-    absolute value, where `signed` is False: mirrored, a knob turns on the other way, which
-    nothing in the image shows), smooth L1 of the origin. Each is a mean over the boxes it
-    applies to (0 with none, kept in the graph)."""
+    """The motion heads' losses over positive proposals: `raw` `[N, 9]` (or 12) against
+    `target`'s `types` `[N]` (-1: the box's part moves nothing; -2: unknown, an image
+    without motion labels, no loss), `axes` and `origins` (`origin_targets`, rotations),
+    and with 12 outputs `depth_origins` (relative to the front, NaN where the image has
+    no depth or the box's front none): cross-entropy of the type (none among them), 1 -
+    cosine of the oriented axis (of the axis line, 1 - its absolute value, where `signed`
+    is False: mirrored, a knob turns on the other way, which nothing in the image shows),
+    smooth L1 of each origin. Each is a mean over the boxes it applies to (0 with none,
+    kept in the graph)."""
     known, moving = target["types"] >= -1, target["types"] >= 0
     rotation = target["types"] == MOTION_TYPES.index("rotation")
     zero = raw.sum() * 0.0
@@ -323,7 +371,7 @@ def motion_losses(raw: torch.Tensor, target: dict[str, torch.Tensor]) -> dict[st
         cos = (F.normalize(raw[moving, 3:6], dim=1) * target["axes"][moving]).sum(1)
         return (1 - torch.where(target["signed"][moving], cos, cos.abs())).mean()
 
-    return {
+    losses = {
         "loss_motion_type": mean_or_zero(
             known, lambda: F.cross_entropy(raw[known, :3], target["types"][known] + 1)
         ),
@@ -333,6 +381,13 @@ def motion_losses(raw: torch.Tensor, target: dict[str, torch.Tensor]) -> dict[st
             lambda: F.smooth_l1_loss(raw[rotation, 6:9], target["origins"][rotation], beta=0.1),
         ),
     }
+    if raw.shape[1] > MotionHead.OUTPUTS:
+        placed = rotation & torch.isfinite(target["depth_origins"]).all(1)
+        losses["loss_motion_origin_depth"] = mean_or_zero(
+            placed,
+            lambda: F.smooth_l1_loss(raw[placed, 9:12], target["depth_origins"][placed], beta=0.1),
+        )
+    return losses
 
 
 class SetLabelRoIHeads(RoIHeads):
@@ -422,11 +477,14 @@ def _motion_targets(
     whose labels are the targets' boxes `matched`: the labels' motion types and axes, and
     the origins as `origin_targets` places them (the targets' `intrinsics` are the image's
     divided by its size; `image_shapes` the network's sizes), and whether each axis's sign
-    is taught (`motion_signed`: not in a mirrored image). An image without motion labels
-    gives type -2 (unknown) throughout."""
-    types, axes, origins, signed = [], [], [], []
+    is taught (`motion_signed`: not in a mirrored image); with the image's `depth` (its
+    own pixels, which the network's are scaled from), the origins relative to the boxes'
+    fronts (`depth_origins`, NaN where unknown). An image without motion labels gives type
+    -2 (unknown) throughout."""
+    types, axes, origins, signed, placed = [], [], [], [], []
     for b, m, t, (h, w) in zip(boxes, matched, targets, image_shapes, strict=True):
         signed.append(torch.full((len(b),), bool(t.get("motion_signed", True))))
+        placed.append(torch.full((len(b), 3), torch.nan))
         if "motion_types" not in t or not len(b):
             types.append(torch.full((len(b),), -2, dtype=torch.int64))
             axes.append(torch.zeros(len(b), 3))
@@ -440,6 +498,15 @@ def _motion_targets(
             place[rotation] = origin_targets(
                 b[rotation].detach(), axis[rotation], origin[rotation], k[rotation]
             )
+            if "depth" in t:
+                depth = t["depth"]
+                own = b[rotation].detach() * (depth.shape[0] / h)  # the depth's pixels
+                front = torch.from_numpy(front_depths(depth.numpy(), own.numpy())).float()
+                seen = torch.isfinite(front) & (front > 0)
+                at = torch.nonzero(rotation).squeeze(1)[seen]
+                placed[-1][at] = origin_targets(
+                    b[at].detach(), axis[at], origin[at], k[at], front[seen]
+                )
         types.append(kind)
         axes.append(axis)
         origins.append(place)
@@ -448,6 +515,7 @@ def _motion_targets(
         "axes": torch.cat(axes),
         "origins": torch.cat(origins),
         "signed": torch.cat(signed),
+        "depth_origins": torch.cat(placed),
     }
 
 
@@ -482,7 +550,9 @@ def build_rcnn(params: RcnnParams = RcnnParams()) -> nn.Module:
     )
     heads = SetLabelRoIHeads.like(model.roi_heads)
     if params.motion:
-        heads.motion_head = MotionHead(pool, backbone.out_channels, 2 * params.box_head)
+        heads.motion_head = MotionHead(
+            pool, backbone.out_channels, 2 * params.box_head, params.motion_depth
+        )
     model.roi_heads = heads
     return model
 
@@ -505,14 +575,20 @@ def prepare(detector: Detector) -> None:
 
 
 def detect(
-    detector: Detector, rgb: np.ndarray, proposals: np.ndarray | None, intrinsics: Any = None
+    detector: Detector,
+    rgb: np.ndarray,
+    proposals: np.ndarray | None,
+    intrinsics: Any = None,
+    depth: np.ndarray | None = None,
+    up: np.ndarray | None = None,
 ) -> Detections:
     """The image's detections; with `detector.extra_proposals`, that many fast
     selective-search proposals are classified beside the RPN's (`proposals` is unused).
     An exported graph (`dfsu.learned.onnx`) keeps more than the operating point; its
     threshold and detection count are applied here, as the RoI heads apply them. A model
     with motion heads gives each box's motion, its origin placed with `intrinsics`
-    (`kitchen_sim.camera.Intrinsics`; Baxter's head camera's where None)."""
+    (`kitchen_sim.camera.Intrinsics`; Baxter's head camera's where None) and, where given,
+    the image's `depth` and the world's `up` (`box_motions`)."""
     from dfsu.core.proposals import ProposalParams, cached_proposals
 
     if not isinstance(detector.model, nn.Module):
@@ -530,7 +606,7 @@ def detect(
     motion = None
     if "motion" in out:
         k = intrinsics or HeadCamera().intrinsics(rgb.shape[1], rgb.shape[0])
-        motion = box_motions(out["boxes"], out["motion"], k)
+        motion = box_motions(out["boxes"], out["motion"], k, depth, up)
     return Detections(out["boxes"], out["labels"], out["scores"], motion)
 
 
@@ -685,16 +761,18 @@ def _augmented(
     """Image `i` as a training sample: mirrored half the time; half the time a window of
     `config.zoom` to 1 of its sides (the transform scales it back up, so everything in it
     looks up to 1 / zoom times larger), keeping the boxes that stay at least half inside;
-    colour jitter."""
+    colour jitter. The image's depth, where the data has it, goes with it."""
     image = data.images[i].float() / 255.0
     boxes = torch.from_numpy(data.gt_boxes[i]).clone()
     labels = torch.from_numpy(data.gt_labels[i])
     height, width = image.shape[-2:]
     motion = None if data.gt_motion is None else data.gt_motion[i]
     k = None if data.intrinsics is None else data.intrinsics[i]
+    depth = None if data.depth is None else torch.from_numpy(data.depth[i])
     mirrored = rng.random() < 0.5
     if mirrored:  # x -> W - x, in the box convention's pixel edges
         image = image.flip(-1)
+        depth = None if depth is None else depth.flip(-1)
         boxes = torch.stack([width - boxes[:, 2], boxes[:, 1], width - boxes[:, 0], boxes[:, 3]], 1)
         if motion is not None and k is not None:
             motion, k = motion.mirrored(), replace(k, cx=width - k.cx)
@@ -703,6 +781,7 @@ def _augmented(
         w, h = round(width * side), round(height * side)
         x0, y0 = int(rng.integers(width - w + 1)), int(rng.integers(height - h + 1))
         image = image[:, y0 : y0 + h, x0 : x0 + w]
+        depth = None if depth is None else depth[y0 : y0 + h, x0 : x0 + w]
         area = (boxes[:, 2] - boxes[:, 0]) * (boxes[:, 3] - boxes[:, 1])
         boxes = boxes - torch.tensor([x0, y0, x0, y0], dtype=boxes.dtype)
         boxes[:, 0::2] = boxes[:, 0::2].clamp(0, w)
@@ -730,6 +809,8 @@ def _augmented(
                 dtype=torch.float32,
             ),
         }
+        if depth is not None:
+            target["depth"] = depth
     return image, target
 
 
@@ -836,7 +917,8 @@ def train_rcnn(
     weight), resuming from its last finished epoch; returns the checkpoint
     (`RUN/model.safetensors`, written when training is done). The motion heads train
     where the data labels motion (`RcnnParams.motion`; a fresh run on data without motion
-    labels builds none).
+    labels builds none), and learn to place origins from depth where it has depth too
+    (`RcnnParams.motion_depth`: `kitchen-sim depth` adds it to a dataset).
 
     Under `torchrun` (`dfsu.core.distributed.init_from_env` called first), each process
     takes its share of every step's images (`batch_size` each: the batch grows with the
@@ -857,6 +939,12 @@ def train_rcnn(
         and all(ts.data.gt_motion is None for ts in sets)
     ):
         config = replace(config, params=replace(config.params, motion=False))  # nothing to learn
+    if (
+        config.params.motion_depth
+        and config.init is None
+        and (not config.params.motion or all(ts.data.depth is None for ts in sets))
+    ):
+        config = replace(config, params=replace(config.params, motion_depth=False))
     world, rank = distributed.world_size(), distributed.rank()
     distributed.on_rank_zero(lambda: claim_rcnn_run(run, config, sets, world))
     checkpoint = run / "model.safetensors"

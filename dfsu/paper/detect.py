@@ -61,10 +61,16 @@ def postprocess(boxes: torch.Tensor, probs: torch.Tensor, config: DetectorConfig
 
 
 def detect(
-    detector: Detector, rgb: np.ndarray, proposals: np.ndarray | None, intrinsics: Any = None
+    detector: Detector,
+    rgb: np.ndarray,
+    proposals: np.ndarray | None,
+    intrinsics: Any = None,
+    depth: np.ndarray | None = None,
+    up: np.ndarray | None = None,
 ) -> Detections:
     """Classify the image's selective-search proposals (or `proposals`), then NMS (the
-    paper's pipeline predicts no motion: `intrinsics` are not needed)."""
+    paper's pipeline predicts no motion: the camera's `intrinsics`, `depth` and `up` are
+    not needed)."""
     model = detector.model
     assert isinstance(model, RegionClassifier)
     boxes = torch.from_numpy(

@@ -18,6 +18,7 @@ from kitchen_sim.camera import (
     backproject,
     camera_intrinsics,
     camera_pose,
+    front_depths,
 )
 from kitchen_sim.detections import Detections, Detector
 from kitchen_sim.envs.base import (
@@ -480,9 +481,8 @@ class KitchenReachEnv(gym.Env):
         stops at the first well within reach.
 
         A box lifts through the self-filtered depth of the view the detector saw: its
-        centre, at a low percentile of the depths in the box's central third (functional
-        parts stand out from the surfaces behind them, and a thin handle's box holds some of
-        the door behind it). That is the part's front, and the part's centre, which decides
+        centre, at the depth of its front (`kitchen_sim.camera.front_depths` at
+        `depth_percentile`). The part's centre, which decides
         what counts as a target, lies behind it: the margin passes over a part at the edge
         of reach, whose centre may lie beyond it, for one well within it.
         """
@@ -495,17 +495,11 @@ class KitchenReachEnv(gym.Env):
         within: list[tuple[np.ndarray, np.ndarray]] = []
         edge: list[tuple[np.ndarray, np.ndarray]] = []
         past: list[tuple[float, np.ndarray, np.ndarray]] = []  # (distance, point, box)
-        for box in mine.sorted().boxes:
-            x0, y0, x1, y1 = box
-            cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
-            w, h = max(1.0, (x1 - x0) / 3), max(1.0, (y1 - y0) / 3)
-            rows = slice(int(max(0, cy - h / 2)), int(min(depth.shape[0], cy + h / 2 + 1)))
-            cols = slice(int(max(0, cx - w / 2)), int(min(depth.shape[1], cx + w / 2 + 1)))
-            patch = depth[rows, cols]
-            patch = patch[np.isfinite(patch)]
-            if not len(patch):
+        boxes = mine.sorted().boxes
+        for box, z in zip(boxes, front_depths(depth, boxes, depth_percentile), strict=True):
+            if not np.isfinite(z):
                 continue
-            z = np.percentile(patch, depth_percentile)
+            cx, cy = (box[0] + box[2]) / 2, (box[1] + box[3]) / 2
             point = backproject(np.array([[cx, cy]]), np.array([z]), pose, k)[0]
             if not self.reachable(point, margin=-beyond) or (
                 accept is not None and not accept(point, box)
@@ -583,13 +577,17 @@ class KitchenReachEnv(gym.Env):
     def _detect(self) -> None:
         """Run the detector on the head camera's view `self._head` (at reset: the scene is
         static, so one look tells where things are); one that predicts motion
-        (`predicts_motion`) is told the camera's intrinsics, to place the origins."""
+        (`predicts_motion`) is told the camera's intrinsics, depth and which way is up, to
+        place the origins and straighten the axes."""
         if self.detector is None:
             self.detections = Detections.from_labels(self._frame_labels)
         else:
             detector: Any = self.detector
             if getattr(detector, "predicts_motion", False):  # its origins need the camera
-                found = detector(self._head.rgb, intrinsics=self._head.intrinsics)
+                seen = self._head
+                found = detector(
+                    seen.rgb, intrinsics=seen.intrinsics, depth=seen.depth, up=seen.pose.rotation[2]
+                )
             else:
                 found = self.detector(self._head.rgb)
             if not isinstance(found, Detections):
