@@ -242,39 +242,49 @@ class BoxMotions:
         axes[rotation] *= -1
         return BoxMotions(self.types, axes, self.origins * mirror, self.diagonals)
 
-    def upright(self, up: np.ndarray, normals: np.ndarray | None = None) -> BoxMotions:
+    def upright(
+        self, up: np.ndarray, normals: np.ndarray | None = None, opens: np.ndarray | None = None
+    ) -> BoxMotions:
         """The motions with each axis made vertical or level, whichever it lies nearer
         (`up`: the world's up in the camera frame, `CameraPose.rotation[2]`; the sign of
         each axis kept): kitchens hang doors on vertical hinges, and drawers, knobs'
         shafts and switches' rockers run level, so a robot that knows which way is up
-        (its own pose) straightens what a detector predicts a few degrees off. With the
-        level `normals` `[K, 3]` of the upright surfaces the boxes lie on
-        (`kitchen_sim.camera.level_normals`, NaN where unknown), a level axis is also
-        turned to the nearer of the surface's normal (a drawer's slide, a knob's shaft)
-        and the level line across it (a rocker's pivot), and a slide along the normal
-        made to open out of the surface, towards the camera."""
+        (its own pose) straightens what a detector predicts a few degrees off.
+
+        With the level `normals` `[K, 3]` of the upright surfaces the boxes lie on
+        (`kitchen_sim.camera.level_normals`, NaN where unknown), a level axis is squared
+        to the surface: a slide runs along its normal, out of it (towards the camera: a
+        drawer's front faces the one who pulls it); a rotation turns about the nearer of
+        the normal (a knob's shaft) and the level line across the surface (a flap's hinge,
+        a rocker's pivot), its sign kept, except where `opens` `[K]` (bool: the box's
+        category opens a door or drawer, "to open"), whose parts turn about no axis out of
+        their own face: such a rotation is the slide along it."""
         up = np.asarray(up, np.float64) / np.linalg.norm(up)
+        types = self.types.copy()
+        origins = self.origins.copy()
         axes = self.axes.astype(np.float64)
         along = axes @ up
         vertical = np.abs(along) >= np.sqrt(0.5) * np.linalg.norm(axes, axis=1)
         level = axes - along[:, None] * up
-        if normals is not None:  # the nearer of the surface's normal and the line across it
-            known = np.isfinite(normals).all(axis=1) & ~vertical
+        if normals is not None:
+            known = np.isfinite(normals).all(axis=1) & ~vertical & (types >= 0)
             out = np.nan_to_num(np.asarray(normals, np.float64))
             across = np.cross(up, out)
             out_cos, across_cos = (level * out).sum(1), (level * across).sum(1)
-            nearer = np.where(
-                (np.abs(out_cos) >= np.abs(across_cos))[:, None],
+            outward = np.abs(out_cos) >= np.abs(across_cos)
+            turned = np.where(
+                outward[:, None],
                 np.sign(out_cos)[:, None] * out,
                 np.sign(across_cos)[:, None] * across,
             )
-            # a slide along the surface's normal opens out of it, towards the camera (a
-            # drawer's front faces the one who pulls it): its sign is the surface's own
-            slide = known & (self.types == MOTION_TYPES.index("translation"))
-            outward = slide & (np.abs(out_cos) >= np.abs(across_cos))
-            nearer[outward] = out[outward]
-            level = np.where(known[:, None], nearer, level)
+            slide = known & (types == MOTION_TYPES.index("translation"))
+            if opens is not None:  # a door's or drawer's part turning out of its face
+                slide |= known & outward & np.asarray(opens, bool)
+            turned[slide] = out[slide]
+            types[slide] = MOTION_TYPES.index("translation")
+            origins[slide] = np.nan
+            level = np.where(known[:, None], turned, level)
         axes = np.where(vertical[:, None], np.sign(along)[:, None] * up, level)
         norm = np.linalg.norm(axes, axis=1, keepdims=True)
         axes = np.where(norm > 1e-9, axes / np.maximum(norm, 1e-12), 0.0)
-        return BoxMotions(self.types, axes, self.origins, self.diagonals)
+        return BoxMotions(types, axes, origins, self.diagonals)

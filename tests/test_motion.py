@@ -12,7 +12,7 @@ from kitchen_sim.detections import Detections
 from kitchen_sim.envs import KitchenActEnv
 from kitchen_sim.envs.base import VIEW_LABELS
 from kitchen_sim.labels import render_labelled
-from kitchen_sim.motion import BoxMotions
+from kitchen_sim.motion import MOTION_TYPES, BoxMotions
 from kitchen_sim.stats import dataset_stats
 
 
@@ -184,8 +184,9 @@ def test_detections_carry_motion_through_coco_results_and_subsets(views):
 
 
 def _level_labels(folder):
-    """Per image of a dataset with depth: its depth, intrinsics, up, and the boxes and
-    axes of its labels whose part moves about (or along) a level axis."""
+    """Per image of a dataset with depth: its depth, intrinsics, up, and the boxes, axes,
+    motion types and categories of its labels whose part moves about (or along) a level
+    axis."""
     from kitchen_sim.camera import Intrinsics
 
     coco = json.loads((folder / "annotations.json").read_text())
@@ -196,18 +197,24 @@ def _level_labels(folder):
         axes = np.array([a["motion"]["axis"] for a in anns]).reshape(-1, 3)
         level = np.abs(axes @ up) < 0.5
         boxes = np.array([dataset.xywh_to_xyxy(a["bbox"]) for a in anns]).reshape(-1, 4)
+        types = np.array([MOTION_TYPES.index(a["motion"]["type"]) for a in anns], np.int64)
+        ids = np.array([a["category_id"] for a in anns], np.int64)
         k = Intrinsics(cam["fx"], cam["fy"], cam["cx"], cam["cy"], image["width"], image["height"])
-        yield dataset.read_depth(folder, image["file_name"]), k, up, boxes[level], axes[level]
+        depth = dataset.read_depth(folder, image["file_name"])
+        yield depth, k, up, boxes[level], axes[level], types[level], ids[level]
 
 
 def test_depth_squares_level_axes_to_the_surfaces_their_parts_lie_on(tiny_dataset):
     """The rendered depth's upright surfaces give each level axis its direction (a drawer
-    slides along its front's normal, a stove knob turns about its panel's): axes predicted
-    10 degrees off in yaw and tilt are made the labels' again, their signs kept."""
+    slides along its front's normal, out of it; a stove knob turns about its panel's):
+    axes predicted 10 degrees off in yaw and tilt are made the labels' again, a rotation's
+    sign kept; a drawer's slide predicted the wrong way, or as a turn about its front's
+    normal, is the slide out of it."""
     from kitchen_sim.camera import level_normals
+    from kitchen_sim.ontology import covered
 
-    found = 0
-    for depth, k, up, boxes, axes in _level_labels(tiny_dataset):
+    found = slides = 0
+    for depth, k, up, boxes, axes, types, ids in _level_labels(tiny_dataset):
         normals = level_normals(depth, boxes, k, up)
         known = np.isfinite(normals).all(axis=1)
         found += int(known.sum())
@@ -219,12 +226,21 @@ def test_depth_squares_level_axes_to_the_surfaces_their_parts_lie_on(tiny_datase
         across = np.cross(up, axes)
         off = np.cos(turn) * axes + np.sin(turn) * across
         off = np.cos(turn) * off + np.sin(turn) * up
-        n = len(axes)
-        guess = BoxMotions(np.zeros(n), off, np.full((n, 3), np.nan), np.ones(n))
+        n, slide = len(axes), types == MOTION_TYPES.index("translation")
+        off[slide] *= -1  # the wrong way
+        guess = BoxMotions(types, off, np.full((n, 3), np.nan), np.ones(n))
         straight = guess.upright(up, normals).axes
         np.testing.assert_allclose(straight[known], axes[known], atol=0.02)
         np.testing.assert_allclose(straight[~known] @ up, 0.0, atol=1e-6)  # levelled only
-    assert found >= 4, found
+        opens = np.isin(ids, covered("to open"))
+        turning = BoxMotions(np.zeros(n), axes, np.zeros((n, 3)), np.ones(n))
+        made = turning.upright(up, normals, opens)
+        out = known & slide & opens  # a drawer's part, said to turn about its slide
+        slides += int(out.sum())
+        assert (made.types[out] == MOTION_TYPES.index("translation")).all()
+        assert np.isnan(made.origins[out]).all()
+        np.testing.assert_allclose(made.axes[out], axes[out], atol=0.02)
+    assert found >= 4 and slides >= 1, (found, slides)
 
 
 def test_axes_are_made_vertical_or_level_whichever_they_lie_nearer():

@@ -49,7 +49,7 @@ from dfsu.core.evaluate import ImageResult, score_curves, steady_threshold
 from kitchen_sim.camera import front_depths, level_normals
 from kitchen_sim.detections import Detections
 from kitchen_sim.motion import MOTION_TYPES, BoxMotions
-from kitchen_sim.ontology import NUM_CLASSES
+from kitchen_sim.ontology import NUM_CLASSES, covered
 from kitchen_sim.robot.baxter import HeadCamera
 
 
@@ -322,6 +322,7 @@ def box_motions(
     k: Any,
     depth: np.ndarray | None = None,
     up: np.ndarray | None = None,
+    labels: np.ndarray | None = None,
 ) -> BoxMotions:
     """`MotionHead` outputs `raw` `[N, 9]` (or 12) for `boxes` as `BoxMotions` (the
     likeliest type, -1 for none; an origin for rotations only) under intrinsics `k`. With
@@ -329,7 +330,8 @@ def box_motions(
     origin whose box's front the depth sees is placed from it (the others from the image
     alone); with `up` (the world's up in the camera frame), the axes made upright
     (`BoxMotions.upright`), and with depth too, level axes turned square to the surface
-    each box lies on (`kitchen_sim.camera.level_normals`)."""
+    each box lies on (`kitchen_sim.camera.level_normals`), as the boxes' category `labels`
+    allow (a door's or drawer's part turns about no axis out of its own face)."""
     types = raw[:, :3].argmax(1) - 1
     axes = raw[:, 3:6] / np.maximum(np.linalg.norm(raw[:, 3:6], axis=1, keepdims=True), 1e-12)
     axes[types < 0] = 0.0
@@ -347,7 +349,8 @@ def box_motions(
         normals = np.full((len(raw), 3), np.nan)
         level = (types >= 0) & (np.abs(axes @ (up / np.linalg.norm(up))) < np.sqrt(0.5))
         normals[level] = level_normals(depth, boxes[level], k, up)
-    return out.upright(up, normals)
+    opens = None if labels is None else np.isin(labels, covered("to open"))
+    return out.upright(up, normals, opens)
 
 
 def motion_losses(raw: torch.Tensor, target: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
@@ -606,7 +609,7 @@ def detect(
     motion = None
     if "motion" in out:
         k = intrinsics or HeadCamera().intrinsics(rgb.shape[1], rgb.shape[0])
-        motion = box_motions(out["boxes"], out["motion"], k, depth, up)
+        motion = box_motions(out["boxes"], out["motion"], k, depth, up, out["labels"])
     return Detections(out["boxes"], out["labels"], out["scores"], motion)
 
 
