@@ -328,18 +328,26 @@ def box_motions(
     likeliest type, -1 for none; an origin for rotations only) under intrinsics `k`. With
     the image's `depth` (`[H, W]` metres) and a head that places origins from it, each
     origin whose box's front the depth sees is placed from it (the others from the image
-    alone); with `up` (the world's up in the camera frame), the axes made upright
+    alone), and that of a part its category turns on or off (a stove knob, a tap, a
+    rocker: "to turn on/off" in the boxes' category `labels`), which turns in place, at
+    the box centre's front; with `up` (the world's up in the camera frame), the axes made upright
     (`BoxMotions.upright`), and with depth too, level axes turned square to the surface
-    each box lies on (`kitchen_sim.camera.level_normals`), as the boxes' category `labels`
-    allow (a door's or drawer's part turns about no axis out of its own face)."""
+    each box lies on (`kitchen_sim.camera.level_normals`), as the boxes' categories allow
+    (a door's or drawer's part turns about no axis out of its own face)."""
     types = raw[:, :3].argmax(1) - 1
     axes = raw[:, 3:6] / np.maximum(np.linalg.norm(raw[:, 3:6], axis=1, keepdims=True), 1e-12)
     axes[types < 0] = 0.0
     origins = lift_origins(boxes, raw[:, 6:9], k)
-    if depth is not None and raw.shape[1] > MotionHead.OUTPUTS:
+    if depth is not None:
         front = front_depths(depth, boxes)
         seen = np.isfinite(front) & (front > 0)
-        origins[seen] = lift_origins(boxes[seen], raw[seen, 9:12], k, front[seen])
+        if raw.shape[1] > MotionHead.OUTPUTS:
+            origins[seen] = lift_origins(boxes[seen], raw[seen, 9:12], k, front[seen])
+        if labels is not None:  # a knob, tap or rocker turns about its own middle
+            seen &= np.isin(labels, covered("to turn on/off"))
+            origins[seen] = lift_origins(
+                boxes[seen], np.zeros((int(seen.sum()), 3)), k, front[seen]
+            )
     origins[types != MOTION_TYPES.index("rotation")] = np.nan
     out = BoxMotions(types, axes, origins, np.full(len(raw), np.nan))
     if up is None:
