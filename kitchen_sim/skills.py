@@ -255,7 +255,7 @@ class Skill:
             touched = self.stop_on_touch and self._stopped_ahead(tip)
             if touched or np.linalg.norm(inside - tip) < 0.006 or self.steps > 40:
                 self.stage, self.steps = ("act" if self.press else "close"), 0
-                self.hold = tip + self.out * 0.002 if touched else inside
+                self.hold = self._touch_point(tip) if touched else inside
             return self._to(inside, self.roll, grip, INSERT_SPEED)
         if self.stage == "close":
             if self.steps >= CLOSE_STEPS:
@@ -270,6 +270,15 @@ class Skill:
         move = np.clip(env.to_frame(goal - env.tip_goal, vector=True) / env.max_step, -1, 1)
         move = move * speed
         return np.append(move, [roll_speed * speed, grip]).astype(np.float32)
+
+    def _touch_point(self, tip: np.ndarray) -> np.ndarray:
+        """Where the fingers close once their ends have met the part: 2 mm back from
+        where they stopped; sensed, on the line they went in along (a stop is felt some
+        steps after the touch, and the part's round face has pushed the hand aside by
+        then)."""
+        if self.sensing is None:
+            return tip + self.out * 0.002
+        return self.grasp + self.out * (float((tip - self.grasp) @ self.out) + 0.002)
 
     def _stopped_ahead(self, tip: np.ndarray) -> bool:
         """Whether the fingers' ends have met something going in: their pads' contacts
@@ -688,6 +697,15 @@ def seen_skill(
     held = depth >= depth.max() - PIECE_DEPTH
     round_piece = family in ("drawer", "door")
     skill = grasp_skill(env, points, held, family, round_piece=round_piece, sensing=sensing)
+    if (
+        round_piece
+        and sensing is not None
+        and sensing.felt
+        and skill.motion is not None
+        and skill.motion.origin is not None
+        and _radius(skill.grasp, skill.motion) < FELT_ARM
+    ):  # a door's hinge at its handle is none: pull straight out and feel it as it gives
+        skill.motion = PartMotion("translation", out)
     if family == "stove_knob" and skill.motion is not None and skill.motion.origin is not None:
         # a knob turns about its own shaft: in place, about the predicted axis through the
         # grasp, wherever the predicted origin lies (2 cm off, and the twist is a pull)
