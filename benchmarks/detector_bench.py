@@ -14,7 +14,10 @@ that detects 320x240 renders at 480x360 detects their 640x480 upscales at 960x72
 Each learned detector is timed again as its exported ONNX graph in ONNX Runtime (NAME-onnx:
 `dfsu export`, the same boxes), F1 and AP included; one with motion heads also without them
 (the same weights, the heads taken off, timed in turn with them: `motion_cost_SIZE`, the
-ratio of its time with them to without).
+ratio of its time with them to without), and where the dataset has depth (`kitchen-sim
+depth`) with them told each image's camera (intrinsics, depth, up: origins from the depth,
+axes squared to the surfaces) over without them at the dataset's size:
+`motion_camera_cost`.
 Targets (issue "Learned proposals"): the learned detector <= 0.15 s per 320x240 image and
 <= 0.5 s per 640x480 image on 2 cores, >= 3x faster than fast selective search +
 classification; (issue "Speed and scale") <= 0.03 s and <= 0.12 s, exported or not;
@@ -63,6 +66,26 @@ def motion_cost(detector: Detector, images: list[np.ndarray], rounds: int = 3) -
         for on in (True, False):
             heads.motion_head = motion if on else None
             timed[on].append(seconds_per_image(detector, images))
+    heads.motion_head = motion
+    return min(timed[True]) / min(timed[False])
+
+
+def motion_camera_cost(detector: Detector, data, n: int, rounds: int = 3) -> float:
+    """A learned detector's time per image with its motion heads, told each image's camera
+    (`DetectionData.camera`), over its time without the heads (the first `n` + 1 images,
+    the first a warm-up; the best of `rounds` each, in turn)."""
+    heads = detector.model.roi_heads
+    motion = heads.motion_head
+    timed: dict[bool, list[float]] = {True: [], False: []}
+    for _ in range(rounds):
+        for on in (True, False):
+            heads.motion_head = motion if on else None
+            camera = (lambda i: data.camera(i)) if on else (lambda i: {})
+            detector(data.rgb(0), **camera(0))
+            start = time.perf_counter()
+            for i in range(1, n + 1):
+                detector(data.rgb(i), **camera(i))
+            timed[on].append((time.perf_counter() - start) / n)
     heads.motion_head = motion
     return min(timed[True]) / min(timed[False])
 
@@ -162,6 +185,9 @@ def main() -> None:
                 entry[f"seconds_{size}"] = seconds_per_image(detector, ims)
                 if detector.predicts_motion:
                     entry[f"motion_cost_{size}"] = motion_cost(detector, ims)
+                    if size_width == width and data.depth is not None:
+                        n = len(base) - 1
+                        entry["motion_camera_cost"] = motion_camera_cost(detector, data, n)
         entries = {name: entry}
         if entry["mode"] == "rcnn":
             entries[f"{name}-onnx"] = onnx_entry(Path(path), data, images, width)
