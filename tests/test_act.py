@@ -370,6 +370,34 @@ def test_a_door_opens_on_felt_motion_from_a_wrong_hinge_side():
     assert outcomes == {"predicted": False, "felt": True}
 
 
+def _hinges_at_the_handle(env):
+    """The episode's detections with every hinge put through the front of its box's part
+    (where the depth lifts the box to): a door said to turn in place at its handle."""
+    det = env.detections
+    m, pose = det.motion, env.seen_pose
+    origins = m.origins.copy()
+    for point, box in env.detection_targets(det):
+        i = int(np.nonzero(np.all(np.isclose(det.boxes, box), axis=1))[0][0])
+        if m.types[i] == 0:
+            origins[i] = pose.world_to_camera(point[None])[0]
+    return dataclasses.replace(det, motion=BoxMotions(m.types, m.axes, origins, m.diagonals))
+
+
+def test_a_door_whose_hinge_is_predicted_at_its_handle_opens_on_felt_motion():
+    """A door's hinge predicted at the handle (a turn in place, which no door makes):
+    "felt" pulls straight out instead and feels the hinge as the door gives (so placed, it
+    opened 8 of the doors of seeds 3000-3011, 1 without the straight pull)."""
+    env = KitchenActEnv(family="door", image=False, view_size=(320, 240))
+    outcomes = {}
+    for motion in ("predicted", "felt"):
+        obs, info = env.reset(seed=3006)
+        assert info["target_part"] == "bar_handle"
+        env.detections = _hinges_at_the_handle(env)
+        outcomes[motion] = _run_from(env, DetectionSkillPolicy(motion), obs)["is_success"]
+    env.close()
+    assert outcomes == {"predicted": False, "felt": True}
+
+
 @pytest.mark.parametrize("family", ["door", "stove_knob"])
 def test_the_detections_motion_opens_a_part_as_its_joint_does(family):
     """With the true boxes' motion, a policy that reads nothing of the simulator opens the
