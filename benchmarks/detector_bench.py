@@ -48,44 +48,35 @@ from dfsu.core.proposals import ProposalParams, selective_search
 SIZES = ((320, 240), (640, 480))
 
 
-def seconds_per_image(detector: Detector, images: list[np.ndarray]) -> float:
-    detector(images[0])  # warm-up (allocations, one-time set-up), not counted
+def seconds_per_image(
+    detector: Detector, images: list[np.ndarray], cameras: list[dict] | None = None
+) -> float:
+    """Seconds per image of `detector` over `images[1:]` (each told its camera from
+    `cameras`, where given), `images[0]` a warm-up (allocations, one-time set-up)."""
+    told = cameras or [{}] * len(images)
+    detector(images[0], **told[0])
     start = time.perf_counter()
-    for image in images[1:]:
-        detector(image)
+    for image, camera in zip(images[1:], told[1:], strict=True):
+        detector(image, **camera)
     return (time.perf_counter() - start) / max(len(images) - 1, 1)
 
 
-def motion_cost(detector: Detector, images: list[np.ndarray], rounds: int = 3) -> float:
-    """A learned detector's time per image with its motion heads over its time without them
-    (taken off and put back in turn, the best of `rounds` each)."""
+def motion_cost(
+    detector: Detector,
+    images: list[np.ndarray],
+    cameras: list[dict] | None = None,
+    rounds: int = 3,
+) -> float:
+    """A learned detector's time per image with its motion heads (told each image's camera
+    from `cameras`, where given: `DetectionData.camera`) over its time without them (taken
+    off and put back in turn, the best of `rounds` each)."""
     heads = detector.model.roi_heads
     motion = heads.motion_head
     timed: dict[bool, list[float]] = {True: [], False: []}
     for _ in range(rounds):
         for on in (True, False):
             heads.motion_head = motion if on else None
-            timed[on].append(seconds_per_image(detector, images))
-    heads.motion_head = motion
-    return min(timed[True]) / min(timed[False])
-
-
-def motion_camera_cost(detector: Detector, data, n: int, rounds: int = 3) -> float:
-    """A learned detector's time per image with its motion heads, told each image's camera
-    (`DetectionData.camera`), over its time without the heads (the first `n` + 1 images,
-    the first a warm-up; the best of `rounds` each, in turn)."""
-    heads = detector.model.roi_heads
-    motion = heads.motion_head
-    timed: dict[bool, list[float]] = {True: [], False: []}
-    for _ in range(rounds):
-        for on in (True, False):
-            heads.motion_head = motion if on else None
-            camera = (lambda i: data.camera(i)) if on else (lambda i: {})
-            detector(data.rgb(0), **camera(0))
-            start = time.perf_counter()
-            for i in range(1, n + 1):
-                detector(data.rgb(i), **camera(i))
-            timed[on].append((time.perf_counter() - start) / n)
+            timed[on].append(seconds_per_image(detector, images, cameras if on else None))
     heads.motion_head = motion
     return min(timed[True]) / min(timed[False])
 
@@ -186,8 +177,8 @@ def main() -> None:
                 if detector.predicts_motion:
                     entry[f"motion_cost_{size}"] = motion_cost(detector, ims)
                     if size_width == width and data.depth is not None:
-                        n = len(base) - 1
-                        entry["motion_camera_cost"] = motion_camera_cost(detector, data, n)
+                        cameras = [data.camera(i) for i in range(len(ims))]
+                        entry["motion_camera_cost"] = motion_cost(detector, ims, cameras)
         entries = {name: entry}
         if entry["mode"] == "rcnn":
             entries[f"{name}-onnx"] = onnx_entry(Path(path), data, images, width)

@@ -352,22 +352,28 @@ def _run_from(env, policy, obs):
             return info
 
 
-def test_a_door_opens_on_felt_motion_from_a_wrong_hinge_side():
-    """The true boxes with their motion, the hinge put on the wrong side: pulled along that
-    arc ("predicted") the door does not open; "felt", the hand follows the way the door
-    gives and fits its hinge from its own path, and opens it. Both see only Baxter's own
-    sensors (`RobotView`)."""
+def _door_opens(guess):
+    """Whether door seed 3006 (a bar handle) opens with the "predicted" and with the "felt"
+    motion when its detections' motion is `guess(env)`; both policies see only Baxter's
+    own sensors (`RobotView`)."""
     env = KitchenActEnv(family="door", image=False, view_size=(320, 240))
     outcomes = {}
     for motion in ("predicted", "felt"):
         obs, info = env.reset(seed=3006)
         assert info["target_part"] == "bar_handle"
-        env.detections = _mirrored_hinges(env)
+        env.detections = guess(env)
         policy = DetectionSkillPolicy(motion)
         outcomes[motion] = _run_from(env, policy, obs)["is_success"]
         assert isinstance(policy.env, RobotView)
     env.close()
-    assert outcomes == {"predicted": False, "felt": True}
+    return outcomes
+
+
+def test_a_door_opens_on_felt_motion_from_a_wrong_hinge_side():
+    """The true boxes with their motion, the hinge put on the wrong side: pulled along that
+    arc ("predicted") the door does not open; "felt", the hand follows the way the door
+    gives and fits its hinge from its own path, and opens it."""
+    assert _door_opens(_mirrored_hinges) == {"predicted": False, "felt": True}
 
 
 def _hinges_at_the_handle(env):
@@ -387,15 +393,7 @@ def test_a_door_whose_hinge_is_predicted_at_its_handle_opens_on_felt_motion():
     """A door's hinge predicted at the handle (a turn in place, which no door makes):
     "felt" pulls straight out instead and feels the hinge as the door gives (so placed, it
     opened 8 of the doors of seeds 3000-3011, 1 without the straight pull)."""
-    env = KitchenActEnv(family="door", image=False, view_size=(320, 240))
-    outcomes = {}
-    for motion in ("predicted", "felt"):
-        obs, info = env.reset(seed=3006)
-        assert info["target_part"] == "bar_handle"
-        env.detections = _hinges_at_the_handle(env)
-        outcomes[motion] = _run_from(env, DetectionSkillPolicy(motion), obs)["is_success"]
-    env.close()
-    assert outcomes == {"predicted": False, "felt": True}
+    assert _door_opens(_hinges_at_the_handle) == {"predicted": False, "felt": True}
 
 
 @pytest.mark.parametrize("family", ["door", "stove_knob"])
