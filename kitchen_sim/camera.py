@@ -116,20 +116,22 @@ SURFACE_SCALE, SURFACE_LEAST = 3.0, 24.0  # the surround a box's surface is fitt
 SURFACE_POINTS, SURFACE_TRIES, SURFACE_INLIER = 1500, 64, 0.01  # RANSAC: points, planes, m
 
 
-def level_normals(
+def upright_surfaces(
     depth: np.ndarray, boxes: np.ndarray, k: Intrinsics, up: np.ndarray
-) -> np.ndarray:
-    """`[N, 3]`: per box (`[N, 4]` pixels), the level normal (camera frame, unit, towards
-    the camera) of the upright surface that the depth (`[H, W]` metres) shows most of
-    around it (`SURFACE_SCALE` times the box, at least `SURFACE_LEAST` px a side: the
-    cabinet front a handle is on, a stove's panel, the wall behind a switch), fitted by
-    RANSAC; NaN where too little is seen or the surface found lies level (a counter's top
-    tells no direction across it). `up` is the world's up in the camera frame."""
+) -> tuple[np.ndarray, np.ndarray]:
+    """Per box (`[N, 4]` pixels), the upright surface that the depth (`[H, W]` metres)
+    shows most of around it (`SURFACE_SCALE` times the box, at least `SURFACE_LEAST` px a
+    side: the cabinet front a handle is on, a stove's panel, the wall behind a switch),
+    fitted by RANSAC, as `(normals, points)`, each `[N, 3]` in the camera frame: its level
+    normal (unit, towards the camera) and the middle of the points that lie on it; NaN
+    where too little is seen or the surface found lies level (a counter's top tells no
+    direction across it). `up` is the world's up in the camera frame."""
     up = np.asarray(up, float) / np.linalg.norm(up)
-    out = np.full((len(boxes), 3), np.nan)
+    normals_out = np.full((len(boxes), 3), np.nan)
+    points_out = np.full((len(boxes), 3), np.nan)
     height, width = depth.shape
-    rng = np.random.default_rng(0)  # the same boxes give the same normals
     for i, (x0, y0, x1, y1) in enumerate(np.asarray(boxes, float).reshape(-1, 4)):
+        rng = np.random.default_rng(0)  # a box's surface, whatever other boxes are fitted
         cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
         hw = max((x1 - x0) * SURFACE_SCALE, SURFACE_LEAST) / 2
         hh = max((y1 - y0) * SURFACE_SCALE, SURFACE_LEAST) / 2
@@ -148,11 +150,14 @@ def level_normals(
         normals, three = normals[size > 1e-12] / size[size > 1e-12, None], three[size > 1e-12]
         if not len(normals):
             continue
-        inliers = np.abs((points[None] - three[:, None, 0]) @ normals[..., None]) < SURFACE_INLIER
-        normal = normals[int(inliers.sum(axis=(1, 2)).argmax())]
+        inliers = np.abs((points[None] - three[:, None, 0]) @ normals[..., None])[..., 0]
+        inliers = inliers < SURFACE_INLIER
+        best = int(inliers.sum(axis=1).argmax())
+        normal = normals[best]
         if abs(normal @ up) > 0.5:  # within 60 degrees of up: a level surface
             continue
         level = normal - (normal @ up) * up
         level /= np.linalg.norm(level)
-        out[i] = -level if level[2] > 0 else level  # towards the camera (optical z forward)
-    return out
+        normals_out[i] = -level if level[2] > 0 else level  # towards the camera (z forward)
+        points_out[i] = points[inliers[best]].mean(axis=0)
+    return normals_out, points_out

@@ -252,7 +252,7 @@ class BoxMotions:
         (its own pose) straightens what a detector predicts a few degrees off.
 
         With the level `normals` `[K, 3]` of the upright surfaces the boxes lie on
-        (`kitchen_sim.camera.level_normals`, NaN where unknown), a level axis is squared
+        (`kitchen_sim.camera.upright_surfaces`, NaN where unknown), a level axis is squared
         to the surface: a slide runs along its normal, out of it (towards the camera: a
         drawer's front faces the one who pulls it); a rotation turns about the nearer of
         the normal (a knob's shaft) and the level line across the surface (a flap's hinge,

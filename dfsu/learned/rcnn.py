@@ -46,7 +46,7 @@ from dfsu.core.checkpoint import CheckpointMeta, DetectorConfig
 from dfsu.core.data import DetectionData
 from dfsu.core.detector import Detector, image_tensor
 from dfsu.core.evaluate import ImageResult, score_curves, steady_threshold
-from kitchen_sim.camera import front_depths, level_normals
+from kitchen_sim.camera import front_depths, upright_surfaces
 from kitchen_sim.detections import Detections
 from kitchen_sim.motion import MOTION_TYPES, BoxMotions
 from kitchen_sim.ontology import NUM_CLASSES, covered
@@ -332,8 +332,9 @@ def box_motions(
     rocker: "to turn on/off" in the boxes' category `labels`), which turns in place, at
     the box centre's front; with `up` (the world's up in the camera frame), the axes made upright
     (`BoxMotions.upright`), and with depth too, level axes turned square to the surface
-    each box lies on (`kitchen_sim.camera.level_normals`), as the boxes' categories allow
-    (a door's or drawer's part turns about no axis out of its own face)."""
+    each box lies on (`kitchen_sim.camera.upright_surfaces`), as the boxes' categories
+    allow (a door's or drawer's part turns about no axis out of its own face), and a door's
+    or flap's hinge put in the plane of its front."""
     types = raw[:, :3].argmax(1) - 1
     axes = raw[:, 3:6] / np.maximum(np.linalg.norm(raw[:, 3:6], axis=1, keepdims=True), 1e-12)
     axes[types < 0] = 0.0
@@ -352,13 +353,24 @@ def box_motions(
     out = BoxMotions(types, axes, origins, np.full(len(raw), np.nan))
     if up is None:
         return out
-    normals = None
-    if depth is not None:  # the surfaces of the boxes whose part moves about a level axis
-        normals = np.full((len(raw), 3), np.nan)
-        level = (types >= 0) & (np.abs(axes @ (up / np.linalg.norm(up))) < np.sqrt(0.5))
-        normals[level] = level_normals(depth, boxes[level], k, up)
     opens = None if labels is None else np.isin(labels, covered("to open"))
-    return out.upright(up, normals, opens)
+    if depth is None:
+        return out.upright(up, None, opens)
+    # the surfaces of the boxes whose part moves about a level axis, or opens by turning
+    normals, points = np.full((len(raw), 3), np.nan), np.full((len(raw), 3), np.nan)
+    level = (types >= 0) & (np.abs(axes @ (up / np.linalg.norm(up))) < np.sqrt(0.5))
+    turns = types == MOTION_TYPES.index("rotation")
+    fitted = level | (turns & (opens if opens is not None else False))
+    normals[fitted], points[fitted] = upright_surfaces(depth, boxes[fitted], k, up)
+    out = out.upright(up, normals, opens)
+    if opens is None:
+        return out
+    # a door's or flap's hinge lies in the plane of its front
+    hinged = opens & (out.types == MOTION_TYPES.index("rotation")) & np.isfinite(points).all(1)
+    origins = out.origins.copy()
+    off = ((origins[hinged] - points[hinged]) * normals[hinged]).sum(1, keepdims=True)
+    origins[hinged] = origins[hinged] - off * normals[hinged]
+    return BoxMotions(out.types, out.axes, origins, out.diagonals)
 
 
 def motion_losses(raw: torch.Tensor, target: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
