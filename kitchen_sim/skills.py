@@ -663,7 +663,9 @@ def seen_skill(
     too few, a plate without a rocker (an outlet), or a faucet's box with nothing standing
     above the counter. `motion` (`MOTION_MODES`) is how the skill learns how the part
     moves once held: from the simulator's joint, or from the detection's motion (with
-    `env` a `RobotView`, as it must be then), corrected as the hand moves where "felt"."""
+    `env` a `RobotView`, as it must be then), corrected as the hand moves where "felt"
+    (which begins from a straight pull where a door's or drawer's hinge is predicted at its
+    handle, `FELT_ARM`)."""
     family = FAMILY_OF.get(category(env.target_category).name, "door")
     sensing = None
     if motion != "privileged":
