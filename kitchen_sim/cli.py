@@ -500,8 +500,7 @@ def cmd_depth(args: argparse.Namespace) -> str:
 
 def cmd_regenerate(args: argparse.Namespace) -> str:
     from kitchen_sim import dataset
-    from kitchen_sim.generate import item_from_spec, row_config
-    from kitchen_sim.scene.spec import SceneSpec, View
+    from kitchen_sim.generate import item_from_row, row_config
 
     try:
         rows = dataset.read_manifest(args.folder)
@@ -512,9 +511,7 @@ def cmd_regenerate(args: argparse.Namespace) -> str:
         raise CliError(f"{args.folder} has no image with id {args.image_id} (ids 1..{len(rows)})")
     out = _writable_dir(args.out)
     config = row_config(row)
-    seen = View.from_dict(row["view"]) if "view" in row else None
-    spec = SceneSpec.from_dict(row["scene"])
-    item, scene, view = item_from_spec(spec, config, row["index"], view=seen)
+    item, scene, view = item_from_row(row)
     return _write_view(out, scene, view, item.png, config.labels, config.render)
 
 

@@ -174,6 +174,16 @@ def row_config(row: dict[str, Any]) -> GenerateConfig:
     )
 
 
+def item_from_row(row: dict[str, Any]) -> tuple[Item, Scene, LabelledFrame]:
+    """A manifest row's image re-created (`item_from_spec` with the row's own scene, view
+    and configuration, `row_config`): its PNG bytes and labels exactly, with the scene and
+    the labelled frame (depth, segmentation)."""
+    seen = View.from_dict(row["view"]) if "view" in row else None
+    return item_from_spec(
+        SceneSpec.from_dict(row["scene"]), row_config(row), row["index"], view=seen
+    )
+
+
 def item_from_spec(
     spec: SceneSpec,
     config: GenerateConfig,
@@ -517,11 +527,10 @@ def _bar(total: int, initial: int, name: str, show: bool) -> Any:
 
 # -- depth, re-rendered -------------------------------------------------------------------
 def _row_depth(row: dict[str, Any], png: bytes) -> np.ndarray | None:
-    """The depth of a manifest row's image, re-rendered as `kitchen-sim regenerate` does;
-    None where the render does not re-create the image's recorded PNG bytes `png`."""
-    seen = View.from_dict(row["view"]) if "view" in row else None
-    spec = SceneSpec.from_dict(row["scene"])
-    item, _, labelled = item_from_spec(spec, row_config(row), row["index"], view=seen)
+    """The depth of a manifest row's image, re-rendered as `kitchen-sim regenerate` does
+    (`item_from_row`); None where the render does not re-create the image's recorded PNG
+    bytes `png`."""
+    item, _, labelled = item_from_row(row)
     return labelled.frame.depth if item.png == png else None
 
 
