@@ -243,7 +243,11 @@ class BoxMotions:
         return BoxMotions(self.types, axes, self.origins * mirror, self.diagonals)
 
     def upright(
-        self, up: np.ndarray, normals: np.ndarray | None = None, opens: np.ndarray | None = None
+        self,
+        up: np.ndarray,
+        normals: np.ndarray | None = None,
+        opens: np.ndarray | None = None,
+        points: np.ndarray | None = None,
     ) -> BoxMotions:
         """The motions with each axis made vertical or level, whichever it lies nearer
         (`up`: the world's up in the camera frame, `CameraPose.rotation[2]`; the sign of
@@ -258,7 +262,9 @@ class BoxMotions:
         the normal (a knob's shaft) and the level line across the surface (a flap's hinge,
         a rocker's pivot), its sign kept, except where `opens` `[K]` (bool: the box's
         category opens a door or drawer, "to open"), whose parts turn about no axis out of
-        their own face: such a rotation is the slide along it."""
+        their own face: such a rotation is the slide along it. With `points` `[K, 3]` on
+        those surfaces too, the hinge of such a part that turns (a door's, a flap's) is put
+        in the plane of its front."""
         up = np.asarray(up, np.float64) / np.linalg.norm(up)
         types = self.types.copy()
         origins = self.origins.copy()
@@ -284,6 +290,11 @@ class BoxMotions:
             types[slide] = MOTION_TYPES.index("translation")
             origins[slide] = np.nan
             level = np.where(known[:, None], turned, level)
+            if opens is not None and points is not None:  # a hinge lies in its door's plane
+                hinged = np.asarray(opens, bool) & (types == MOTION_TYPES.index("rotation"))
+                hinged &= np.isfinite(points).all(axis=1) & np.isfinite(normals).all(axis=1)
+                off = ((origins[hinged] - points[hinged]) * out[hinged]).sum(1, keepdims=True)
+                origins[hinged] = origins[hinged] - off * out[hinged]
         axes = np.where(vertical[:, None], np.sign(along)[:, None] * up, level)
         norm = np.linalg.norm(axes, axis=1, keepdims=True)
         axes = np.where(norm > 1e-9, axes / np.maximum(norm, 1e-12), 0.0)

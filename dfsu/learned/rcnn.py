@@ -362,15 +362,7 @@ def box_motions(
     turns = types == MOTION_TYPES.index("rotation")
     fitted = level | (turns & (opens if opens is not None else False))
     normals[fitted], points[fitted] = upright_surfaces(depth, boxes[fitted], k, up)
-    out = out.upright(up, normals, opens)
-    if opens is None:
-        return out
-    # a door's or flap's hinge lies in the plane of its front
-    hinged = opens & (out.types == MOTION_TYPES.index("rotation")) & np.isfinite(points).all(1)
-    origins = out.origins.copy()
-    off = ((origins[hinged] - points[hinged]) * normals[hinged]).sum(1, keepdims=True)
-    origins[hinged] = origins[hinged] - off * normals[hinged]
-    return BoxMotions(out.types, out.axes, origins, out.diagonals)
+    return out.upright(up, normals, opens, points)
 
 
 def motion_losses(raw: torch.Tensor, target: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
