@@ -17,7 +17,8 @@ Each learned detector is timed again as its exported ONNX graph in ONNX Runtime 
 ratio of its time with them to without), and where the dataset has depth (`kitchen-sim
 depth`) with them told each image's camera (intrinsics, depth, up: origins from the depth,
 axes squared to the surfaces) over without them at the dataset's size:
-`motion_camera_cost`.
+`motion_camera_cost`. `batch_cost`: the learned network's time per image with two and four
+images a batch (a vector env's frames batched) over one at a time, at the dataset's size.
 Targets (issue "Learned proposals"): the learned detector <= 0.15 s per 320x240 image and
 <= 0.5 s per 640x480 image on 2 cores, >= 3x faster than fast selective search +
 classification; (issue "Speed and scale") <= 0.03 s and <= 0.12 s, exported or not;
@@ -41,7 +42,7 @@ from PIL import Image
 
 from dfsu.core.checkpoint import read_meta
 from dfsu.core.data import load_detection_data
-from dfsu.core.detector import CURVE_SCORE, Detector
+from dfsu.core.detector import CURVE_SCORE, Detector, image_tensor
 from dfsu.core.evaluate import detect_dataset, evaluate_results
 from dfsu.core.proposals import ProposalParams, selective_search
 
@@ -79,6 +80,27 @@ def motion_cost(
             timed[on].append(seconds_per_image(detector, images, cameras if on else None))
     heads.motion_head = motion
     return min(timed[True]) / min(timed[False])
+
+
+@torch.no_grad()
+def batch_cost(detector: Detector, images: list[np.ndarray], sizes=(2, 4)) -> dict[str, float]:
+    """The learned detector's network over `images` several at a time, as a vector env's
+    workers' frames would be batched (torchvision pads a batch to one size): per batch size,
+    its time per image over one image at a time (the best of two rounds each)."""
+    tensors = [image_tensor(im) for im in images]
+    detector.model(tensors[:1])  # warm-up
+
+    def per_image(size: int) -> float:
+        best = float("inf")
+        for _ in range(2):
+            start = time.perf_counter()
+            for i in range(0, len(tensors) - size + 1, size):
+                detector.model(tensors[i : i + size])
+            best = min(best, (time.perf_counter() - start) / (len(tensors) // size * size))
+        return best
+
+    one = per_image(1)
+    return {f"batch_{size}_over_single": per_image(size) / one for size in sizes}
 
 
 def at_scale(detector: Detector, factor: float) -> Detector:
@@ -174,6 +196,8 @@ def main() -> None:
                     Detector.from_checkpoint(path, proposal_cache=Path(cache)), size_width / width
                 )
                 entry[f"seconds_{size}"] = seconds_per_image(detector, ims)
+                if detector.mode == "rcnn" and size_width == width:
+                    entry["batch_cost"] = batch_cost(detector, ims)
                 if detector.predicts_motion:
                     entry[f"motion_cost_{size}"] = motion_cost(detector, ims)
                     if size_width == width and data.depth is not None:

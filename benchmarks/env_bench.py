@@ -21,7 +21,7 @@ compare; absolute rates drift by a third on a shared 2-core machine.
 - `find_with_detector_steps_per_s` (with `--checkpoint`): `KitchenFind-v1` steps per
   second with the learned detector in the loop (it looks again as the head turns), resets
   included, in the torch runtime and as its ONNX graph, beside the -v0 default's (torch,
-  the view at 128x128).
+  the view at 128x128), and as the graph in 1, 2 and 4 async workers.
 Targets: 64x64 RGB at least 150 steps/s and 3x `before_rgb_64`, two async workers at least
 1.7x one, 128x128 RGB-D within 1.3x of 64x64 RGB's time a step; state-only at least 500
 steps/s; resident memory after 200 resets within 10% of that after 10; oracle success
@@ -183,11 +183,13 @@ def cost_split(steps: int = 300) -> dict[str, float]:
     return out
 
 
-def vector_steps_per_second(workers: int, steps: int = 2400, **kwargs: Any) -> float:
-    """Steps per second of `workers` async worker processes (spawned), random actions,
-    `steps` environment steps in all after a warm-up; automatic resets included."""
+def vector_steps_per_second(
+    workers: int, steps: int = 2400, env_id: str = "KitchenReach-v1", **kwargs: Any
+) -> float:
+    """Steps per second of `workers` async worker processes (spawned) of `env_id`, random
+    actions, `steps` environment steps in all after a warm-up; automatic resets included."""
     envs = gym.make_vec(
-        "KitchenReach-v1",
+        env_id,
         num_envs=workers,
         vectorization_mode="async",
         vector_kwargs={"context": "spawn"},
@@ -310,6 +312,15 @@ def find_with_detector(checkpoint: Path, episodes: int = 4) -> dict[str, float]:
         env.close()
     out["onnx_over_torch"] = out["onnx"] / out["torch"]
     out["onnx_over_before"] = out["onnx"] / out["before_torch_128"]
+    # the same in async workers, each with its own session of the graph
+    onnx = Detector.from_checkpoint(checkpoint, score_threshold=REACH_THRESHOLD, runtime="onnx")
+    for workers in (1, 2, 4):
+        out[f"onnx_workers_{workers}"] = vector_steps_per_second(
+            workers, 1200, "KitchenFind-v1", image=False, detector=onnx
+        )
+        out[f"onnx_workers_{workers}_over_before"] = (
+            out[f"onnx_workers_{workers}"] / out["before_torch_128"]
+        )
     return out
 
 

@@ -13,7 +13,7 @@
                   [--box-scale S] [--extra-proposals N]   (evaluate: [--runtime torch|onnx])
     dfsu reproduce --out DIR [--preset quick|paper] [--photos DIR --category-map NAME=CAT]
     dfsu reach-eval --checkpoint CKPT [--task reach|act] [--policy detector|find] [--episodes N]
-                    [--target NAME] [--video GIF] [--runtime torch|onnx]
+                    [--target NAME] [--video GIF] [--runtime auto|torch|onnx]
     dfsu proposals-recall --data DIR [--mode quality|fast] [--num-images N]
     dfsu benchmark detect (--checkpoint CKPT | --detections DIR) [--data DIR] [--name NAME]
                           [--out RESULT.json] [--photos DIR --category-map NAME=CATEGORY]
@@ -290,7 +290,7 @@ def get_parser() -> argparse.ArgumentParser:
         default=REACH_THRESHOLD,
         help=f"detector score threshold (default {REACH_THRESHOLD}, as reach-eval's)",
     )
-    _runtime_arg(bact)
+    _runtime_arg(bact, "auto")
     add_policy_arg_argument(bact)
     add_act_arguments(bact)
 
@@ -315,7 +315,7 @@ def get_parser() -> argparse.ArgumentParser:
         "KitchenAct-v1 (--task act), with a checkpoint",
     )
     reach.add_argument("--checkpoint", type=Path, required=True, help="a dfsu checkpoint")
-    _runtime_arg(reach)
+    _runtime_arg(reach, "auto")
     reach.add_argument(
         "--threshold",
         type=probability,
@@ -335,13 +335,14 @@ def get_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _runtime_arg(p: argparse.ArgumentParser) -> None:
+def _runtime_arg(p: argparse.ArgumentParser, default: str = "torch") -> None:
     p.add_argument(
         "--runtime",
-        choices=("torch", "onnx"),
-        default="torch",
+        choices=("torch", "onnx", "auto"),  # dfsu.core.detector.RUNTIMES
+        default=default,
         help="onnx: the learned detector's exported graph in ONNX Runtime (dfsu export; "
-        "exported beside the checkpoint at first use)",
+        "exported beside the checkpoint at first use); auto: that where the onnx extra is "
+        f"installed, torch otherwise (default {default})",
     )
 
 
@@ -715,7 +716,8 @@ def cmd_reach_eval(args: argparse.Namespace) -> str:
         )
     except (CheckpointError, ValueError) as exc:
         raise CliError(str(exc)) from None
-    return reach_eval(args, detector, f"{args.checkpoint} at threshold {args.threshold}")
+    what = f"{args.checkpoint} ({detector.runtime}) at threshold {args.threshold}"
+    return reach_eval(args, detector, what)
 
 
 def cmd_export(args: argparse.Namespace) -> str:

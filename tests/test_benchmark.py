@@ -373,7 +373,8 @@ def test_a_checkpoint_scores_over_the_test_splits_and_real_photo_sets(
     assert dfsu_main([*act, "--episodes", "1", "--quiet", "--out", str(tmp_path / "a.json")]) == 0
     acted = benchmark.read_result(tmp_path / "a.json")
     assert acted["track"] == "act" and acted["privileged"] is True  # the skills read joints
-    assert acted["detections"].startswith(f"dfsu checkpoint {checkpoint} (torch")
+    # in its ONNX graph: the acting loop's default runtime, auto, where the extra is installed
+    assert acted["detections"].startswith(f"dfsu checkpoint {checkpoint} (onnx")
     assert acted["metrics"]["act-drawer"]["episodes"] == 1
     capsys.readouterr()
     assert dfsu_main(["benchmark", "act", "--checkpoint", str(tmp_path / "none.safetensors")]) == 2

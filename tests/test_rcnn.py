@@ -475,6 +475,11 @@ def test_an_exported_graph_detects_as_the_checkpoint_does(trained, held_out, tmp
         Detector.from_checkpoint(checkpoint, runtime="onnx", extra_proposals=5)
     with pytest.raises(ValueError, match="unknown runtime"):
         Detector.from_checkpoint(checkpoint, runtime="tensorrt")
+    # "auto": the graph where it can run what is asked (the onnx extra is installed here)
+    assert torch_detector.runtime == "torch" and fresh.runtime == "onnx"
+    assert Detector.from_checkpoint(checkpoint, runtime="auto").runtime == "onnx"
+    for torch_only in ({"extra_proposals": 5}, {"nms_iou": 0.6}):
+        assert Detector.from_checkpoint(checkpoint, runtime="auto", **torch_only).runtime == "torch"
 
 
 def test_evaluate_and_detect_run_the_exported_graph(trained, held_out_folder, tmp_path, capsys):
@@ -496,6 +501,7 @@ def test_evaluate_and_detect_run_the_exported_graph(trained, held_out_folder, tm
     assert json.loads((tmp_path / "d" / "detections.json").read_text())
     paper = tmp_path / "paper.safetensors"
     save_checkpoint(paper, build_model("small"), CheckpointMeta("small", 64, "crop"))
+    assert Detector.from_checkpoint(paper, runtime="auto").runtime == "torch"  # no graph
     capsys.readouterr()
     for command in (["export", "--checkpoint", str(paper)], [*args[:2], str(paper), *args[3:]]):
         assert main([*command, *(["--runtime", "onnx"] if command[0] == "detect" else [])]) == 2

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 import importlib
+import importlib.util
 from pathlib import Path
 from typing import Any, Protocol, cast
 
@@ -30,9 +31,11 @@ from kitchen_sim.detections import Detections
 # The package that builds and runs each mode's model (a `Pipeline`).
 PIPELINES = {"crop": "dfsu.paper", "shared": "dfsu.paper", "rcnn": "dfsu.learned"}
 # What runs a checkpoint: PyTorch, or its exported graph in ONNX Runtime (the module that
-# exports and opens the graphs of the modes that have one: `exported(checkpoint)`)
-RUNTIMES = ("torch", "onnx")
+# exports and opens the graphs of the modes that have one: `exported(checkpoint)`), or
+# "auto": the graph where the mode has one and the `onnx` extra is installed
+RUNTIMES = ("torch", "onnx", "auto")
 EXPORTS = {"rcnn": "dfsu.learned.onnx"}
+ONNX_EXTRA = ("onnx", "onnxruntime")
 # Curves and AP need every detection down to this score, up to this many per image
 CURVE_SCORE, CURVE_DETECTIONS = 0.05, 300
 
@@ -148,7 +151,8 @@ class Detector:
         point. `proposals` replaces the proposal settings and `proposal_cache` the folder
         that caches them; `extra_proposals` is the constructor's; `runtime` "onnx" runs the
         learned detector's exported graph in ONNX Runtime (`dfsu.learned.onnx`: the graph
-        beside the checkpoint, exported at first use); `overrides` replace fields of its
+        beside the checkpoint, exported at first use), "auto" wherever it can
+        (`resolve_runtime`; `runtime` says which ran); `overrides` replace fields of its
         `DetectorConfig` (for example `score_threshold=0.1`).
 
         Raises `dfsu.core.checkpoint.CheckpointError` for a missing, damaged or foreign file
@@ -160,8 +164,7 @@ class Detector:
         unknown = sorted(set(overrides) - fields)
         if unknown:
             raise TypeError(f"DetectorConfig has no field {unknown}; fields: {sorted(fields)}")
-        if runtime not in RUNTIMES:
-            raise ValueError(f"unknown runtime {runtime!r}; expected one of: {', '.join(RUNTIMES)}")
+        runtime = resolve_runtime(path, runtime, extra_proposals, overrides.get("nms_iou"))
         if runtime == "torch":
             model, meta = load_checkpoint(Path(path))
         else:
@@ -182,6 +185,11 @@ class Detector:
         return cls(
             model, meta.mode, proposals or meta.proposals, config, proposal_cache, extra_proposals
         )
+
+    @property
+    def runtime(self) -> str:
+        """What runs its model: "torch", or "onnx" for an exported graph."""
+        return "torch" if isinstance(self.model, torch.nn.Module) else "onnx"
 
     @property
     def predicts_motion(self) -> bool:
@@ -208,6 +216,28 @@ class Detector:
         model learned to use it), its axes upright where told the world's `up` in the
         camera frame (`kitchen_sim.motion.BoxMotions.upright`)."""
         return self.pipeline.detect(self, rgb, proposals, intrinsics, depth, up)
+
+
+def resolve_runtime(
+    path: str | Path, runtime: str, extra_proposals: int = 0, nms_iou: float | None = None
+) -> str:
+    """The runtime that `runtime` names for the checkpoint at `path`: "auto" is "onnx"
+    for a mode with an exported graph (`EXPORTS`) where the `onnx` extra is installed and
+    nothing asked of it needs PyTorch (extra proposals, another NMS overlap than the
+    graph's), "torch" otherwise; "torch" and "onnx" are themselves. `ValueError` for an
+    unknown runtime."""
+    if runtime not in RUNTIMES:
+        raise ValueError(f"unknown runtime {runtime!r}; expected one of: {', '.join(RUNTIMES)}")
+    if runtime != "auto":
+        return runtime
+    meta = read_meta(Path(path))
+    graph_runs = (
+        meta.mode in EXPORTS
+        and not extra_proposals
+        and nms_iou in (None, meta.detector.nms_iou)
+        and all(importlib.util.find_spec(package) is not None for package in ONNX_EXTRA)
+    )
+    return "onnx" if graph_runs else "torch"
 
 
 def curve_detector(
