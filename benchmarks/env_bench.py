@@ -14,14 +14,16 @@ compare; absolute rates drift by a third on a shared 2-core machine.
   -v0 environments stepped (each step's 64x64 image drawn with FAST_RENDER), and
   `speedup_rgb_64` is the ratio to it.
 - `cost_split`: a 64x64 RGB step's milliseconds by part (the profiler's own time of MuJoCo's
-  scene update, render and read-back, physics, and the IK's cumulative time).
+  scene update, render and read-back, physics, and the IK's cumulative time); with
+  `--checkpoint`, `KitchenFind-v1`'s with the detector's looks too (`onnx_cost_split_ms`).
 - `async_steps_per_s`: `gym.make_vec(..., vectorization_mode="async")` with 1, 2 and 4
   spawned workers, state-only and with 64x64 RGB (automatic resets included, as a training
   loop sees them), and each count's ratio to one worker.
 - `find_with_detector_steps_per_s` (with `--checkpoint`): `KitchenFind-v1` steps per
   second with the learned detector in the loop (it looks again as the head turns), resets
   included, in the torch runtime and as its ONNX graph, beside the -v0 default's (torch,
-  the view at 128x128), and as the graph in 1, 2 and 4 async workers.
+  the view at 128x128), and as the graph in 1, 2 and 4 async workers (stepped in lockstep)
+  and in as many processes stepping on their own.
 Targets: 64x64 RGB at least 150 steps/s and 3x `before_rgb_64`, two async workers at least
 1.7x one, 128x128 RGB-D within 1.3x of 64x64 RGB's time a step; state-only at least 500
 steps/s; resident memory after 200 resets within 10% of that after 10; oracle success
@@ -38,6 +40,7 @@ import argparse
 import cProfile
 import dataclasses
 import json
+import multiprocessing
 import os
 import platform
 import pstats
@@ -151,16 +154,17 @@ class Before:
         self.env.close()
 
 
-def cost_split(steps: int = 300) -> dict[str, float]:
-    """Milliseconds a 64x64 RGB `KitchenReach-v1` step spends per part (cProfile)."""
-    env = KitchenReachEnv(image_size=SMALL, max_steps=10**6)
+def cost_split(env: KitchenReachEnv, steps: int = 300) -> dict[str, float]:
+    """Milliseconds a step of `env` (built with `max_steps` beyond `steps`) spends per part
+    (cProfile), random actions from seed 0's episode; the detector's part where it has one
+    (its looks, `_detect`: the network and the placing of the boxes' motion). Closes `env`."""
     env.reset(seed=0)
     rng = np.random.default_rng(0)
     profile = cProfile.Profile()
     start = time.perf_counter()
     profile.enable()
     for _ in range(steps):
-        env.step(rng.uniform(-1, 1, 3))
+        env.step(rng.uniform(-1, 1, env.action_space.shape))
     profile.disable()
     total = time.perf_counter() - start
     env.close()
@@ -168,15 +172,17 @@ def cost_split(steps: int = 300) -> dict[str, float]:
     own: dict[str, float] = {}
     for (_, _, name), (_, _, tottime, cumtime, _) in stats.items():
         own[name] = own.get(name, 0.0) + tottime
-        if name == "solve":  # ArmIK.solve: mink's QP and its Python
-            own["ik"] = own.get("ik", 0.0) + cumtime
+        if name in ("solve", "_detect"):  # ArmIK.solve (mink's QP and its Python), looks
+            own[name + " (all)"] = own.get(name + " (all)", 0.0) + cumtime
     parts = {
         "scene_update": own.get("<built-in method mujoco._functions.mjv_updateScene>", 0.0),
         "render": own.get("<built-in method mujoco._render.mjr_render>", 0.0),
         "read_back": own.get("<built-in method mujoco._render.mjr_readPixels>", 0.0),
         "physics": own.get("<built-in method mujoco._functions.mj_step>", 0.0),
-        "ik": own.get("ik", 0.0),
+        "ik": own.get("solve (all)", 0.0),
     }
+    if env.detector is not None:
+        parts["detector"] = own.get("_detect (all)", 0.0)
     out = {k: 1e3 * v / steps for k, v in parts.items()}
     out["other"] = 1e3 * total / steps - sum(out.values())
     out["total"] = 1e3 * total / steps
@@ -261,7 +267,7 @@ def speed(results: dict[str, Any], episodes: int) -> None:
     rates["rgbd_128_time_over_rgb_64"] = rates["rgb_64"] / rates["rgbd_128"]
     rates["act_over_reach"] = rates["act_state_only"] / rates["state_only"]
     results["steps_per_s"] = rates
-    results["cost_split_ms"] = cost_split()
+    results["cost_split_ms"] = cost_split(KitchenReachEnv(image_size=SMALL, max_steps=10**6))
     vector: dict[str, Any] = {}
     for label, kwargs in (("state_only", {"image": False}), ("rgb_64", {"image_size": SMALL})):
         one = vector_steps_per_second(1, **kwargs)
@@ -312,16 +318,51 @@ def find_with_detector(checkpoint: Path, episodes: int = 4) -> dict[str, float]:
         env.close()
     out["onnx_over_torch"] = out["onnx"] / out["torch"]
     out["onnx_over_before"] = out["onnx"] / out["before_torch_128"]
-    # the same in async workers, each with its own session of the graph
+    # the same in async workers, each with its own session of the graph, and in as many
+    # processes stepping on their own (as `kitchen-sim benchmark act --workers` runs)
     onnx = Detector.from_checkpoint(checkpoint, score_threshold=REACH_THRESHOLD, runtime="onnx")
+    find = KitchenFindEnv(image=False, detector=onnx, max_steps=10**6)
+    out["onnx_cost_split_ms"] = cost_split(find)  # closes it
     for workers in (1, 2, 4):
         out[f"onnx_workers_{workers}"] = vector_steps_per_second(
             workers, 1200, "KitchenFind-v1", image=False, detector=onnx
         )
-        out[f"onnx_workers_{workers}_over_before"] = (
-            out[f"onnx_workers_{workers}"] / out["before_torch_128"]
-        )
+        out[f"onnx_processes_{workers}"] = processes_steps_per_second(workers, 1200, onnx)
+        for how in ("workers", "processes"):
+            key = f"onnx_{how}_{workers}"
+            out[f"{key}_over_before"] = out[key] / out["before_torch_128"]
     return out
+
+
+def _find_steps(detector: Any, seed: int, steps: int, done: Any) -> None:
+    env = KitchenFindEnv(image=False, detector=detector)
+    env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    start = time.perf_counter()
+    for i in range(steps):
+        _, _, terminated, truncated, _ = env.step(rng.uniform(-1, 1, 4))
+        if terminated or truncated:
+            env.reset(seed=seed + i + 1)
+    done.put(time.perf_counter() - start)
+
+
+def processes_steps_per_second(processes: int, steps: int, detector: Any) -> float:
+    """Steps per second of `processes` spawned processes, each stepping its own
+    `KitchenFind-v1` with `detector` (random actions, resets included) for `steps` /
+    `processes` steps after its first reset, none waiting for another."""
+    context = multiprocessing.get_context("spawn")
+    done = context.Queue()
+    share = steps // processes
+    runs = [
+        context.Process(target=_find_steps, args=(detector, 1000 * i, share, done))
+        for i in range(processes)
+    ]
+    for run in runs:
+        run.start()
+    slowest = max(done.get() for _ in runs)
+    for run in runs:
+        run.join()
+    return share * processes / slowest
 
 
 def main() -> None:
