@@ -169,20 +169,20 @@ def cost_split(env: KitchenReachEnv, steps: int = 300) -> dict[str, float]:
     total = time.perf_counter() - start
     env.close()
     stats = pstats.Stats(profile).stats  # type: ignore[attr-defined]
-    own: dict[str, float] = {}
+    own: dict[str, float] = {}  # each function's own time, and with what it calls
+    whole: dict[str, float] = {}
     for (_, _, name), (_, _, tottime, cumtime, _) in stats.items():
         own[name] = own.get(name, 0.0) + tottime
-        if name in ("solve", "_detect"):  # ArmIK.solve (mink's QP and its Python), looks
-            own[name + " (all)"] = own.get(name + " (all)", 0.0) + cumtime
+        whole[name] = whole.get(name, 0.0) + cumtime
     parts = {
         "scene_update": own.get("<built-in method mujoco._functions.mjv_updateScene>", 0.0),
         "render": own.get("<built-in method mujoco._render.mjr_render>", 0.0),
         "read_back": own.get("<built-in method mujoco._render.mjr_readPixels>", 0.0),
         "physics": own.get("<built-in method mujoco._functions.mj_step>", 0.0),
-        "ik": own.get("solve (all)", 0.0),
+        "ik": whole.get("solve", 0.0),  # ArmIK.solve: mink's QP and its Python
     }
     if env.detector is not None:
-        parts["detector"] = own.get("_detect (all)", 0.0)
+        parts["detector"] = whole.get("_detect", 0.0)  # its looks
     out = {k: 1e3 * v / steps for k, v in parts.items()}
     out["other"] = 1e3 * total / steps - sum(out.values())
     out["total"] = 1e3 * total / steps

@@ -10,7 +10,6 @@ from functools import cache, partial
 from pathlib import Path
 from typing import Any
 
-from dfsu.core.detector import resolve_runtime
 from dfsu.core.evaluate import evaluate_results, read_coco_results, results_from_coco, write_report
 from dfsu.core.photos import CategoryMap, dataset_categories, evaluate_photos
 from dfsu.core.progress import Progress
@@ -118,10 +117,9 @@ def detector_maker(
     """For the acting track fed by a checkpoint (`kitchen_sim.benchmark.run_act`'s
     `detector`): a picklable callable that loads it in each worker, checked by loading it
     once here, and what feeds the detections, as the result file says (with the runtime
-    that "auto" resolved to, `dfsu.core.detector.resolve_runtime`)."""
-    _load_detector(checkpoint, runtime, threshold)  # a bad checkpoint fails here, in one line
-    runtime = resolve_runtime(checkpoint, runtime)
-    what = f"dfsu checkpoint {checkpoint} ({runtime}, scores >= {threshold:g})"
+    that ran it: what "auto" resolved to)."""
+    detector = _load_detector(checkpoint, runtime, threshold)  # a bad checkpoint fails here
+    what = f"dfsu checkpoint {checkpoint} ({detector.runtime}, scores >= {threshold:g})"
     return partial(_load_detector, checkpoint, runtime, threshold), what
 
 

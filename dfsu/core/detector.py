@@ -169,17 +169,9 @@ class Detector:
             model, meta = load_checkpoint(Path(path))
         else:
             meta = read_meta(Path(path))
-            if meta.mode not in EXPORTS:
-                raise CheckpointError(
-                    f"{str(path)!r} is the paper's pipeline (mode {meta.mode}); only the learned "
-                    "detector (dfsu train --arch rcnn) runs as an ONNX graph"
-                )
-            if extra_proposals:
-                raise ValueError("extra proposals need the torch runtime (the graph is fixed)")
-            if overrides.get("nms_iou", meta.detector.nms_iou) != meta.detector.nms_iou:
-                raise ValueError(
-                    "the graph's NMS overlap is the checkpoint's; use the torch runtime"
-                )
+            refused = _graph_refusal(path, meta, extra_proposals, overrides.get("nms_iou"))
+            if refused is not None:
+                raise refused
             model = importlib.import_module(EXPORTS[meta.mode]).exported(Path(path))
         config = dataclasses.replace(meta.detector, **overrides)
         return cls(
@@ -230,14 +222,26 @@ def resolve_runtime(
         raise ValueError(f"unknown runtime {runtime!r}; expected one of: {', '.join(RUNTIMES)}")
     if runtime != "auto":
         return runtime
-    meta = read_meta(Path(path))
-    graph_runs = (
-        meta.mode in EXPORTS
-        and not extra_proposals
-        and nms_iou in (None, meta.detector.nms_iou)
-        and all(importlib.util.find_spec(package) is not None for package in ONNX_EXTRA)
-    )
-    return "onnx" if graph_runs else "torch"
+    installed = all(importlib.util.find_spec(package) is not None for package in ONNX_EXTRA)
+    refused = _graph_refusal(path, read_meta(Path(path)), extra_proposals, nms_iou)
+    return "onnx" if installed and refused is None else "torch"
+
+
+def _graph_refusal(
+    path: str | Path, meta: CheckpointMeta, extra_proposals: int, nms_iou: float | None
+) -> Exception | None:
+    """Why the checkpoint at `path` (`meta`) cannot run as its exported graph with what is
+    asked of it, or None where it can."""
+    if meta.mode not in EXPORTS:
+        return CheckpointError(
+            f"{str(path)!r} is the paper's pipeline (mode {meta.mode}); only the learned "
+            "detector (dfsu train --arch rcnn) runs as an ONNX graph"
+        )
+    if extra_proposals:
+        return ValueError("extra proposals need the torch runtime (the graph is fixed)")
+    if nms_iou not in (None, meta.detector.nms_iou):
+        return ValueError("the graph's NMS overlap is the checkpoint's; use the torch runtime")
+    return None
 
 
 def curve_detector(
