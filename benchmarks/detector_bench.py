@@ -69,17 +69,26 @@ def motion_cost(
     rounds: int = 3,
 ) -> float:
     """A learned detector's time per image with its motion heads (told each image's camera
-    from `cameras`, where given: `DetectionData.camera`) over its time without them (taken
-    off and put back in turn, the best of `rounds` each)."""
+    from `cameras`, where given: `DetectionData.camera`) over its time without them: each
+    image detected with them and without in turn (the heads taken off and put back), so
+    that the two times of an image are taken a moment apart and the machine's drift
+    cancels; the best of `rounds` per image and way, summed over the images."""
     heads = detector.model.roi_heads
     motion = heads.motion_head
-    timed: dict[bool, list[float]] = {True: [], False: []}
-    for _ in range(rounds):
-        for on in (True, False):
-            heads.motion_head = motion if on else None
-            timed[on].append(seconds_per_image(detector, images, cameras if on else None))
-    heads.motion_head = motion
-    return min(timed[True]) / min(timed[False])
+    told = cameras or [{}] * len(images)
+    best = {on: np.full(len(images), np.inf) for on in (True, False)}
+    detector(images[0], **told[0])  # warm-up
+    try:
+        for _ in range(rounds):
+            for i, (image, camera) in enumerate(zip(images, told, strict=True)):
+                for on in (True, False):
+                    heads.motion_head = motion if on else None
+                    start = time.perf_counter()
+                    detector(image, **(camera if on else {}))
+                    best[on][i] = min(best[on][i], time.perf_counter() - start)
+    finally:
+        heads.motion_head = motion
+    return float(best[True].sum() / best[False].sum())
 
 
 @torch.no_grad()

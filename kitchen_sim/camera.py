@@ -150,8 +150,8 @@ def upright_surfaces(
         normals, three = normals[size > 1e-12] / size[size > 1e-12, None], three[size > 1e-12]
         if not len(normals):
             continue
-        inliers = np.abs((points[None] - three[:, None, 0]) @ normals[..., None])[..., 0]
-        inliers = inliers < SURFACE_INLIER
+        offsets = (three[:, 0] * normals).sum(1)  # each plane: normal . x = offset
+        inliers = np.abs(normals @ points.T - offsets[:, None]) < SURFACE_INLIER
         best = int(inliers.sum(axis=1).argmax())
         normal = normals[best]
         if abs(normal @ up) > 0.5:  # within 60 degrees of up: a level surface

@@ -236,8 +236,14 @@ class MotionHead(nn.Module):
             context_boxes(b, shape, self.CONTEXT, self.MIN_CONTEXT)
             for b, shape in zip(boxes, image_shapes, strict=True)
         ]
-        own = self.pool(features, boxes, image_shapes).flatten(1)
-        wide = self.pool(features, around, image_shapes).flatten(1)
+        # one pooling for the boxes and their surrounds (each image's boxes, then theirs):
+        # half the calls of two, the same features
+        both = [torch.cat([b, a]) for b, a in zip(boxes, around, strict=True)]
+        pooled = self.pool(features, both, image_shapes).flatten(1)
+        # one image whole (an exported graph's split sizes would be traced constants)
+        parts = [pooled] if len(boxes) == 1 else pooled.split([2 * len(b) for b in boxes])
+        own = torch.cat([p[: b.shape[0]] for p, b in zip(parts, boxes, strict=True)])
+        wide = torch.cat([p[b.shape[0] :] for p, b in zip(parts, boxes, strict=True)])
         geometry = torch.cat(
             [box_geometry(b, shape) for b, shape in zip(boxes, image_shapes, strict=True)]
         )
