@@ -169,8 +169,8 @@ def cost_split(env: KitchenReachEnv, steps: int = 300) -> dict[str, float]:
     total = time.perf_counter() - start
     env.close()
     stats = pstats.Stats(profile).stats  # type: ignore[attr-defined]
-    own: dict[str, float] = {}  # each function's own time, and with what it calls
-    whole: dict[str, float] = {}
+    own: dict[str, float] = {}  # each function's own time
+    whole: dict[str, float] = {}  # and with what it calls
     for (_, _, name), (_, _, tottime, cumtime, _) in stats.items():
         own[name] = own.get(name, 0.0) + tottime
         whole[name] = whole.get(name, 0.0) + cumtime
