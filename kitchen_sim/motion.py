@@ -248,6 +248,8 @@ class BoxMotions:
         normals: np.ndarray | None = None,
         opens: np.ndarray | None = None,
         points: np.ndarray | None = None,
+        fronts: np.ndarray | None = None,
+        distances: np.ndarray | None = None,
     ) -> BoxMotions:
         """The motions with each axis made vertical or level, whichever it lies nearer
         (`up`: the world's up in the camera frame, `CameraPose.rotation[2]`; the sign of
@@ -264,7 +266,11 @@ class BoxMotions:
         category opens a door or drawer, "to open"), whose parts turn about no axis out of
         their own face: such a rotation is the slide along it. With `points` `[K, 3]` on
         those surfaces too, the hinge of such a part that turns (a door's, a flap's) is put
-        in the plane of its front."""
+        in the plane of its front; with the parts' own points `fronts` `[K, 3]` and how far
+        each hinge lies from them, `distances` `[K]` (NaN where unknown), it is put that far
+        from the part, on the side that the oriented axis swings the part out of the
+        surface from (the part lies along the normal crossed with the axis from its hinge),
+        so that the axis's sign places it."""
         up = np.asarray(up, np.float64) / np.linalg.norm(up)
         types = self.types.copy()
         origins = self.origins.copy()
@@ -290,12 +296,21 @@ class BoxMotions:
             types[slide] = MOTION_TYPES.index("translation")
             origins[slide] = np.nan
             level = np.where(known[:, None], turned, level)
-            if opens is not None and points is not None:  # a hinge lies in its door's plane
-                hinged = np.asarray(opens, bool) & (types == MOTION_TYPES.index("rotation"))
-                hinged &= np.isfinite(points).all(axis=1) & np.isfinite(normals).all(axis=1)
-                off = ((origins[hinged] - points[hinged]) * out[hinged]).sum(1, keepdims=True)
-                origins[hinged] = origins[hinged] - off * out[hinged]
         axes = np.where(vertical[:, None], np.sign(along)[:, None] * up, level)
         norm = np.linalg.norm(axes, axis=1, keepdims=True)
         axes = np.where(norm > 1e-9, axes / np.maximum(norm, 1e-12), 0.0)
+        if normals is not None and opens is not None and points is not None:
+            out = np.nan_to_num(np.asarray(normals, np.float64))
+            hinged = np.asarray(opens, bool) & (types == MOTION_TYPES.index("rotation"))
+            hinged &= np.isfinite(points).all(axis=1) & np.isfinite(normals).all(axis=1)
+            if fronts is not None and distances is not None:  # on the side the axis says
+                side = np.cross(out, axes)
+                size = np.linalg.norm(side, axis=1, keepdims=True)
+                placed = hinged & np.isfinite(fronts).all(axis=1) & np.isfinite(distances)
+                placed &= size[:, 0] > 1e-6
+                step = side / np.maximum(size, 1e-12) * np.asarray(distances)[:, None]
+                origins[placed] = (np.asarray(fronts) - step)[placed]
+            # a hinge lies in its door's plane
+            off = ((origins[hinged] - points[hinged]) * out[hinged]).sum(1, keepdims=True)
+            origins[hinged] = origins[hinged] - off * out[hinged]
         return BoxMotions(types, axes, origins, self.diagonals)

@@ -30,14 +30,17 @@ from dfsu.learned.rcnn import (
     _augmented,
     _epoch_order,
     build_rcnn,
+    hinge_targets,
     lift_origins,
     origin_targets,
     repeat_factors,
     train_rcnn,
 )
+from kitchen_sim import dataset
 from kitchen_sim.detections import Detections
 from kitchen_sim.envs import KitchenReachEnv
 from kitchen_sim.generate import GenerateConfig, generate
+from kitchen_sim.motion import BoxMotions
 from kitchen_sim.render import FAST_RENDER
 
 pytestmark = pytest.mark.trains  # run again under each CPU kernel set (.ci/kernels)
@@ -426,6 +429,11 @@ def test_params_of_checkpoints_written_before_the_new_fields_read_as_they_were_b
     assert params.anchors() == ((8,), (16,), (32,), (64,), (128,))
     assert (params.box_head, params.roi_samples, params.rpn_train_proposals) == (1024, 256, 2000)
     assert params.roi_sampling == 2
+    assert not (params.motion or params.motion_depth or params.motion_hinge)
+    two_heads = RcnnParams.from_dict({**first, "motion": True, "motion_depth": True})
+    assert not two_heads.motion_hinge  # a checkpoint of 12 motion outputs builds 12
+    head = build_rcnn(dataclasses.replace(two_heads, pretrained=False)).roi_heads.motion_head
+    assert head.out.out_features == 12
     assert RcnnParams().anchors()[0] == (8, 12) and RcnnParams().anchors()[-1] == (128, 192)
 
 
@@ -552,7 +560,7 @@ def test_the_motion_heads_train_and_their_detections_carry_motion(trained, tiny_
     run, checkpoint = trained
     log = _rows(run / "log.csv")
     losses = ("loss_motion_type", "loss_motion_axis", "loss_motion_origin")
-    for loss in (*losses, "loss_motion_origin_depth"):  # the tiny data has depth
+    for loss in (*losses, "loss_motion_origin_depth", "loss_motion_hinge"):  # it has depth
         first, last = (np.mean([row[loss] for row in rows]) for rows in (log[:5], log[-5:]))
         assert last < 0.7 * first, loss  # on 8 images the epochs' losses jump: five at a time
     detector = Detector.from_checkpoint(checkpoint, score_threshold=0.01)
@@ -619,3 +627,54 @@ def test_a_part_turned_in_place_turns_about_its_box_centres_front():
     np.testing.assert_allclose(motion.origins[1], [0.15, 0.0, 1.5 * np.exp(0.05)], atol=1e-5)
     plain = box_motions(boxes, raw, k)  # no depth: the image's own origins (raw[:, 6:9])
     np.testing.assert_allclose(plain.origins[:, 2], 1.0, atol=1e-5)
+
+
+def test_a_hinge_is_put_its_distance_from_the_handle_on_the_side_its_axis_says(tiny_dataset):
+    """A shut door's or flap's hinge (the label's axis line) lies the label's distance
+    (`hinge_targets`) from its handle's front point, in the plane of the surface fitted
+    about the handle, on the side its oriented axis swings the handle out from: placed so,
+    within 3 cm of the label's line; with the axis flipped, on the other side."""
+    from kitchen_sim.camera import Intrinsics, front_depths, upright_surfaces
+    from kitchen_sim.ontology import covered
+
+    coco = json.loads((tiny_dataset / "annotations.json").read_text())
+    near, far = [], []
+    for image in coco["images"]:
+        cam = image["camera"]
+        anns = [
+            a for a in coco["annotations"]
+            if a["image_id"] == image["id"] and a.get("motion", {}).get("type") == "rotation"
+            and a["category_id"] in covered("to open") and a["motion"]["state"] < 0.05
+        ]  # fmt: skip
+        if not anns:
+            continue
+        k = Intrinsics(cam["fx"], cam["fy"], cam["cx"], cam["cy"], image["width"], image["height"])
+        up = np.asarray(cam["rotation"])[2]
+        boxes = np.array([dataset.xywh_to_xyxy(a["bbox"]) for a in anns])
+        depth = dataset.read_depth(tiny_dataset, image["file_name"])
+        normals, points = upright_surfaces(depth, boxes, k, up)
+        front = front_depths(depth, boxes)
+        fronts = lift_origins(boxes, np.zeros((len(boxes), 3)), k, front)
+        axes = np.array([a["motion"]["axis"] for a in anns])
+        origins = np.array([a["motion"]["origin"] for a in anns])
+        distances = (
+            hinge_targets(
+                *(torch.from_numpy(np.asarray(v, np.float32)) for v in (boxes, axes, origins)),
+                torch.tensor([[k.fx, k.fy, k.cx, k.cy]] * len(boxes)),
+                torch.from_numpy(front).float(),
+            )
+            .exp()
+            .numpy()
+        )
+        n, opens = len(anns), np.ones(len(anns), bool)
+        for sign, out in ((1.0, near), (-1.0, far)):
+            guess = BoxMotions(np.zeros(n), sign * axes, np.zeros((n, 3)), np.ones(n))
+            made = guess.upright(up, normals, opens, points, fronts, distances)
+            for axis, origin, placed, d, nrm in zip(
+                axes, origins, made.origins, distances, normals, strict=True
+            ):
+                if np.isfinite(nrm).all():
+                    off = placed - origin
+                    out.append((np.linalg.norm(off - (off @ axis) * axis), d))
+    assert len(near) >= 3 and max(e for e, _ in near) < 0.03, near
+    assert all(e > d for e, d in far), far

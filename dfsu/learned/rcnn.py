@@ -75,6 +75,11 @@ class RcnnParams:
         motion_depth: the motion heads also place a rotation's origin from the depth of
             the box's front where the image has depth (RGB-D: `MotionHead`); a run on data
             without depth trains none.
+        motion_hinge: with `motion_depth`, the motion heads also say how far from the box's
+            front point a rotation's axis line lies (`hinge_targets`), so that a door's
+            or flap's hinge is placed on the side its oriented axis swings the part out of
+            its face (`box_motions`): a place regressed alone hedges between a door's two
+            edges, a distance does not.
         pretrained: start from the ImageNet weights (training only; a checkpoint holds all).
     """
 
@@ -92,6 +97,7 @@ class RcnnParams:
     roi_sampling: int = 1
     motion: bool = True
     motion_depth: bool = True
+    motion_hinge: bool = True
     pretrained: bool = True
 
     @classmethod
@@ -120,6 +126,7 @@ ARCHITECTURE = (
     "roi_sampling",
     "motion",
     "motion_depth",
+    "motion_hinge",
 )
 
 
@@ -132,6 +139,7 @@ _FIRST_PARAMS: dict[str, Any] = {
     "roi_sampling": 2,
     "motion": False,
     "motion_depth": False,
+    "motion_hinge": False,
 }
 
 
@@ -206,21 +214,28 @@ class MotionHead(nn.Module):
     camera frame (3, normalised where used) and the origin (3: `origin_targets`' offset
     from the box centre's ray and the log of its depth); with `depth`, 3 more: the origin
     again, relative to the depth of the box's front (`origin_targets` with `front`), which
-    an RGB-D image measures (one RGB image leaves a door's hinge 0.16-0.20 m off in depth).
-    A two-layer head of its own, fed the features with their gradient stopped: training it
-    leaves the detector's boxes as they would be without it. Mask R-CNN's pattern: trained
-    on the positive proposals, run on the final detections."""
+    an RGB-D image measures (one RGB image leaves a door's hinge 0.16-0.20 m off in depth);
+    with `hinge`, 1 more: the log distance of the axis line from the box's front point
+    (`hinge_targets`). A two-layer head of its own, fed the features with their gradient
+    stopped: training it leaves the detector's boxes as they would be without it. Mask
+    R-CNN's pattern: trained on the positive proposals, run on the final detections."""
 
-    OUTPUTS, DEPTH_OUTPUTS = 9, 3
+    OUTPUTS, DEPTH_OUTPUTS, HINGE_OUTPUTS = 9, 3, 1
     GEOMETRY = 4
     CONTEXT, MIN_CONTEXT = 4.0, 48.0  # the surround: the box this many times, at least px
 
-    def __init__(self, pool: nn.Module, channels: int, hidden: int, depth: bool = False) -> None:
+    def __init__(
+        self, pool: nn.Module, channels: int, hidden: int, depth: bool = False, hinge: bool = False
+    ) -> None:
         super().__init__()
+        if hinge and not depth:
+            raise ValueError("the hinge distance is from the box's front: the heads need depth")
         self.pool = pool
         self.fc6 = nn.Linear(2 * channels * 7 * 7 + self.GEOMETRY, hidden)
         self.fc7 = nn.Linear(hidden, hidden)
-        self.out = nn.Linear(hidden, self.OUTPUTS + self.DEPTH_OUTPUTS * depth)
+        self.out = nn.Linear(
+            hidden, self.OUTPUTS + self.DEPTH_OUTPUTS * depth + self.HINGE_OUTPUTS * hinge
+        )
 
     def forward(
         self,
@@ -228,10 +243,10 @@ class MotionHead(nn.Module):
         boxes: list[torch.Tensor],
         image_shapes: list[tuple[int, int]],
     ) -> torch.Tensor:
-        """The raw outputs `[N, 9]` (`[N, 12]` with depth) of the `boxes` (the network's
-        pixels) of each image: the box's own RoI features beside its surround's (a handle
-        shows little of the door whose hinge turns it: the surround shows the door's
-        edges), and its geometry."""
+        """The raw outputs `[N, 9]` (`[N, 12]` with depth, `[N, 13]` with the hinge) of the
+        `boxes` (the network's pixels) of each image: the box's own RoI features beside
+        its surround's (a handle shows little of the door whose hinge turns it: the
+        surround shows the door's edges), and its geometry."""
         around = [
             context_boxes(b, shape, self.CONTEXT, self.MIN_CONTEXT)
             for b, shape in zip(boxes, image_shapes, strict=True)
@@ -307,6 +322,29 @@ def origin_targets(
     return torch.cat([offset, z[:, None]], 1)
 
 
+HINGE_LEAST = 0.05  # m: a part whose axis runs this near its front point turns in place
+
+
+def hinge_targets(
+    boxes: torch.Tensor,
+    axes: torch.Tensor,
+    origins: torch.Tensor,
+    k: torch.Tensor,
+    front: torch.Tensor,
+) -> torch.Tensor:
+    """`[N]`: what `MotionHead` learns of how far a rotation's axis (`axes`, `origins`
+    `[N, 3]`, camera frame) lies from the part in each box (`[N, 4]` pixels, intrinsics
+    `k` `[N, 4]`): the log of the distance (metres, at least `HINGE_LEAST`) of the axis
+    line from the box centre's point at its front's depth `front` `[N]`. A door's handle
+    lies the door's width from its hinge whichever side the hinge is on: the distance
+    does not hedge between them, and the axis's sign says the side (`BoxMotions.upright`)."""
+    centre = (boxes[:, :2] + boxes[:, 2:]) / 2
+    point = torch.cat([(centre - k[:, 2:]) / k[:, :2], torch.ones_like(centre[:, :1])], 1)
+    off = point * front[:, None] - origins
+    off = off - (off * axes).sum(1, keepdim=True) * axes
+    return off.norm(dim=1).clamp(min=HINGE_LEAST).log()
+
+
 def lift_origins(
     boxes: np.ndarray, raw: np.ndarray, k: Any, front: np.ndarray | None = None
 ) -> np.ndarray:
@@ -330,31 +368,36 @@ def box_motions(
     up: np.ndarray | None = None,
     labels: np.ndarray | None = None,
 ) -> BoxMotions:
-    """`MotionHead` outputs `raw` `[N, 9]` (or 12) for `boxes` as `BoxMotions` (the
+    """`MotionHead` outputs `raw` `[N, 9]` (12 or 13) for `boxes` as `BoxMotions` (the
     likeliest type, -1 for none; an origin for rotations only) under intrinsics `k`. With
     the image's `depth` (`[H, W]` metres) and a head that places origins from it, each
     origin whose box's front the depth sees is placed from it (the others from the image
     alone), and that of a part its category turns on or off (a stove knob, a tap, a
     rocker: "to turn on/off" in the boxes' category `labels`), which turns in place, at
-    the box centre's front; with `up` (the world's up in the camera frame), the axes made upright
-    (`BoxMotions.upright`), and with depth too, level axes turned square to the surface
-    each box lies on (`kitchen_sim.camera.upright_surfaces`), as the boxes' categories
-    allow (a door's or drawer's part turns about no axis out of its own face), and a door's
-    or flap's hinge put in the plane of its front."""
+    the box centre's front; with `up` (the world's up in the camera frame), the axes made
+    upright (`BoxMotions.upright`), and with depth too, level axes turned square to the
+    surface each box lies on (`kitchen_sim.camera.upright_surfaces`), as the boxes'
+    categories allow (a door's or drawer's part turns about no axis out of its own face),
+    and a door's or flap's hinge put in the plane of its front: with a head that says how
+    far it lies (13 outputs), that far from the box's front, on the side its oriented axis
+    says."""
     types = raw[:, :3].argmax(1) - 1
     axes = raw[:, 3:6] / np.maximum(np.linalg.norm(raw[:, 3:6], axis=1, keepdims=True), 1e-12)
     axes[types < 0] = 0.0
     origins = lift_origins(boxes, raw[:, 6:9], k)
+    fronts = distances = None
     if depth is not None:
         front = front_depths(depth, boxes)
         seen = np.isfinite(front) & (front > 0)
+        fronts = np.full((len(raw), 3), np.nan, np.float32)  # each box centre's front point
+        fronts[seen] = lift_origins(boxes[seen], np.zeros((int(seen.sum()), 3)), k, front[seen])
         if raw.shape[1] > MotionHead.OUTPUTS:
             origins[seen] = lift_origins(boxes[seen], raw[seen, 9:12], k, front[seen])
+        if raw.shape[1] > MotionHead.OUTPUTS + MotionHead.DEPTH_OUTPUTS:
+            distances = np.exp(np.clip(raw[:, 12], -5.0, 5.0))
         if labels is not None:  # a knob, tap or rocker turns about its own middle
             seen &= np.isin(labels, covered("to turn on/off"))
-            origins[seen] = lift_origins(
-                boxes[seen], np.zeros((int(seen.sum()), 3)), k, front[seen]
-            )
+            origins[seen] = fronts[seen]
     origins[types != MOTION_TYPES.index("rotation")] = np.nan
     out = BoxMotions(types, axes, origins, np.full(len(raw), np.nan))
     if up is None:
@@ -368,19 +411,20 @@ def box_motions(
     turns = types == MOTION_TYPES.index("rotation")
     fitted = level | (turns & (opens if opens is not None else False))
     normals[fitted], points[fitted] = upright_surfaces(depth, boxes[fitted], k, up)
-    return out.upright(up, normals, opens, points)
+    return out.upright(up, normals, opens, points, fronts, distances)
 
 
 def motion_losses(raw: torch.Tensor, target: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
-    """The motion heads' losses over positive proposals: `raw` `[N, 9]` (or 12) against
+    """The motion heads' losses over positive proposals: `raw` `[N, 9]` (12, 13) against
     `target`'s `types` `[N]` (-1: the box's part moves nothing; -2: unknown, an image
     without motion labels, no loss), `axes` and `origins` (`origin_targets`, rotations),
-    and with 12 outputs `depth_origins` (relative to the front, NaN where the image has
-    no depth or the box's front none): cross-entropy of the type (none among them), 1 -
-    cosine of the oriented axis (of the axis line, 1 - its absolute value, where `signed`
-    is False: mirrored, a knob turns on the other way, which nothing in the image shows),
-    smooth L1 of each origin. Each is a mean over the boxes it applies to (0 with none,
-    kept in the graph)."""
+    with 12 outputs `depth_origins` (relative to the front, NaN where the image has no
+    depth or the box's front none), and with 13 `hinges` (`hinge_targets`, NaN likewise):
+    cross-entropy of the type (none among them), 1 - cosine of the oriented axis (of the
+    axis line, 1 - its absolute value, where `signed` is False: mirrored, a knob turns on
+    the other way, which nothing in the image shows), smooth L1 of each origin and of the
+    hinge's distance. Each is a mean over the boxes it applies to (0 with none, kept in
+    the graph)."""
     known, moving = target["types"] >= -1, target["types"] >= 0
     rotation = target["types"] == MOTION_TYPES.index("rotation")
     zero = raw.sum() * 0.0
@@ -407,6 +451,11 @@ def motion_losses(raw: torch.Tensor, target: dict[str, torch.Tensor]) -> dict[st
         losses["loss_motion_origin_depth"] = mean_or_zero(
             placed,
             lambda: F.smooth_l1_loss(raw[placed, 9:12], target["depth_origins"][placed], beta=0.1),
+        )
+    if raw.shape[1] > MotionHead.OUTPUTS + MotionHead.DEPTH_OUTPUTS:
+        far = rotation & torch.isfinite(target["hinges"])
+        losses["loss_motion_hinge"] = mean_or_zero(
+            far, lambda: F.smooth_l1_loss(raw[far, 12], target["hinges"][far], beta=0.1)
         )
     return losses
 
@@ -500,12 +549,13 @@ def _motion_targets(
     divided by its size; `image_shapes` the network's sizes), and whether each axis's sign
     is taught (`motion_signed`: not in a mirrored image); with the image's `depth` (its
     own pixels, which the network's are scaled from), the origins relative to the boxes'
-    fronts (`depth_origins`, NaN where unknown). An image without motion labels gives type
-    -2 (unknown) throughout."""
-    types, axes, origins, signed, placed = [], [], [], [], []
+    fronts (`depth_origins`) and the axes' distances from them (`hinges`, `hinge_targets`),
+    NaN where unknown. An image without motion labels gives type -2 (unknown) throughout."""
+    types, axes, origins, signed, placed, hinges = [], [], [], [], [], []
     for b, m, t, (h, w) in zip(boxes, matched, targets, image_shapes, strict=True):
         signed.append(torch.full((len(b),), bool(t.get("motion_signed", True))))
         placed.append(torch.full((len(b), 3), torch.nan))
+        hinges.append(torch.full((len(b),), torch.nan))
         if "motion_types" not in t or not len(b):
             types.append(torch.full((len(b),), -2, dtype=torch.int64))
             axes.append(torch.zeros(len(b), 3))
@@ -528,6 +578,9 @@ def _motion_targets(
                 placed[-1][at] = origin_targets(
                     b[at].detach(), axis[at], origin[at], k[at], front[seen]
                 )
+                hinges[-1][at] = hinge_targets(
+                    b[at].detach(), axis[at], origin[at], k[at], front[seen]
+                )
         types.append(kind)
         axes.append(axis)
         origins.append(place)
@@ -537,6 +590,7 @@ def _motion_targets(
         "origins": torch.cat(origins),
         "signed": torch.cat(signed),
         "depth_origins": torch.cat(placed),
+        "hinges": torch.cat(hinges),
     }
 
 
@@ -572,7 +626,11 @@ def build_rcnn(params: RcnnParams = RcnnParams()) -> nn.Module:
     heads = SetLabelRoIHeads.like(model.roi_heads)
     if params.motion:
         heads.motion_head = MotionHead(
-            pool, backbone.out_channels, 2 * params.box_head, params.motion_depth
+            pool,
+            backbone.out_channels,
+            2 * params.box_head,
+            params.motion_depth,
+            params.motion_depth and params.motion_hinge,
         )
     model.roi_heads = heads
     return model
@@ -939,7 +997,8 @@ def train_rcnn(
     (`RUN/model.safetensors`, written when training is done). The motion heads train
     where the data labels motion (`RcnnParams.motion`; a fresh run on data without motion
     labels builds none), and learn to place origins from depth where it has depth too
-    (`RcnnParams.motion_depth`: `kitchen-sim depth` adds it to a dataset).
+    (`RcnnParams.motion_depth`: `kitchen-sim depth` adds it to a dataset), and how far
+    each hinge lies (`RcnnParams.motion_hinge`).
 
     Under `torchrun` (`dfsu.core.distributed.init_from_env` called first), each process
     takes its share of every step's images (`batch_size` each: the batch grows with the
@@ -965,7 +1024,9 @@ def train_rcnn(
         and config.init is None
         and (not config.params.motion or all(ts.data.depth is None for ts in sets))
     ):
-        config = replace(config, params=replace(config.params, motion_depth=False))
+        config = replace(
+            config, params=replace(config.params, motion_depth=False, motion_hinge=False)
+        )
     world, rank = distributed.world_size(), distributed.rank()
     distributed.on_rank_zero(lambda: claim_rcnn_run(run, config, sets, world))
     checkpoint = run / "model.safetensors"
