@@ -6,12 +6,11 @@ proposal network and its NMS, the RoI heads and the boxes mapped back to the ima
 pixels; out come `boxes` (`[N, 4]` xyxy, float32), `labels` (`[N]`, int64, ontology ids)
 and `scores` (`[N]`), best first, and for a model with motion heads `motion` (`[N, 9]`,
 12 or 13: the heads' raw outputs, which `rcnn.box_motions` reads with the caller's
-intrinsics). It
-keeps every detection above `CURVE_SCORE` (at most `CURVE_DETECTIONS`, as curves and AP
-need them); the detector's own operating threshold and detection count are applied after
-(`rcnn.detect`), which gives exactly the detections the graph would give with them inside
-(a weaker box never suppresses a stronger one in NMS). The NMS overlap is the checkpoint's,
-inside the graph.
+intrinsics). It keeps every detection above `CURVE_SCORE` (at most `CURVE_DETECTIONS`, as
+curves and AP need them); the detector's own operating threshold and detection count are
+applied after (`rcnn.detect`), which gives exactly the detections the graph would give
+with them inside (a weaker box never suppresses a stronger one in NMS). The NMS overlap is
+the checkpoint's, inside the graph.
 
     dfsu export --checkpoint RUN/model.safetensors          # writes RUN/model.onnx
     Detector.from_checkpoint("RUN/model.safetensors", runtime="onnx")
