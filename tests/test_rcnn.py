@@ -166,6 +166,29 @@ def test_zoom_keeps_boxes_inside_the_window_and_drops_those_mostly_outside():
     assert seen_zoom
 
 
+def test_a_mirrored_image_teaches_every_axis_sign_but_a_stove_knobs():
+    """Mirrored, a door opens as the mirrored door would, and a stove knob would turn on
+    the other way: only the knob's sign goes untaught; as rendered, every sign is taught."""
+    from kitchen_sim.camera import Intrinsics
+
+    image = torch.zeros(3, 100, 200, dtype=torch.uint8)
+    boxes = np.array([[10, 10, 30, 30], [150, 20, 160, 90]], np.float32)
+    turns = BoxMotions(
+        np.zeros(2), np.array([[0.0, 0.0, -1.0], [0.0, 1.0, 0.0]]), np.ones((2, 3)), np.ones(2)
+    )  # a stove knob (turn_fire), a door's bar handle (wrap_grasp_open)
+    data = DetectionData(
+        [image], [boxes], [np.array([3, 2])], [0], ["a.png"], gt_motion=[turns],
+        intrinsics=[Intrinsics(100.0, 100.0, 100.0, 50.0, 200, 100)],
+    )  # fmt: skip
+    seen = set()
+    for seed in range(12):
+        _, target = _augmented(data, 0, np.random.default_rng(seed), TINY)
+        mirrored = not np.allclose(target["boxes"].numpy(), boxes)
+        seen.add(mirrored)
+        np.testing.assert_array_equal(target["motion_signed"].numpy(), [not mirrored, True])
+    assert seen == {False, True}
+
+
 def test_repeat_factor_sampling_draws_images_of_rare_categories_more_often():
     labels = [np.array([1, 1, 2]), np.array([1]), np.array([1, 3]), np.array([1]), np.array([])]
     factors = repeat_factors(labels, threshold=0.8)

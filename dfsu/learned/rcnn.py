@@ -421,8 +421,8 @@ def motion_losses(raw: torch.Tensor, target: dict[str, torch.Tensor]) -> dict[st
     with 12 outputs `depth_origins` (relative to the front, NaN where the image has no
     depth or the box's front none), and with 13 `hinges` (`hinge_targets`, NaN likewise):
     cross-entropy of the type (none among them), 1 - cosine of the oriented axis (of the
-    axis line, 1 - its absolute value, where `signed` is False: mirrored, a knob turns on
-    the other way, which nothing in the image shows), smooth L1 of each origin and of the
+    axis line, 1 - its absolute value, where `signed` is False: a mirrored stove knob turns
+    on the other way, which nothing in the image shows), smooth L1 of each origin and of the
     hinge's distance. Each is a mean over the boxes it applies to (0 with none, kept in
     the graph)."""
     known, moving = target["types"] >= -1, target["types"] >= 0
@@ -547,13 +547,15 @@ def _motion_targets(
     whose labels are the targets' boxes `matched`: the labels' motion types and axes, and
     the origins as `origin_targets` places them (the targets' `intrinsics` are the image's
     divided by its size; `image_shapes` the network's sizes), and whether each axis's sign
-    is taught (`motion_signed`: not in a mirrored image); with the image's `depth` (its
-    own pixels, which the network's are scaled from), the origins relative to the boxes'
-    fronts (`depth_origins`) and the axes' distances from them (`hinges`, `hinge_targets`),
-    NaN where unknown. An image without motion labels gives type -2 (unknown) throughout."""
+    is taught (`motion_signed`, per label: not a stove knob's in a mirrored image); with
+    the image's `depth` (its own pixels, which the network's are scaled from), the origins
+    relative to the boxes' fronts (`depth_origins`) and the axes' distances from them
+    (`hinges`, `hinge_targets`), NaN where unknown. An image without motion labels gives
+    type -2 (unknown) throughout."""
     types, axes, origins, signed, placed, hinges = [], [], [], [], [], []
     for b, m, t, (h, w) in zip(boxes, matched, targets, image_shapes, strict=True):
-        signed.append(torch.full((len(b),), bool(t.get("motion_signed", True))))
+        sign = t.get("motion_signed")
+        signed.append(torch.ones(len(b), dtype=torch.bool) if sign is None else sign[m])
         placed.append(torch.full((len(b), 3), torch.nan))
         hinges.append(torch.full((len(b),), torch.nan))
         if "motion_types" not in t or not len(b):
@@ -882,7 +884,11 @@ def _augmented(
             "motion_types": torch.from_numpy(motion.types),
             "motion_axes": torch.from_numpy(motion.axes),
             "motion_origins": torch.from_numpy(np.nan_to_num(motion.origins)),
-            "motion_signed": torch.tensor(not mirrored),
+            # a mirrored door, tap or switch opens as the mirrored part would; a mirrored
+            # stove knob would turn on the other way, which no kitchen's does
+            "motion_signed": torch.from_numpy(
+                ~np.isin(labels.numpy(), covered("turn_fire")) | (not mirrored)
+            ),
             "intrinsics": torch.tensor(
                 [k.fx / k.width, k.fy / k.height, k.cx / k.width, k.cy / k.height],
                 dtype=torch.float32,
