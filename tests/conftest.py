@@ -84,3 +84,39 @@ def _as_foreign_coco(folder, out):
 def as_foreign():
     """`as_foreign(dataset_folder, out)`: the dataset rewritten as a foreign COCO dataset."""
     return _as_foreign_coco
+
+
+@pytest.fixture(scope="session")
+def shut_doors(tiny_dataset):
+    """Each tiny-dataset image that shows the handle of a shut door or flap, as a dict: its
+    labels (`anns`, COCO annotations), intrinsics `k`, the world's `up` in the camera
+    frame, the labels' `boxes` (xyxy), the image's `depth`, and the upright surfaces
+    fitted about the boxes (`normals`, `points`: `kitchen_sim.camera.upright_surfaces`)."""
+    import json
+
+    import numpy as np
+
+    from kitchen_sim import dataset
+    from kitchen_sim.camera import Intrinsics, upright_surfaces
+    from kitchen_sim.ontology import covered
+
+    coco = json.loads((tiny_dataset / "annotations.json").read_text())
+    out = []
+    for image in coco["images"]:
+        cam = image["camera"]
+        anns = [
+            a for a in coco["annotations"]
+            if a["image_id"] == image["id"] and a.get("motion", {}).get("type") == "rotation"
+            and a["category_id"] in covered("to open") and a["motion"]["state"] < 0.05
+        ]  # fmt: skip
+        if not anns:
+            continue
+        k = Intrinsics(cam["fx"], cam["fy"], cam["cx"], cam["cy"], image["width"], image["height"])
+        up = np.asarray(cam["rotation"])[2]
+        boxes = np.array([dataset.xywh_to_xyxy(a["bbox"]) for a in anns])
+        depth = dataset.read_depth(tiny_dataset, image["file_name"])
+        normals, points = upright_surfaces(depth, boxes, k, up)
+        out.append(
+            dict(anns=anns, k=k, up=up, boxes=boxes, depth=depth, normals=normals, points=points)
+        )
+    return out

@@ -256,29 +256,13 @@ def test_axes_are_made_vertical_or_level_whichever_they_lie_nearer():
     np.testing.assert_array_equal(straight[2], 0.0)  # moves nothing: no axis
 
 
-def test_a_shut_doors_hinge_lies_in_the_plane_the_depth_shows_about_its_handle(tiny_dataset):
+def test_a_shut_doors_hinge_lies_in_the_plane_the_depth_shows_about_its_handle(shut_doors):
     """The upright surface fitted about a shut door's handle is the door's front: its hinge
     (the label's origin) lies within 3 cm of that plane, where the detector's origin is put
     (about an open door's handle the fit may find what stands behind it instead)."""
-    from kitchen_sim.camera import Intrinsics, upright_surfaces
-    from kitchen_sim.ontology import covered
-
-    coco = json.loads((tiny_dataset / "annotations.json").read_text())
     off = []
-    for image in coco["images"]:
-        cam = image["camera"]
-        anns = [
-            a for a in coco["annotations"]
-            if a["image_id"] == image["id"] and a.get("motion", {}).get("type") == "rotation"
-            and a["category_id"] in covered("to open") and a["motion"]["state"] < 0.05
-        ]  # fmt: skip
-        if not anns:
-            continue
-        k = Intrinsics(cam["fx"], cam["fy"], cam["cx"], cam["cy"], image["width"], image["height"])
-        boxes = np.array([dataset.xywh_to_xyxy(a["bbox"]) for a in anns])
-        depth = dataset.read_depth(tiny_dataset, image["file_name"])
-        normals, points = upright_surfaces(depth, boxes, k, np.asarray(cam["rotation"])[2])
-        for a, n, p in zip(anns, normals, points, strict=True):
+    for view in shut_doors:
+        for a, n, p in zip(view["anns"], view["normals"], view["points"], strict=True):
             if np.isfinite(n).all():
                 off.append(abs((np.asarray(a["motion"]["origin"]) - p) @ n))
     assert len(off) >= 3 and max(off) < 0.03, off

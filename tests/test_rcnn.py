@@ -36,7 +36,6 @@ from dfsu.learned.rcnn import (
     repeat_factors,
     train_rcnn,
 )
-from kitchen_sim import dataset
 from kitchen_sim.detections import Detections
 from kitchen_sim.envs import KitchenReachEnv
 from kitchen_sim.generate import GenerateConfig, generate
@@ -652,31 +651,17 @@ def test_a_part_turned_in_place_turns_about_its_box_centres_front():
     np.testing.assert_allclose(plain.origins[:, 2], 1.0, atol=1e-5)
 
 
-def test_a_hinge_is_put_its_distance_from_the_handle_on_the_side_its_axis_says(tiny_dataset):
+def test_a_hinge_is_put_its_distance_from_the_handle_on_the_side_its_axis_says(shut_doors):
     """A shut door's or flap's hinge (the label's axis line) lies the label's distance
     (`hinge_targets`) from its handle's front point, in the plane of the surface fitted
     about the handle, on the side its oriented axis swings the handle out from: placed so,
     within 3 cm of the label's line; with the axis flipped, on the other side."""
-    from kitchen_sim.camera import Intrinsics, front_depths, upright_surfaces
-    from kitchen_sim.ontology import covered
+    from kitchen_sim.camera import front_depths
 
-    coco = json.loads((tiny_dataset / "annotations.json").read_text())
     near, far = [], []
-    for image in coco["images"]:
-        cam = image["camera"]
-        anns = [
-            a for a in coco["annotations"]
-            if a["image_id"] == image["id"] and a.get("motion", {}).get("type") == "rotation"
-            and a["category_id"] in covered("to open") and a["motion"]["state"] < 0.05
-        ]  # fmt: skip
-        if not anns:
-            continue
-        k = Intrinsics(cam["fx"], cam["fy"], cam["cx"], cam["cy"], image["width"], image["height"])
-        up = np.asarray(cam["rotation"])[2]
-        boxes = np.array([dataset.xywh_to_xyxy(a["bbox"]) for a in anns])
-        depth = dataset.read_depth(tiny_dataset, image["file_name"])
-        normals, points = upright_surfaces(depth, boxes, k, up)
-        front = front_depths(depth, boxes)
+    for view in shut_doors:
+        anns, k, boxes, normals = view["anns"], view["k"], view["boxes"], view["normals"]
+        front = front_depths(view["depth"], boxes)
         fronts = lift_origins(boxes, np.zeros((len(boxes), 3)), k, front)
         axes = np.array([a["motion"]["axis"] for a in anns])
         origins = np.array([a["motion"]["origin"] for a in anns])
@@ -692,7 +677,7 @@ def test_a_hinge_is_put_its_distance_from_the_handle_on_the_side_its_axis_says(t
         n, opens = len(anns), np.ones(len(anns), bool)
         for sign, out in ((1.0, near), (-1.0, far)):
             guess = BoxMotions(np.zeros(n), sign * axes, np.zeros((n, 3)), np.ones(n))
-            made = guess.upright(up, normals, opens, points, fronts, distances)
+            made = guess.upright(view["up"], normals, opens, view["points"], fronts, distances)
             for axis, origin, placed, d, nrm in zip(
                 axes, origins, made.origins, distances, normals, strict=True
             ):
