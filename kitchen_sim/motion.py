@@ -267,10 +267,10 @@ class BoxMotions:
         their own face: such a rotation is the slide along it. With `points` `[K, 3]` on
         those surfaces too, the hinge of such a part that turns (a door's, a flap's) is put
         in the plane of its front; with the parts' own points `fronts` `[K, 3]` and how far
-        each hinge lies from them, `distances` `[K]` (NaN where unknown), it is put that far
-        from the part, on the side that the oriented axis swings the part out of the
-        surface from (the part lies along the normal crossed with the axis from its hinge),
-        so that the axis's sign places it."""
+        each hinge lies from them, `distances` `[K]` (NaN where unknown), that far from the
+        part, on the side from which turning about the oriented axis swings the part out of
+        the surface (the part lies along the normal crossed with the axis from its hinge):
+        the axis's sign places it."""
         up = np.asarray(up, np.float64) / np.linalg.norm(up)
         types = self.types.copy()
         origins = self.origins.copy()
@@ -300,7 +300,6 @@ class BoxMotions:
         norm = np.linalg.norm(axes, axis=1, keepdims=True)
         axes = np.where(norm > 1e-9, axes / np.maximum(norm, 1e-12), 0.0)
         if normals is not None and opens is not None and points is not None:
-            out = np.nan_to_num(np.asarray(normals, np.float64))
             hinged = np.asarray(opens, bool) & (types == MOTION_TYPES.index("rotation"))
             hinged &= np.isfinite(points).all(axis=1) & np.isfinite(normals).all(axis=1)
             if fronts is not None and distances is not None:  # on the side the axis says
