@@ -92,15 +92,13 @@ def shut_doors(tiny_dataset):
     labels (`anns`, COCO annotations), intrinsics `k`, the world's `up` in the camera
     frame, the labels' `boxes` (xyxy), the image's `depth`, and the upright surfaces
     fitted about the boxes (`normals`, `points`: `kitchen_sim.camera.upright_surfaces`)."""
-    import json
-
     import numpy as np
 
     from kitchen_sim import dataset
     from kitchen_sim.camera import Intrinsics, upright_surfaces
     from kitchen_sim.ontology import covered
 
-    coco = json.loads((tiny_dataset / "annotations.json").read_text())
+    coco = dataset.read_annotations(tiny_dataset)
     out = []
     for image in coco["images"]:
         cam = image["camera"]

@@ -289,6 +289,13 @@ def box_geometry(boxes: torch.Tensor, shape: tuple[int, int]) -> torch.Tensor:
     return torch.cat([centre, extent], 1)
 
 
+def centre_rays(boxes: torch.Tensor, k: torch.Tensor) -> torch.Tensor:
+    """`[N, 3]`: the ray through the centre of each box (`[N, 4]` pixels) under intrinsics
+    `k` (`[N, 4]`: fx, fy, cx, cy), scaled to depth 1 (its point at depth z is z times it)."""
+    centre = (boxes[:, :2] + boxes[:, 2:]) / 2
+    return torch.cat([(centre - k[:, 2:]) / k[:, :2], torch.ones_like(centre[:, :1])], 1)
+
+
 def origin_targets(
     boxes: torch.Tensor,
     axes: torch.Tensor,
@@ -306,8 +313,7 @@ def origin_targets(
     offsets over that depth and the log of the depth over it: what the image shows, scaled
     by what a depth camera measures. Where the ray runs along the axis (or the point is not
     in front), the labelled origin itself."""
-    centre = (boxes[:, :2] + boxes[:, 2:]) / 2
-    ray = torch.cat([(centre - k[:, 2:]) / k[:, :2], torch.ones_like(centre[:, :1])], 1)
+    ray = centre_rays(boxes, k)
     b, c = (axes * ray).sum(1), (ray * ray).sum(1)
     d, e = (axes * origins).sum(1), (ray * origins).sum(1)
     denominator = c - b * b  # |axis| = 1
@@ -338,9 +344,7 @@ def hinge_targets(
     line from the box centre's point at its front's depth `front` `[N]`. A door's handle
     lies the door's width from its hinge whichever side the hinge is on: the distance
     does not hedge between them, and the axis's sign says the side (`BoxMotions.upright`)."""
-    centre = (boxes[:, :2] + boxes[:, 2:]) / 2
-    point = torch.cat([(centre - k[:, 2:]) / k[:, :2], torch.ones_like(centre[:, :1])], 1)
-    off = point * front[:, None] - origins
+    off = centre_rays(boxes, k) * front[:, None] - origins
     off = off - (off * axes).sum(1, keepdim=True) * axes
     return off.norm(dim=1).clamp(min=HINGE_LEAST).log()
 
