@@ -627,26 +627,29 @@ def test_the_motion_heads_leave_the_detectors_own_training_as_it_was(tiny_datase
 
 
 def test_a_part_turned_in_place_turns_about_its_box_centres_front():
-    """With depth, a stove knob's (a tap's, a rocker's) origin is the box centre at its
-    front's depth, whatever the head says; a door handle's is the head's, placed from the
-    depth of the handle's front."""
+    """With depth, a tap's (a rocker's) origin is the box centre at its front's depth,
+    whatever the head says, and a stove knob's, round, a radius (half its box's width)
+    further along the ray; a door handle's is the head's, placed from the depth of the
+    handle's front."""
     from dfsu.learned.rcnn import box_motions
     from kitchen_sim.camera import Intrinsics, front_depths
 
     k = Intrinsics(220.0, 220.0, 160.0, 120.0, 320, 240)
     depth = np.full((240, 320), 1.6, np.float32)
     depth[100:140, 140:180] = 1.5  # the knob, standing out of its panel
-    boxes = np.array([[140.0, 100.0, 180.0, 140.0]] * 2)
-    raw = np.zeros((2, 12), np.float32)
+    boxes = np.array([[140.0, 100.0, 180.0, 140.0]] * 3)
+    raw = np.zeros((3, 12), np.float32)
     raw[:, 1] = 5.0  # a rotation
     raw[:, 3:6] = [0.0, 0.0, -1.0]  # about the line of sight
     raw[:, 9:12] = [0.1, 0.0, 0.05]  # 0.1 of the depth to the right, a little behind
-    labels = np.array([3, 2])  # turn_fire, wrap_grasp_open
+    labels = np.array([4, 3, 2])  # turn_water, turn_fire, wrap_grasp_open
     motion = box_motions(boxes, raw, k, depth, labels=labels)
     front = front_depths(depth, boxes)
     np.testing.assert_allclose(front, 1.5)
     np.testing.assert_allclose(motion.origins[0], [0.0, 0.0, 1.5], atol=1e-5)
-    np.testing.assert_allclose(motion.origins[1], [0.15, 0.0, 1.5 * np.exp(0.05)], atol=1e-5)
+    radius = 40 / 2 * 1.5 / 220  # m: half the knob's 40 px at its front's depth
+    np.testing.assert_allclose(motion.origins[1], [0.0, 0.0, 1.5 + radius], atol=1e-5)
+    np.testing.assert_allclose(motion.origins[2], [0.15, 0.0, 1.5 * np.exp(0.05)], atol=1e-5)
     plain = box_motions(boxes, raw, k)  # no depth: the image's own origins (raw[:, 6:9])
     np.testing.assert_allclose(plain.origins[:, 2], 1.0, atol=1e-5)
 

@@ -378,9 +378,10 @@ def box_motions(
     origin whose box's front the depth sees is placed from it (the others from the image
     alone), and that of a part its category turns on or off (a stove knob, a tap, a
     rocker: "to turn on/off" in the boxes' category `labels`), which turns in place, at
-    the box centre's front; with `up` (the world's up in the camera frame), the axes made
-    upright (`BoxMotions.upright`), and with depth too, level axes turned square to the
-    surface each box lies on (`kitchen_sim.camera.upright_surfaces`), as the boxes'
+    the box centre's front (a stove knob's, round, a radius behind it: half the box's
+    width further along its ray); with `up` (the world's up in the camera frame), the
+    axes made upright (`BoxMotions.upright`), and with depth too, level axes turned square
+    to the surface each box lies on (`kitchen_sim.camera.upright_surfaces`), as the boxes'
     categories allow (a door's or drawer's part turns about no axis out of its own face),
     and a door's or flap's hinge put in the plane of its front: with a head that says how
     far it lies (13 outputs), that far from the box's front, on the side its oriented axis
@@ -402,6 +403,9 @@ def box_motions(
         if labels is not None:  # a knob, tap or rocker turns about its own middle
             seen &= np.isin(labels, covered("to turn on/off"))
             origins[seen] = fronts[seen]
+            knob = seen & np.isin(labels, covered("turn_fire"))  # round: turns about its middle
+            across = np.minimum(*(boxes[knob, 2:] - boxes[knob, :2]).T) / (2 * k.fx)
+            origins[knob] *= 1 + across[:, None]  # a radius further along its ray
     origins[types != MOTION_TYPES.index("rotation")] = np.nan
     out = BoxMotions(types, axes, origins, np.full(len(raw), np.nan))
     if up is None:
