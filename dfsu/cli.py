@@ -203,7 +203,17 @@ def get_parser() -> argparse.ArgumentParser:
     detect = sub.add_parser("detect", help="detect functional areas in images")
     detect.add_argument("--checkpoint", type=Path, required=True)
     _runtime_arg(detect)
-    detect.add_argument("images", type=Path, nargs="+")
+    detect.add_argument(
+        "images", type=Path, nargs="*", help="image files; with --data, names of its images"
+    )
+    detect.add_argument(
+        "--data",
+        type=Path,
+        default=None,
+        help="a kitchen_sim dataset whose images to detect (default all of them): each is "
+        "told its camera and its depth where the dataset has depth/, as dfsu evaluate tells "
+        "it, and detections.json takes the dataset's image ids",
+    )
     detect.add_argument("--out", type=Path, required=True)
     detect.add_argument("--threshold", type=probability, default=None, help="score threshold")
     detect.add_argument(
@@ -519,9 +529,6 @@ def _check_extra_proposals(args: argparse.Namespace) -> None:
 
 
 def cmd_detect(args: argparse.Namespace) -> str:
-    import numpy as np
-    from PIL import Image
-
     from dfsu.core.checkpoint import CheckpointError
     from dfsu.core.detector import Detector
     from kitchen_sim import dataset
@@ -543,25 +550,58 @@ def cmd_detect(args: argparse.Namespace) -> str:
     out = args.out
     out.mkdir(parents=True, exist_ok=True)
     total = 0
-    for k, path in enumerate(args.images, start=1):
-        try:
-            with Image.open(path) as im:
-                rgb = np.asarray(im.convert("RGB"))
-        except (OSError, ValueError) as exc:
-            raise CliError(f"cannot read image {str(path)!r}: {exc}") from None
-        det = detector(rgb)
+    images = _detect_images(args)
+    for stem, image_id, rgb, camera in images:
+        told = camera if getattr(detector, "predicts_motion", False) else {}
+        det = detector(rgb, **told)
         total += len(det)
-        results += det.coco_results(k)
+        results += det.coco_results(image_id)
         overlay = draw_boxes(rgb, det.boxes, det.labels, det.scores)
-        if det.motion is not None:  # placed as Baxter's head camera would see it
-            overlay = draw_motion(
-                overlay, det.boxes, det.motion, HeadCamera().intrinsics(rgb.shape[1], rgb.shape[0])
-            )
+        if det.motion is not None:  # placed as the camera sees it (Baxter's head's default)
+            k = camera.get("intrinsics") or HeadCamera().intrinsics(rgb.shape[1], rgb.shape[0])
+            overlay = draw_motion(overlay, det.boxes, det.motion, k, camera.get("depth"))
         buf = io.BytesIO()
         overlay.save(buf, format="PNG")
-        dataset.write_bytes(out / f"{path.stem}_detections.png", buf.getvalue())
+        dataset.write_bytes(out / f"{stem}_detections.png", buf.getvalue())
     dataset.write_json(out / "detections.json", results)
-    return f"{len(args.images)} images, {total} detections -> {out / 'detections.json'}"
+    return f"{len(images)} images, {total} detections -> {out / 'detections.json'}"
+
+
+def _detect_images(args: argparse.Namespace) -> list[tuple[str, int, Any, dict[str, Any]]]:
+    """What `dfsu detect` runs on: each image's file stem, COCO image id, RGB array and
+    what is known of its camera (`DetectionData.camera`'s keywords; none for a bare file)."""
+    import numpy as np
+    from PIL import Image
+
+    from dfsu.core.data import CategoryMapError, load_detection_data
+
+    if args.data is None:
+        if not args.images:
+            raise CliError("give the images to detect, or --data DIR for a dataset's images")
+        out: list[tuple[str, int, Any, dict[str, Any]]] = []
+        for k, path in enumerate(args.images, start=1):
+            try:
+                with Image.open(path) as im:
+                    out.append((path.stem, k, np.asarray(im.convert("RGB")), {}))
+            except (OSError, ValueError) as exc:
+                raise CliError(f"cannot read image {str(path)!r}: {exc}") from None
+        return out
+    try:
+        data = load_detection_data(args.data)
+    except (CategoryMapError, FileNotFoundError, ValueError) as exc:
+        raise CliError(str(exc)) from None
+    index = {Path(name).name: i for i, name in enumerate(data.file_names)}
+    missing = [str(p) for p in args.images if p.name not in index]
+    if missing:
+        raise CliError(
+            f"{args.data} has no image {missing[0]!r} (its images: {data.file_names[0]!r}, "
+            f"...; give their names, or none for all)"
+        )
+    picked = [index[p.name] for p in args.images] if args.images else range(len(data))
+    return [
+        (Path(data.file_names[i]).stem, data.image_ids[i], data.rgb(i), data.camera(i))
+        for i in picked
+    ]
 
 
 def cmd_evaluate(args: argparse.Namespace) -> str:

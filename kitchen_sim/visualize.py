@@ -100,10 +100,12 @@ def draw_motion(
     or a detector's) onto `image` (`draw_boxes`' picture): a rotation's axis through its
     origin (yellow, a dot on the origin), a translation from the box's centre (cyan),
     lifted by `depth` where given (else `NOMINAL_DEPTH` metres), each arrow pointing the
-    way that opens it (for a rotation, right-handed about it)."""
+    way that opens it (for a rotation, right-handed about it), within the camera's picture
+    (an arrow that runs out of it leaves the legend beside it as it was)."""
     k = intrinsics
     camera = CameraPose(np.zeros(3), np.eye(3))  # the motions' own frame
-    draw = ImageDraw.Draw(image)
+    picture = image.crop((0, 0, k.width, k.height))
+    draw = ImageDraw.Draw(picture)
     width = max(2, round(k.height / 160))
     for box, kind, axis, origin in zip(
         np.asarray(boxes).reshape(-1, 4), motion.types, motion.axes, motion.origins, strict=True
@@ -142,6 +144,7 @@ def draw_motion(
         if rotation:
             (ox, oy), r = uv[2], width + 1
             draw.ellipse((ox - r, oy - r, ox + r, oy + r), fill=colour)
+    image.paste(picture)
     return image
 
 

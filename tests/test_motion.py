@@ -124,6 +124,14 @@ def test_the_overlay_draws_each_motion_the_way_it_opens(episode):
     assert (np.abs(drawn[changed] - colour).sum(axis=1) < 30).any()
     still = draw_motion(plain.copy(), box, BoxMotions.none(1), frame.intrinsics, frame.depth)
     assert not np.any(np.asarray(still) != np.asarray(plain))
+    legend = draw_boxes(frame.rgb, [target.bbox], [target.category_id])  # the legend at right
+    k = frame.intrinsics
+    nan = np.full((1, 3), np.nan)
+    across = BoxMotions(np.ones(1, int), np.array([[1.0, 0.0, 0.0]]), nan, nan[:, 0])  # a slide
+    right = np.array([[k.width - 12.0, k.height / 2 - 6, k.width - 2.0, k.height / 2 + 6]])
+    runs_out = np.asarray(draw_motion(legend.copy(), right, across, k, frame.depth)).astype(int)
+    changed = np.any(runs_out != np.asarray(legend), axis=-1)
+    assert changed[:, : k.width].sum() > 20 and not changed[:, k.width :].any()
 
 
 def _rotate(points, axis, origin, angle):

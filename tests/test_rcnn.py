@@ -539,6 +539,36 @@ def test_evaluate_and_detect_run_the_exported_graph(trained, held_out_folder, tm
         assert len(err) == 1 and "only the learned detector" in err[0], err
 
 
+def test_detect_tells_a_datasets_images_their_camera_as_evaluate_does(
+    trained, tiny_dataset, tmp_path, capsys
+):
+    """`dfsu detect --data` runs on the dataset's images, each told its camera and depth
+    (`DetectionData.camera`): the detections, motion included, are those `dfsu evaluate`
+    gets, under the dataset's image ids, not those of the bare image; a name the dataset
+    lacks is refused in one line."""
+    data = load_detection_data(tiny_dataset)
+    detector = Detector.from_checkpoint(trained[1], score_threshold=0.05)
+    i = 2
+    name = data.file_names[i].split("/")[-1]
+    told = detector(data.rgb(i), **data.camera(i)).coco_results(data.image_ids[i])
+    bare = detector(data.rgb(i)).coco_results(data.image_ids[i])
+    assert any("origin" in row.get("motion", {}) for row in told)
+    out = tmp_path / "d"
+    args = ["detect", "--checkpoint", str(trained[1]), "--data", str(tiny_dataset)]
+    args += ["--threshold", "0.05", "--out", str(out)]
+    assert main([*args, name]) == 0
+    written = (out / "detections.json").read_text()
+    assert written == json.dumps(told, indent=1) != json.dumps(bare, indent=1)
+    assert (out / f"{name.removesuffix('.png')}_detections.png").is_file()
+    assert main(args) == 0  # no names: every image of the dataset
+    rows = json.loads((out / "detections.json").read_text())
+    assert {row["image_id"] for row in rows} <= set(data.image_ids) and len(rows) > len(told)
+    capsys.readouterr()
+    assert main([*args, "nothere.png"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "no image 'nothere.png'" in err[0], err
+
+
 @pytest.mark.parametrize("with_depth", [False, True])
 def test_a_rotations_origin_is_learned_as_a_point_of_its_axis_line_and_lifted_back(with_depth):
     """`origin_targets` places the origin at the axis line's point nearest the box's ray
