@@ -547,10 +547,10 @@ def cmd_detect(args: argparse.Namespace) -> str:
     except (CheckpointError, ValueError) as exc:
         raise CliError(str(exc)) from None
     results = []
+    images = _detect_images(args)
     out = args.out
     out.mkdir(parents=True, exist_ok=True)
     total = 0
-    images = _detect_images(args)
     for stem, image_id, rgb, camera in images:
         told = camera if getattr(detector, "predicts_motion", False) else {}
         det = detector(rgb, **told)

@@ -564,9 +564,10 @@ def test_detect_tells_a_datasets_images_their_camera_as_evaluate_does(
     rows = json.loads((out / "detections.json").read_text())
     assert {row["image_id"] for row in rows} <= set(data.image_ids) and len(rows) > len(told)
     capsys.readouterr()
-    assert main([*args, "nothere.png"]) == 2
+    assert main([*args[:-1], str(tmp_path / "refused"), "nothere.png"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "no image 'nothere.png'" in err[0], err
+    assert not (tmp_path / "refused").exists()
 
 
 @pytest.mark.parametrize("with_depth", [False, True])
