@@ -547,15 +547,21 @@ def test_detect_tells_a_datasets_images_their_camera_as_evaluate_does(
     gets, under the dataset's image ids, not those of the bare image; a name the dataset
     lacks is refused in one line."""
     data = load_detection_data(tiny_dataset)
-    detector = Detector.from_checkpoint(trained[1], score_threshold=0.05)
-    i = 2
-    name = data.file_names[i].split("/")[-1]
-    told = detector(data.rgb(i), **data.camera(i)).coco_results(data.image_ids[i])
+    detector = Detector.from_checkpoint(trained[1], score_threshold=0.0)
+    told = [
+        detector(data.rgb(i), **data.camera(i)).coco_results(data.image_ids[i])
+        for i in range(len(data))
+    ]
+    hinged = [
+        i for i, rows in enumerate(told) if any("origin" in r.get("motion", {}) for r in rows)
+    ]
+    assert hinged, "no rotation placed in any image"  # the tiny training's heads say some
+    i = hinged[0]
+    name, told = data.file_names[i].split("/")[-1], told[i]
     bare = detector(data.rgb(i)).coco_results(data.image_ids[i])
-    assert any("origin" in row.get("motion", {}) for row in told)
     out = tmp_path / "d"
     args = ["detect", "--checkpoint", str(trained[1]), "--data", str(tiny_dataset)]
-    args += ["--threshold", "0.05", "--out", str(out)]
+    args += ["--threshold", "0.0", "--out", str(out)]
     assert main([*args, name]) == 0
     written = (out / "detections.json").read_text()
     assert written == json.dumps(told, indent=1) != json.dumps(bare, indent=1)
