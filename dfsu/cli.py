@@ -552,8 +552,7 @@ def cmd_detect(args: argparse.Namespace) -> str:
     out.mkdir(parents=True, exist_ok=True)
     total = 0
     for stem, image_id, rgb, camera in images:
-        told = camera if getattr(detector, "predicts_motion", False) else {}
-        det = detector(rgb, **told)
+        det = detector(rgb, **camera)  # a pipeline without motion heads ignores the camera
         total += len(det)
         results += det.coco_results(image_id)
         overlay = draw_boxes(rgb, det.boxes, det.labels, det.scores)
